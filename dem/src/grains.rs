@@ -1,0 +1,90 @@
+//! Grain state as structure of arrays. Velocities are the leapfrog half-step values
+//! v(t - dt/2); positions are at t. Arrays are reordered by cell at neighbour rebuilds, so `id`
+//! keeps each grain's identity for output.
+
+use crate::math::V3;
+
+#[derive(Clone, Debug, Default)]
+pub struct Grains {
+    pub x: Vec<V3>,
+    pub v: Vec<V3>,
+    pub w: Vec<V3>,
+    /// Current radius (smaller than `r_full` only while a sample is being grown).
+    pub r: Vec<f64>,
+    /// Full radius, from which mass and inertia are computed.
+    pub r_full: Vec<f64>,
+    pub m: Vec<f64>,
+    pub inv_m: Vec<f64>,
+    /// Inverse moment of inertia of a solid sphere, 1 / (2/5 m r^2).
+    pub inv_i: Vec<f64>,
+    /// Stable identity (index at creation).
+    pub id: Vec<u32>,
+}
+
+impl Grains {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Add a solid sphere of the given full radius and density, starting at radius `r_now`.
+    pub fn push(&mut self, x: V3, v: V3, r_full: f64, r_now: f64, density: f64) {
+        let m = density * 4.0 / 3.0 * std::f64::consts::PI * r_full.powi(3);
+        let inertia = 0.4 * m * r_full * r_full;
+        self.id.push(self.x.len() as u32);
+        self.x.push(x);
+        self.v.push(v);
+        self.w.push(V3::zeros());
+        self.r.push(r_now);
+        self.r_full.push(r_full);
+        self.m.push(m);
+        self.inv_m.push(1.0 / m);
+        self.inv_i.push(1.0 / inertia);
+    }
+
+    pub fn min_mass(&self) -> f64 {
+        self.m.iter().cloned().fold(f64::INFINITY, f64::min)
+    }
+
+    pub fn max_radius(&self) -> f64 {
+        self.r_full.iter().cloned().fold(0.0, f64::max)
+    }
+
+    /// Scale every radius to `s` times its full value (sample growth).
+    pub fn set_radius_scale(&mut self, s: f64) {
+        for (r, rf) in self.r.iter_mut().zip(&self.r_full) {
+            *r = rf * s;
+        }
+    }
+
+    pub fn solid_volume(&self) -> f64 {
+        self.r.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum()
+    }
+
+    /// Reorder every array so that new index k holds old grain `perm[k]`.
+    pub fn permute(&mut self, perm: &[u32], s3: &mut Vec<V3>, s1: &mut Vec<f64>, su: &mut Vec<u32>) {
+        for a in [&mut self.x, &mut self.v, &mut self.w] {
+            permute_into(a, perm, s3);
+        }
+        for a in [
+            &mut self.r,
+            &mut self.r_full,
+            &mut self.m,
+            &mut self.inv_m,
+            &mut self.inv_i,
+        ] {
+            permute_into(a, perm, s1);
+        }
+        permute_into(&mut self.id, perm, su);
+    }
+}
+
+/// `a[k] = a_old[perm[k]]`, using `scratch` as the new buffer (no allocation once warm).
+pub fn permute_into<T: Copy>(a: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
+    scratch.clear();
+    scratch.extend(perm.iter().map(|&o| a[o as usize]));
+    std::mem::swap(a, scratch);
+}

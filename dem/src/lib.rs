@@ -1,0 +1,13 @@
+//! psd's discrete element engine for the pressurized sand damper.
+//!
+//! Data flow: a [`scene::Scene`] (validated, SI units) is turned into a [`system::System`]
+//! (grains, analytic walls, contact law, ledger), prepared to the target pressure, then driven
+//! by the piston protocol; the run returns a trace, zone energies and probe samples.
+
+pub mod contact;
+pub mod grains;
+pub mod ledger;
+pub mod math;
+pub mod neighbor;
+pub mod system;
+pub mod walls;

@@ -1,0 +1,699 @@
+//! The step loop: grains, walls, neighbour list, contact history and ledger of one DEM system.
+//!
+//! A step at time t (positions x(t), half-step velocities v(t - dt/2), walls at z(t)):
+//! 1. rebuild the neighbour list if the displacement criterion asks for it;
+//! 2. pair pass (parallel over fixed chunks of pairs): each grain-grain pair evaluates the
+//!    contact law once and writes its force and the two torques to its own slot;
+//! 3. grain pass (parallel over fixed chunks of grains): each grain gathers its pair slots in a
+//!    fixed order, adds its wall contacts (history in per-grain slots), and takes one leapfrog
+//!    step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
+//! 4. per-chunk partial sums (energy, wall forces) are added in chunk order.
+//!
+//! Chunk sizes are constants, never derived from the thread count, so every floating-point sum
+//! is formed in the same order whatever the number of threads: results are bitwise identical.
+//! Nothing is allocated in a step once the buffers have grown to size.
+
+use crate::contact::linear;
+use crate::contact::rolling::Rolling;
+use crate::contact::{ContactEnergy, ContactParams};
+use crate::grains::{permute_into, Grains};
+use crate::ledger::{Ledger, ZoneEnergy, Zones};
+use crate::math::V3;
+use crate::neighbor::{transpose, CellSort, Grid};
+use crate::walls::{Group, Wall};
+use rayon::prelude::*;
+
+pub const PAIR_CHUNK: usize = 2048;
+pub const GRAIN_CHUNK: usize = 256;
+/// Most walls a system can hold (wall masks are 16-bit).
+pub const MAX_WALLS: usize = 16;
+/// Wall contacts a grain can carry history for at once (a grain touches at most three walls in
+/// any damper geometry: e.g. rod, plate and a piston body).
+pub const WALL_SLOTS: usize = 4;
+const FREE: u8 = u8::MAX;
+
+/// History of one grain-grain pair, carried across steps and neighbour rebuilds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairHist<R> {
+    pub shear: V3,
+    pub roll: R,
+    pub touching: bool,
+}
+
+/// What the pair pass leaves for the gather: force on j, torques on i and j.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairOut {
+    pub f: V3,
+    pub ti: V3,
+    pub tj: V3,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct WallSlot<R> {
+    pub wall: u8,
+    pub shear: V3,
+    pub roll: R,
+}
+
+impl<R: Default> Default for WallSlot<R> {
+    fn default() -> Self {
+        Self {
+            wall: FREE,
+            shear: V3::zeros(),
+            roll: R::default(),
+        }
+    }
+}
+
+/// Per-chunk partial sums of the grain pass.
+#[derive(Clone, Debug)]
+struct GrainAcc {
+    energy: ZoneEnergy,
+    kinetic: f64,
+    max_disp2: f64,
+    wall_force: [V3; MAX_WALLS],
+    wall_normal: [f64; MAX_WALLS],
+    wall_contacts: [u32; MAX_WALLS],
+    overflow: u64,
+    nonfinite: u64,
+}
+
+impl Default for GrainAcc {
+    fn default() -> Self {
+        Self {
+            energy: ZoneEnergy::default(),
+            kinetic: 0.0,
+            max_disp2: 0.0,
+            wall_force: [V3::zeros(); MAX_WALLS],
+            wall_normal: [0.0; MAX_WALLS],
+            wall_contacts: [0; MAX_WALLS],
+            overflow: 0,
+            nonfinite: 0,
+        }
+    }
+}
+
+/// Counters a run reports (and tests assert on).
+#[derive(Clone, Debug, Default, serde::Serialize)]
+pub struct Diagnostics {
+    pub rebuilds: u64,
+    /// Wall contacts computed without history because a grain's slots were full.
+    pub slot_overflows: u64,
+    /// Touching pairs that a rebuild did not find again (must stay 0: the skin was too small).
+    pub lost_contacts: u64,
+    /// Grain-steps that produced a non-finite position.
+    pub nonfinite: u64,
+}
+
+pub struct System<R: Rolling> {
+    pub grains: Grains,
+    pub walls: Vec<Wall>,
+    /// Grain-grain contact parameters.
+    pub gg: ContactParams,
+    pub zones: Zones,
+    pub dt: f64,
+    /// Verlet skin (m).
+    pub skin: f64,
+    /// Non-viscous local damping (PFC style), used only while a sample is prepared.
+    pub local_damping: f64,
+    pub ledger: Ledger,
+    pub time: f64,
+    pub steps: u64,
+    pub diag: Diagnostics,
+    /// Total force of each wall on the grains at the last step, its normal part and contact count.
+    pub wall_force: Vec<V3>,
+    pub wall_normal: Vec<f64>,
+    pub wall_contacts: Vec<u32>,
+
+    radius_scale: f64,
+    sort: CellSort,
+    pairs: Vec<[u32; 2]>,
+    row_start: Vec<u32>,
+    rev_start: Vec<u32>,
+    rev_idx: Vec<u32>,
+    cn: Vec<f64>,
+    hist: Vec<PairHist<R>>,
+    out: Vec<PairOut>,
+    slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
+    wall_mask: Vec<u16>,
+    x_ref: Vec<V3>,
+    wall_z_ref: Vec<f64>,
+    scale_ref: f64,
+    max_disp: f64,
+    built: bool,
+    pair_acc: Vec<ZoneEnergy>,
+    grain_acc: Vec<GrainAcc>,
+    remap: Vec<(u64, PairHist<R>)>,
+    scratch3: Vec<V3>,
+    scratch1: Vec<f64>,
+    scratch_u: Vec<u32>,
+    scratch_slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
+}
+
+/// Critical time step sqrt(m_min / k_max): the stability limit of the stiffest single contact
+/// with the grain's rotation coupled in (2 / sqrt(3.5) sqrt(m/k) for a solid sphere), rounded
+/// down; several simultaneous contacts are covered by the safety factor.
+pub fn critical_dt(m_min: f64, k_max: f64) -> f64 {
+    (m_min / k_max).sqrt()
+}
+
+impl<R: Rolling> System<R> {
+    pub fn new(
+        grains: Grains,
+        walls: Vec<Wall>,
+        gg: ContactParams,
+        zones: Zones,
+        dt: f64,
+        skin: f64,
+    ) -> Self {
+        assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
+        let n = grains.len();
+        let nw = walls.len();
+        Self {
+            x_ref: grains.x.clone(),
+            slots: vec![[WallSlot::default(); WALL_SLOTS]; n],
+            wall_mask: vec![0; n],
+            grains,
+            wall_z_ref: walls.iter().map(|w| w.z).collect(),
+            ledger: Ledger::new(nw),
+            wall_force: vec![V3::zeros(); nw],
+            wall_normal: vec![0.0; nw],
+            wall_contacts: vec![0; nw],
+            walls,
+            gg,
+            zones,
+            dt,
+            skin,
+            local_damping: 0.0,
+            time: 0.0,
+            steps: 0,
+            diag: Diagnostics::default(),
+            radius_scale: 1.0,
+            sort: CellSort::default(),
+            pairs: Vec::new(),
+            row_start: Vec::new(),
+            rev_start: Vec::new(),
+            rev_idx: Vec::new(),
+            cn: Vec::new(),
+            hist: Vec::new(),
+            out: Vec::new(),
+            scale_ref: 1.0,
+            max_disp: 0.0,
+            built: false,
+            pair_acc: Vec::new(),
+            grain_acc: Vec::new(),
+            remap: Vec::new(),
+            scratch3: Vec::new(),
+            scratch1: Vec::new(),
+            scratch_u: Vec::new(),
+            scratch_slots: Vec::new(),
+        }
+    }
+
+    /// Largest stiffness of any contact the system can form.
+    pub fn max_stiffness(&self) -> f64 {
+        self.walls
+            .iter()
+            .map(|w| w.params.kn.max(w.params.ks))
+            .fold(self.gg.kn.max(self.gg.ks), f64::max)
+    }
+
+    pub fn critical_dt(&self) -> f64 {
+        critical_dt(self.grains.min_mass(), self.max_stiffness())
+    }
+
+    /// Grow or shrink all grains to `s` times their full radius (sample preparation).
+    pub fn set_radius_scale(&mut self, s: f64) {
+        self.radius_scale = s;
+        self.grains.set_radius_scale(s);
+    }
+
+    pub fn radius_scale(&self) -> f64 {
+        self.radius_scale
+    }
+
+    /// Move every wall of `group` to axial position z; its velocity over the coming step and
+    /// its displacement for the boundary work follow from the move.
+    pub fn set_group_position(&mut self, group: Group, z: f64) {
+        for (k, w) in self.walls.iter_mut().enumerate() {
+            if w.group == group {
+                let dz = z - w.z;
+                w.vz = dz / self.dt;
+                w.z = z;
+                self.ledger.wall_dz[k] += dz;
+            }
+        }
+    }
+
+    /// Set a group's position without booking work or velocity (before a run starts).
+    pub fn place_group(&mut self, group: Group, z: f64, vz: f64) {
+        for w in self.walls.iter_mut().filter(|w| w.group == group) {
+            w.z = z;
+            w.vz = vz;
+        }
+        self.built = false;
+    }
+
+    pub fn n_pairs(&self) -> usize {
+        self.pairs.len()
+    }
+
+    /// Grain-grain contacts now touching, with their force on j.
+    pub fn touching_pairs(&self) -> impl Iterator<Item = (usize, usize, &PairOut)> + '_ {
+        self.pairs
+            .iter()
+            .zip(&self.hist)
+            .zip(&self.out)
+            .filter(|((_, h), _)| h.touching)
+            .map(|((p, _), o)| (p[0] as usize, p[1] as usize, o))
+    }
+
+    /// Sum of the contact-force magnitudes on each grain (grain-grain and walls), for snapshots.
+    pub fn contact_force_magnitudes(&self) -> Vec<f64> {
+        let n = self.grains.len();
+        let mut f = vec![0.0; n];
+        for (i, j, o) in self.touching_pairs() {
+            let m = o.f.norm();
+            f[i] += m;
+            f[j] += m;
+        }
+        for (i, slots) in self.slots.iter().enumerate() {
+            for s in slots.iter().filter(|s| s.wall != FREE) {
+                let w = &self.walls[s.wall as usize];
+                let (d, _) = w.surface(&self.grains.x[i]);
+                let delta = self.grains.r[i] - d;
+                if delta > 0.0 {
+                    f[i] += w.params.kn * delta;
+                }
+            }
+        }
+        f
+    }
+
+    fn needs_rebuild(&self) -> bool {
+        if !self.built {
+            return true;
+        }
+        let grow = self.grains.max_radius() * (self.radius_scale - self.scale_ref).max(0.0);
+        let wall = self
+            .walls
+            .iter()
+            .zip(&self.wall_z_ref)
+            .map(|(w, z0)| (w.z - z0).abs())
+            .fold(0.0, f64::max);
+        let d = self.max_disp + grow;
+        2.0 * d > self.skin || d + wall > self.skin
+    }
+
+    /// Rebuild the neighbour list: sort grains by cell, carry contact history over, find pairs.
+    pub fn rebuild(&mut self) {
+        let n = self.grains.len();
+        self.diag.rebuilds += 1;
+        let r_max = self.grains.max_radius();
+        let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
+        for p in &self.grains.x {
+            if p.iter().all(|c| c.is_finite()) {
+                lo = lo.inf(p);
+                hi = hi.sup(p);
+            }
+        }
+        if n == 0 || !lo.x.is_finite() {
+            lo = V3::zeros();
+            hi = V3::zeros();
+        }
+        let h = 2.0 * r_max + self.skin;
+        let grid = Grid::covering(lo, hi.add_scalar(1e-12), h, (8 * n).max(64));
+        self.sort.sort(&self.grains.x, grid);
+        let inv = &self.sort.inv;
+
+        // contact history, renumbered to the new order (i < j), sorted by key
+        self.remap.clear();
+        for (p, h) in self.pairs.iter().zip(&self.hist) {
+            if !h.touching {
+                continue;
+            }
+            let (a, b) = (inv[p[0] as usize] as u64, inv[p[1] as usize] as u64);
+            let e = if a < b {
+                ((a << 32) | b, *h)
+            } else {
+                (
+                    (b << 32) | a,
+                    PairHist {
+                        shear: -h.shear,
+                        roll: h.roll.flipped(),
+                        touching: true,
+                    },
+                )
+            };
+            self.remap.push(e);
+        }
+        self.remap.sort_unstable_by_key(|e| e.0);
+
+        let perm = &self.sort.perm;
+        self.grains
+            .permute(perm, &mut self.scratch3, &mut self.scratch1, &mut self.scratch_u);
+        permute_into(&mut self.slots, perm, &mut self.scratch_slots);
+
+        self.sort.pairs(
+            &self.grains.x,
+            &self.grains.r,
+            self.skin,
+            &mut self.pairs,
+            &mut self.row_start,
+        );
+        let np = self.pairs.len();
+        self.hist.clear();
+        self.hist.resize(np, PairHist::default());
+        self.out.clear();
+        self.out.resize(np, PairOut::default());
+        let mut q = 0;
+        for (k, p) in self.pairs.iter().enumerate() {
+            let key = ((p[0] as u64) << 32) | p[1] as u64;
+            while q < self.remap.len() && self.remap[q].0 < key {
+                q += 1;
+                self.diag.lost_contacts += 1;
+            }
+            if q < self.remap.len() && self.remap[q].0 == key {
+                self.hist[k] = self.remap[q].1;
+                q += 1;
+            }
+        }
+        self.diag.lost_contacts += (self.remap.len() - q) as u64;
+
+        let m = &self.grains.m;
+        self.cn.clear();
+        self.cn.extend(self.pairs.iter().map(|p| {
+            let (mi, mj) = (m[p[0] as usize], m[p[1] as usize]);
+            self.gg.normal_dashpot(mi * mj / (mi + mj))
+        }));
+        transpose(
+            n,
+            &self.pairs,
+            &mut self.rev_start,
+            &mut self.rev_idx,
+            &mut self.scratch_u,
+        );
+
+        let skin = self.skin;
+        let walls = &self.walls;
+        self.wall_mask.clear();
+        self.wall_mask
+            .extend(self.grains.x.iter().zip(&self.grains.r).map(|(x, r)| {
+                walls.iter().enumerate().fold(0u16, |mask, (k, w)| {
+                    if w.surface(x).0 - r < skin {
+                        mask | (1 << k)
+                    } else {
+                        mask
+                    }
+                })
+            }));
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(&self.grains.x);
+        self.wall_z_ref.clear();
+        self.wall_z_ref.extend(self.walls.iter().map(|w| w.z));
+        self.scale_ref = self.radius_scale;
+        self.max_disp = 0.0;
+        self.pair_acc
+            .resize(np.div_ceil(PAIR_CHUNK), ZoneEnergy::default());
+        self.grain_acc
+            .resize(n.div_ceil(GRAIN_CHUNK), GrainAcc::default());
+        self.built = true;
+    }
+
+    /// One step. With `sample`, the stored strain and kinetic energy of the ledger are refreshed
+    /// (they are state functions, needed only where the ledger is read) and `probe` is called
+    /// with the contact forces of this step, before the grains move.
+    pub fn step(&mut self, sample: bool, probe: Option<&mut dyn FnMut(&Self)>) {
+        if self.needs_rebuild() {
+            self.rebuild();
+        }
+        self.pair_pass(sample);
+        if let Some(p) = probe {
+            p(self);
+        }
+        self.grain_pass(sample);
+        self.reduce(sample);
+        self.time += self.dt;
+        self.steps += 1;
+    }
+
+    fn pair_pass(&mut self, sample: bool) {
+        let dt = self.dt;
+        let p = self.gg;
+        let zones = self.zones;
+        let g = &self.grains;
+        let roll_on = R::ENABLED && p.rolling_friction > 0.0;
+        self.out
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.pairs.par_chunks(PAIR_CHUNK))
+            .zip(self.cn.par_chunks(PAIR_CHUNK))
+            .zip(self.pair_acc.par_iter_mut())
+            .for_each(|((((out, hist), pairs), cn), acc)| {
+                *acc = ZoneEnergy::default();
+                for k in 0..out.len() {
+                    let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                    let d = g.x[j] - g.x[i];
+                    let reach = g.r[i] + g.r[j];
+                    let d2 = d.norm_squared();
+                    let h = &mut hist[k];
+                    if d2 >= reach * reach {
+                        if h.touching {
+                            let reff = g.r[i] * g.r[j] / reach;
+                            let e = ContactEnergy {
+                                slip: linear::release_on_separation(&p, &h.shear)
+                                    + h.roll.release(p.rolling_stiffness(reff)),
+                                ..Default::default()
+                            };
+                            acc.book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
+                            *h = PairHist::default();
+                        }
+                        out[k] = PairOut::default();
+                        continue;
+                    }
+                    let dist = d2.sqrt();
+                    let n = d / dist;
+                    let delta = reach - dist;
+                    let ai = g.r[i] - 0.5 * delta;
+                    let aj = g.r[j] - 0.5 * delta;
+                    let vi = g.v[i] + g.w[i].cross(&(n * ai));
+                    let vj = g.v[j] - g.w[j].cross(&(n * aj));
+                    let law = linear::evaluate(&p, &n, delta, &(vj - vi), &mut h.shear, cn[k], dt);
+                    h.touching = true;
+                    let mut e = law.energy;
+                    let c = n.cross(&law.force);
+                    let (mut ti, mut tj) = (c * -ai, c * -aj);
+                    if roll_on {
+                        let reff = g.r[i] * g.r[j] / reach;
+                        let (m, s, st) = h.roll.update(
+                            &n,
+                            &((g.w[j] - g.w[i]) * dt),
+                            p.rolling_stiffness(reff),
+                            p.rolling_friction * reff * law.normal_spring,
+                        );
+                        ti -= m;
+                        tj += m;
+                        e.slip += s;
+                        e.strain += st;
+                    }
+                    acc.book(0, zones.index(&(g.x[i] + n * ai)), &e, sample);
+                    out[k] = PairOut { f: law.force, ti, tj };
+                }
+            });
+    }
+
+    fn grain_pass(&mut self, sample: bool) {
+        let dt = self.dt;
+        let zones = self.zones;
+        let damping = self.local_damping;
+        let walls = &self.walls;
+        let (out, row_start, rev_start, rev_idx) =
+            (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
+        let (mask, x_ref) = (&self.wall_mask, &self.x_ref);
+        let Grains {
+            x,
+            v,
+            w,
+            r,
+            m,
+            inv_m,
+            inv_i,
+            ..
+        } = &mut self.grains;
+        let (r, m, inv_m, inv_i) = (&*r, &*m, &*inv_m, &*inv_i);
+        x.par_chunks_mut(GRAIN_CHUNK)
+            .zip(v.par_chunks_mut(GRAIN_CHUNK))
+            .zip(w.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.slots.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.grain_acc.par_iter_mut())
+            .enumerate()
+            .for_each(|(ci, ((((xs, vs), ws), slots), acc))| {
+                *acc = GrainAcc::default();
+                for l in 0..xs.len() {
+                    let gi = ci * GRAIN_CHUNK + l;
+                    let mut f = V3::zeros();
+                    let mut t = V3::zeros();
+                    for k in row_start[gi] as usize..row_start[gi + 1] as usize {
+                        f -= out[k].f;
+                        t += out[k].ti;
+                    }
+                    for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
+                        f += out[k as usize].f;
+                        t += out[k as usize].tj;
+                    }
+                    let mut bits = mask[gi];
+                    while bits != 0 {
+                        let wi = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        wall_contact(
+                            &walls[wi],
+                            wi,
+                            &xs[l],
+                            &vs[l],
+                            &ws[l],
+                            r[gi],
+                            m[gi],
+                            &mut slots[l],
+                            dt,
+                            &zones,
+                            sample,
+                            acc,
+                            &mut f,
+                            &mut t,
+                        );
+                    }
+                    if damping > 0.0 {
+                        for k in 0..3 {
+                            f[k] -= damping * f[k].abs() * vs[l][k].signum();
+                            t[k] -= damping * t[k].abs() * ws[l][k].signum();
+                        }
+                    }
+                    let v_new = vs[l] + f * (inv_m[gi] * dt);
+                    let w_new = ws[l] + t * (inv_i[gi] * dt);
+                    acc.kinetic +=
+                        0.5 * (m[gi] * vs[l].dot(&v_new) + ws[l].dot(&w_new) / inv_i[gi]);
+                    vs[l] = v_new;
+                    ws[l] = w_new;
+                    xs[l] += v_new * dt;
+                    if !xs[l].iter().all(|c| c.is_finite()) {
+                        acc.nonfinite += 1;
+                    }
+                    acc.max_disp2 = acc.max_disp2.max((xs[l] - x_ref[gi]).norm_squared());
+                }
+            });
+    }
+
+    /// Add the chunk sums in chunk order and book the step in the ledger.
+    fn reduce(&mut self, sample: bool) {
+        let mut step = ZoneEnergy::default();
+        for a in &self.pair_acc {
+            step.accumulate(a);
+        }
+        let nw = self.walls.len();
+        let mut kinetic = 0.0;
+        let mut disp2: f64 = 0.0;
+        let mut force = [V3::zeros(); MAX_WALLS];
+        let mut normal = [0.0; MAX_WALLS];
+        let mut contacts = [0u32; MAX_WALLS];
+        for a in &self.grain_acc {
+            step.accumulate(&a.energy);
+            kinetic += a.kinetic;
+            disp2 = disp2.max(a.max_disp2);
+            for k in 0..nw {
+                force[k] += a.wall_force[k];
+                normal[k] += a.wall_normal[k];
+                contacts[k] += a.wall_contacts[k];
+            }
+            self.diag.slot_overflows += a.overflow;
+            self.diag.nonfinite += a.nonfinite;
+        }
+        self.max_disp = disp2.sqrt();
+        for k in 0..nw {
+            // trapezoidal boundary work over the wall's last move
+            let l = &mut self.ledger;
+            l.wall_work[k] += 0.5 * (l.prev_wall_force[k].z + force[k].z) * l.wall_dz[k];
+            l.wall_dz[k] = 0.0;
+            l.prev_wall_force[k] = force[k];
+            self.wall_force[k] = force[k];
+            self.wall_normal[k] = normal[k];
+            self.wall_contacts[k] = contacts[k];
+        }
+        self.ledger.book_step(&step, kinetic, sample);
+    }
+}
+
+/// One grain against one wall: contact law with the grain's slot history, forces, torques,
+/// the wall's force sum and the ledger, all in the grain pass.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn wall_contact<R: Rolling>(
+    wall: &Wall,
+    wi: usize,
+    x: &V3,
+    v: &V3,
+    w: &V3,
+    r: f64,
+    m: f64,
+    slots: &mut [WallSlot<R>; WALL_SLOTS],
+    dt: f64,
+    zones: &Zones,
+    sample: bool,
+    acc: &mut GrainAcc,
+    f: &mut V3,
+    t: &mut V3,
+) {
+    let (d, n) = wall.surface(x);
+    let delta = r - d;
+    let held = slots.iter().position(|s| s.wall == wi as u8);
+    if delta <= 0.0 {
+        if let Some(s) = held {
+            let p = &wall.params;
+            let e = ContactEnergy {
+                slip: linear::release_on_separation(p, &slots[s].shear)
+                    + slots[s]
+                        .roll
+                        .release(p.rolling_stiffness(wall.rolling_radius(r))),
+                ..Default::default()
+            };
+            acc.energy
+                .book(wall.class as usize, zones.index(&(x - n * r)), &e, false);
+            slots[s] = WallSlot::default();
+        }
+        return;
+    }
+    let mut spare = WallSlot::<R>::default();
+    let slot = match held.or_else(|| slots.iter().position(|s| s.wall == FREE)) {
+        Some(s) => {
+            slots[s].wall = wi as u8;
+            &mut slots[s]
+        }
+        None => {
+            acc.overflow += 1;
+            &mut spare
+        }
+    };
+    let p = &wall.params;
+    let arm = n * -(r - 0.5 * delta);
+    let vrel = v + w.cross(&arm) - wall.velocity();
+    let law = linear::evaluate(p, &n, delta, &vrel, &mut slot.shear, p.normal_dashpot(m), dt);
+    let mut e = law.energy;
+    *t += arm.cross(&law.force);
+    if R::ENABLED && p.rolling_friction > 0.0 {
+        let reff = wall.rolling_radius(r);
+        let (mr, s, st) = slot.roll.update(
+            &n,
+            &(w * dt),
+            p.rolling_stiffness(reff),
+            p.rolling_friction * reff * law.normal_spring,
+        );
+        *t += mr;
+        e.slip += s;
+        e.strain += st;
+    }
+    *f += law.force;
+    acc.wall_force[wi] += law.force;
+    acc.wall_normal[wi] += law.force.dot(&n);
+    acc.wall_contacts[wi] += 1;
+    acc.energy
+        .book(wall.class as usize, zones.index(&(x + arm)), &e, sample);
+}
