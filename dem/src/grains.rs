@@ -61,11 +61,20 @@ impl Grains {
     }
 
     pub fn solid_volume(&self) -> f64 {
-        self.r.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum()
+        self.r
+            .iter()
+            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+            .sum()
     }
 
     /// Reorder every array so that new index k holds old grain `perm[k]`.
-    pub fn permute(&mut self, perm: &[u32], s3: &mut Vec<V3>, s1: &mut Vec<f64>, su: &mut Vec<u32>) {
+    pub fn permute(
+        &mut self,
+        perm: &[u32],
+        s3: &mut Vec<V3>,
+        s1: &mut Vec<f64>,
+        su: &mut Vec<u32>,
+    ) {
         for a in [&mut self.x, &mut self.v, &mut self.w] {
             permute_into(a, perm, s3);
         }

@@ -53,7 +53,13 @@ pub struct ZoneEnergy {
 
 impl ZoneEnergy {
     #[inline]
-    pub fn book(&mut self, class: usize, zone: usize, e: &crate::contact::ContactEnergy, sample: bool) {
+    pub fn book(
+        &mut self,
+        class: usize,
+        zone: usize,
+        e: &crate::contact::ContactEnergy,
+        sample: bool,
+    ) {
         self.slip[class][zone] += e.slip;
         self.dashpot[class][zone] += e.dashpot;
         if sample {

@@ -5,9 +5,15 @@
 //! by the piston protocol; the run returns a trace, zone energies and probe samples.
 
 pub mod contact;
+pub mod damper;
 pub mod grains;
 pub mod ledger;
 pub mod math;
+pub mod measure;
 pub mod neighbor;
+pub mod output;
+pub mod resolve;
+pub mod scene;
 pub mod system;
+pub mod vtk;
 pub mod walls;

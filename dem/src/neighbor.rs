@@ -200,7 +200,13 @@ mod tests {
         let mut rng = Rng::new(3);
         let n = 600;
         let x: Vec<V3> = (0..n)
-            .map(|_| V3::new(rng.range(0.0, 0.1), rng.range(0.0, 0.07), rng.range(0.0, 0.05)))
+            .map(|_| {
+                V3::new(
+                    rng.range(0.0, 0.1),
+                    rng.range(0.0, 0.07),
+                    rng.range(0.0, 0.05),
+                )
+            })
             .collect();
         let r: Vec<f64> = (0..n).map(|_| rng.range(0.002, 0.004)).collect();
         let skin = 0.001;

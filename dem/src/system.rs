@@ -350,8 +350,12 @@ impl<R: Rolling> System<R> {
         self.remap.sort_unstable_by_key(|e| e.0);
 
         let perm = &self.sort.perm;
-        self.grains
-            .permute(perm, &mut self.scratch3, &mut self.scratch1, &mut self.scratch_u);
+        self.grains.permute(
+            perm,
+            &mut self.scratch3,
+            &mut self.scratch1,
+            &mut self.scratch_u,
+        );
         permute_into(&mut self.slots, perm, &mut self.scratch_slots);
 
         self.sort.pairs(
@@ -497,7 +501,11 @@ impl<R: Rolling> System<R> {
                         e.strain += st;
                     }
                     acc.book(0, zones.index(&(g.x[i] + n * ai)), &e, sample);
-                    out[k] = PairOut { f: law.force, ti, tj };
+                    out[k] = PairOut {
+                        f: law.force,
+                        ti,
+                        tj,
+                    };
                 }
             });
     }
@@ -533,9 +541,9 @@ impl<R: Rolling> System<R> {
                     let gi = ci * GRAIN_CHUNK + l;
                     let mut f = V3::zeros();
                     let mut t = V3::zeros();
-                    for k in row_start[gi] as usize..row_start[gi + 1] as usize {
-                        f -= out[k].f;
-                        t += out[k].ti;
+                    for o in &out[row_start[gi] as usize..row_start[gi + 1] as usize] {
+                        f -= o.f;
+                        t += o.ti;
                     }
                     for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
                         f += out[k as usize].f;
@@ -675,7 +683,15 @@ fn wall_contact<R: Rolling>(
     let p = &wall.params;
     let arm = n * -(r - 0.5 * delta);
     let vrel = v + w.cross(&arm) - wall.velocity();
-    let law = linear::evaluate(p, &n, delta, &vrel, &mut slot.shear, p.normal_dashpot(m), dt);
+    let law = linear::evaluate(
+        p,
+        &n,
+        delta,
+        &vrel,
+        &mut slot.shear,
+        p.normal_dashpot(m),
+        dt,
+    );
     let mut e = law.energy;
     *t += arm.cross(&law.force);
     if R::ENABLED && p.rolling_friction > 0.0 {

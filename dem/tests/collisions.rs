@@ -28,13 +28,31 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
     let r = 0.003;
     let v0 = 0.5;
     let mut g = Grains::default();
-    g.push(V3::new(-0.0035, 0.0, 0.0), V3::new(v0, 0.0, 0.0), r, r, 2660.0);
-    g.push(V3::new(0.0035, 0.0, 0.0), V3::new(-v0, 0.0, 0.0), r, r, 2660.0);
+    g.push(
+        V3::new(-0.0035, 0.0, 0.0),
+        V3::new(v0, 0.0, 0.0),
+        r,
+        r,
+        2660.0,
+    );
+    g.push(
+        V3::new(0.0035, 0.0, 0.0),
+        V3::new(-v0, 0.0, 0.0),
+        r,
+        r,
+        2660.0,
+    );
     let m_eff = g.m[0] / 2.0;
     let k = 1e7;
     let dt_c = dem::system::critical_dt(g.m[0], k);
-    let mut s: System<NoRolling> =
-        System::new(g, vec![], params(beta, 0.5, k), ZONES, safety * dt_c, 0.5e-3);
+    let mut s: System<NoRolling> = System::new(
+        g,
+        vec![],
+        params(beta, 0.5, k),
+        ZONES,
+        safety * dt_c,
+        0.5e-3,
+    );
     let overlap = |s: &System<NoRolling>| {
         let d = (s.grains.x[1] - s.grains.x[0]).norm();
         2.0 * r - d
@@ -63,7 +81,11 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
     }
     let vrel = (s.grains.v[1] - s.grains.v[0]).x;
     // grains may have been reordered: take the magnitude
-    (vrel.abs() / (2.0 * v0), t_out.unwrap() - t_in.unwrap(), m_eff)
+    (
+        vrel.abs() / (2.0 * v0),
+        t_out.unwrap() - t_in.unwrap(),
+        m_eff,
+    )
 }
 
 #[test]
@@ -71,7 +93,10 @@ fn restitution_matches_damping_ratio() {
     for beta in [0.05, 0.1, 0.3] {
         let (e, duration, m_eff) = head_on(beta, 0.05);
         let e_th = (-std::f64::consts::PI * beta / (1.0 - beta * beta).sqrt()).exp();
-        assert!((e - e_th).abs() / e_th < 0.01, "beta {beta}: e {e} vs {e_th}");
+        assert!(
+            (e - e_th).abs() / e_th < 0.01,
+            "beta {beta}: e {e} vs {e_th}"
+        );
         // damped half period pi / (omega_0 sqrt(1 - beta^2))
         let t_th = std::f64::consts::PI * (m_eff / 1e7).sqrt() / (1.0 - beta * beta).sqrt();
         assert!(
@@ -125,7 +150,11 @@ fn energy_conserved_without_dissipation() {
         if (0..g.len()).any(|k| (g.x[k] - p).norm() < g.r[k] + r) {
             continue;
         }
-        let v = V3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 1.0));
+        let v = V3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        );
         g.push(p, v, r, r, 2660.0);
     }
     let walls = vec![
@@ -151,8 +180,7 @@ fn energy_conserved_without_dissipation() {
             hz,
         ),
     ];
-    let mut s: System<NoRolling> =
-        System::new(g, walls, params(0.0, 0.0, 1e7), ZONES, 0.0, 0.4e-3);
+    let mut s: System<NoRolling> = System::new(g, walls, params(0.0, 0.0, 1e7), ZONES, 0.0, 0.4e-3);
     // Half the default safety factor: the leapfrog's energy error comes from contacts that open
     // or close inside a step (the force is assumed linear over the whole step); it is a random
     // walk of about (omega dt)^2 per impact and scales as dt^2.5 over a fixed step count. This
@@ -173,4 +201,78 @@ fn energy_conserved_without_dissipation() {
     assert!(s.diag.rebuilds > 10, "the list must have been rebuilt");
     println!("energy drift {worst:.3e}");
     assert!(worst < 1e-4, "energy drift {worst}");
+}
+
+/// A grain squeezed between two plates at a fixed overlap slides with an initial velocity:
+/// each plate's shear force never exceeds mu F_n, and the slip work equals mu F_n times the
+/// distance slid at both contacts (minus the elastic shear displacement before sliding), up
+/// to the turning point where the grain stops.
+#[test]
+fn sliding_on_walls_obeys_coulomb() {
+    let r = 0.003;
+    let delta = 1e-7; // F_n = 10 N per plate
+    let mu = 0.3;
+    let k = 1e8;
+    let mut g = Grains::default();
+    g.push(V3::zeros(), V3::new(1.0, 0.0, 0.0), r, r, 2660.0);
+    let mut walls = vec![
+        wall(
+            "bottom",
+            WallShape::Plate(plate::Plate { up: true }),
+            Group::PlateBottom,
+            k,
+            -(r - delta),
+        ),
+        wall(
+            "top",
+            WallShape::Plate(plate::Plate { up: false }),
+            Group::PlateTop,
+            k,
+            r - delta,
+        ),
+    ];
+    for w in &mut walls {
+        w.params.friction = mu;
+    }
+    let mut s: System<NoRolling> = System::new(g, walls, params(0.0, 0.5, 1e7), ZONES, 0.0, 0.4e-3);
+    s.dt = 0.2 * s.critical_dt();
+    let fnorm = k * delta;
+    let x0 = s.grains.x[0].x;
+    let mut stopped = false;
+    for _ in 0..200_000 {
+        s.step(true, None);
+        for w in 0..2 {
+            let f = s.wall_force[w];
+            let shear = (f.x * f.x + f.y * f.y).sqrt();
+            assert!(
+                shear <= mu * f.z.abs() * (1.0 + 1e-9),
+                "shear {shear} > mu Fn"
+            );
+            assert!((f.z.abs() - fnorm).abs() < 1e-6 * fnorm);
+        }
+        // stop at the turning point: the slider held the whole way, the springs at the limit
+        if s.grains.v[0].x <= 0.0 {
+            stopped = true;
+            break;
+        }
+    }
+    assert!(stopped, "the grain must stop");
+    let travel = s.grains.x[0].x - x0;
+    let elastic = mu * fnorm / k;
+    assert!(
+        travel > 100.0 * elastic,
+        "the grain must slide well past the elastic limit"
+    );
+    let expected = 2.0 * mu * fnorm * (travel - elastic);
+    let slip = s.ledger.zones.total_slip();
+    assert!(
+        (slip - expected).abs() / expected < 0.01,
+        "slip work {slip} vs mu Fn d = {expected}"
+    );
+    // the slider took the kinetic energy: 1/2 m v0^2 = slip + what the springs still hold
+    let ke0 = 0.5 * s.grains.m[0];
+    let stored = s.ledger.zones.total_strain() - 2.0 * 0.5 * k * delta * delta;
+    assert!((ke0 - slip - stored).abs() / ke0 < 1e-3);
+    // no spin: the two friction torques cancel
+    assert!(s.grains.w[0].norm() < 1e-6);
 }

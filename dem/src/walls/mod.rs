@@ -157,7 +157,10 @@ mod tests {
                     b[k] -= h;
                     g[k] = (w.surface(&a).0 - w.surface(&b).0) / (2.0 * h);
                 }
-                assert!((g - n).norm() < 1e-5, "{s:?} at {p:?}: grad {g:?} n {n:?} d {d}");
+                assert!(
+                    (g - n).norm() < 1e-5,
+                    "{s:?} at {p:?}: grad {g:?} n {n:?} d {d}"
+                );
                 assert!((n.norm() - 1.0).abs() < 1e-12);
             }
         }

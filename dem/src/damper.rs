@@ -1,0 +1,703 @@
+//! The damper protocol: build the system from a resolved scene, prepare the sample (fill, grow,
+//! servo to pressure), then drive the piston u(t) = u0 sin(2 pi f t) and record the trace, the
+//! zone energies and the measurement spheres.
+
+use crate::contact::rolling::{NoRolling, Rolling, RollingSpring};
+use crate::grains::Grains;
+use crate::ledger::ZoneEnergy;
+use crate::math::{Rng, V3};
+use crate::measure::{self, ProbeSample};
+use crate::resolve::Resolved;
+use crate::scene::{PlateMode, Scene, SceneError};
+use crate::system::{Diagnostics, System};
+use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
+use serde::Serialize;
+use std::f64::consts::PI;
+use std::time::Instant;
+
+/// Largest sample the engine accepts (about 2 kB of state per grain).
+pub const MAX_GRAINS: f64 = 2.0e7;
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Phase {
+    Growth,
+    Servo,
+    Loading,
+}
+
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub phase: Phase,
+    pub step: u64,
+    pub total: u64,
+    pub force_kn: f64,
+}
+
+/// Everything a snapshot writer needs about the present state.
+pub struct Snapshot<'a> {
+    pub time: f64,
+    pub x: &'a [V3],
+    pub v: &'a [V3],
+    pub r: &'a [f64],
+    pub force: Vec<f64>,
+    pub zone: Vec<u8>,
+    pub walls: &'a [Wall],
+    pub housing_length: (f64, f64),
+}
+
+/// Callbacks of a run: progress reports and grain snapshots (both optional).
+pub trait Observer {
+    fn progress(&mut self, _p: &Progress) {}
+    /// Steps between snapshots during loading; None: no snapshots.
+    fn snapshot_every(&self) -> Option<u64> {
+        None
+    }
+    fn snapshot(&mut self, _s: &Snapshot) {}
+}
+
+/// An observer that does nothing.
+pub struct Silent;
+impl Observer for Silent {}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct TraceRow {
+    pub t_s: f64,
+    pub u_mm: f64,
+    pub v_m_s: f64,
+    pub force_kn: f64,
+    pub z_plate_bottom_mm: f64,
+    pub z_plate_top_mm: f64,
+    pub p_bottom_mpa: f64,
+    pub p_top_mpa: f64,
+    pub housing_radial_mpa: f64,
+    pub w_piston_j: f64,
+    pub w_plate_bottom_j: f64,
+    pub w_plate_top_j: f64,
+    pub w_housing_j: f64,
+    pub w_in_j: f64,
+    pub e_kinetic_j: f64,
+    pub e_strain_j: f64,
+    pub e_slip_j: f64,
+    pub e_dashpot_j: f64,
+    pub residual_j: f64,
+    pub closure: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ZoneRow {
+    pub t_s: f64,
+    pub energy: ZoneEnergy,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct MeasureRow {
+    pub t_s: f64,
+    pub samples: Vec<ProbeSample>,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct CyclePeak {
+    pub cycle: u32,
+    pub max_kn: f64,
+    pub min_kn: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct PrepReport {
+    pub grains: usize,
+    pub porosity_filled: f64,
+    pub porosity_final: f64,
+    pub pressure_bottom_mpa: f64,
+    pub pressure_top_mpa: f64,
+    pub housing_radial_mpa: f64,
+    /// Plate and housing pressure when the grains reached full size (before any servo).
+    pub grown_plate_mpa: f64,
+    pub grown_housing_mpa: f64,
+    pub growth_steps: u64,
+    pub servo_steps: u64,
+    pub servo_converged: bool,
+    /// Largest grain-grain overlap over the smaller radius at the end of preparation.
+    pub max_overlap_ratio: f64,
+    pub plate_gap_mm: f64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunResult {
+    pub resolved: Resolved,
+    pub preparation: PrepReport,
+    pub trace: Vec<TraceRow>,
+    pub zones: Vec<ZoneRow>,
+    pub measure: Vec<MeasureRow>,
+    pub peaks: Vec<CyclePeak>,
+    pub prep_steps: u64,
+    pub loading_steps: u64,
+    pub grain_steps: f64,
+    pub dissipated_j: f64,
+    pub energy_closure: f64,
+    pub diagnostics: Diagnostics,
+    pub wall_s: f64,
+    pub rolling: bool,
+}
+
+/// Run a scene: preparation, then loading for `cycles` (or the scene's count).
+pub fn run(
+    scene: &Scene,
+    cycles: Option<u32>,
+    obs: &mut dyn Observer,
+) -> Result<RunResult, SceneError> {
+    let mut scene = scene.clone();
+    if let Some(c) = cycles {
+        scene.loading.cycles = c;
+    }
+    let res = Resolved::new(&scene)?;
+    let n = res.expected_grains();
+    if n > MAX_GRAINS {
+        return Err(SceneError(format!(
+            "the scene needs about {n:.3e} grains (about {:.0} GB): at most {MAX_GRAINS:.0e}; \
+             raise grains.radius_min_mm / radius_max_mm",
+            n * 2e3 / 1e9
+        )));
+    }
+    let rolling = [
+        res.grain_grain,
+        res.grain_housing,
+        res.grain_plate,
+        res.grain_rod,
+    ]
+    .iter()
+    .chain(res.bodies.iter().map(|b| &b.params))
+    .any(|p| p.rolling_friction > 0.0);
+    if rolling {
+        Protocol::<RollingSpring>::new(&scene, res)?.run(obs)
+    } else {
+        Protocol::<NoRolling>::new(&scene, res)?.run(obs)
+    }
+}
+
+struct Protocol<R: Rolling> {
+    res: Resolved,
+    sys: System<R>,
+    seed_grains: usize,
+    growth_friction: f64,
+    prep: crate::scene::Preparation,
+    plate_area: f64,
+    bottom: usize,
+    top: usize,
+    housing: usize,
+}
+
+fn wall(
+    name: &str,
+    shape: WallShape,
+    group: Group,
+    class: ContactClass,
+    p: crate::contact::ContactParams,
+    z: f64,
+) -> Wall {
+    Wall {
+        name: name.into(),
+        shape,
+        group,
+        class,
+        params: p,
+        z,
+        vz: 0.0,
+    }
+}
+
+/// Walls of the damper: housing, bottom and top plates, rod, then the piston bodies.
+pub fn damper_walls(res: &Resolved) -> Vec<Wall> {
+    let half = res.length / 2.0;
+    let mut walls = vec![
+        wall(
+            "housing",
+            WallShape::Housing(cylinder::Housing {
+                radius: res.housing_radius,
+            }),
+            Group::Fixed,
+            ContactClass::GrainHousing,
+            res.grain_housing,
+            0.0,
+        ),
+        wall(
+            "plate_bottom",
+            WallShape::Plate(plate::Plate { up: true }),
+            Group::PlateBottom,
+            ContactClass::GrainHousing,
+            res.grain_plate,
+            -half,
+        ),
+        wall(
+            "plate_top",
+            WallShape::Plate(plate::Plate { up: false }),
+            Group::PlateTop,
+            ContactClass::GrainHousing,
+            res.grain_plate,
+            half,
+        ),
+        wall(
+            "rod",
+            WallShape::Rod(cylinder::Rod {
+                radius: res.rod_radius,
+            }),
+            Group::Piston,
+            ContactClass::GrainPiston,
+            res.grain_rod,
+            0.0,
+        ),
+    ];
+    for (k, b) in res.bodies.iter().enumerate() {
+        walls.push(wall(
+            &format!("body{k}"),
+            b.shape,
+            Group::Piston,
+            ContactClass::GrainPiston,
+            b.params,
+            0.0,
+        ));
+    }
+    walls
+}
+
+/// Random sequential insertion of grains at a reduced radius into the damper's free space.
+fn fill(res: &Resolved, walls: &[Wall], seed: u64, scale: f64) -> Result<Grains, SceneError> {
+    let mut rng = Rng::new(seed);
+    let target = (1.0 - res.porosity) * res.free_volume;
+    let vol = |r: f64| 4.0 / 3.0 * PI * r.powi(3);
+    let mut radii = Vec::new();
+    let mut solid = 0.0;
+    loop {
+        let r = rng.range(res.r_min, res.r_max);
+        if solid + 0.5 * vol(r) > target {
+            break;
+        }
+        solid += vol(r);
+        radii.push(r);
+    }
+    radii.sort_by(|a, b| b.total_cmp(a));
+    let (rh, rr, half) = (res.housing_radius, res.rod_radius, res.length / 2.0);
+    let cell = 2.0 * scale * res.r_max;
+    let dims = [
+        (2.0 * rh / cell).ceil() as usize + 1,
+        (2.0 * rh / cell).ceil() as usize + 1,
+        (2.0 * half / cell).ceil() as usize + 1,
+    ];
+    let cell_of = |p: &V3| {
+        [
+            ((p.x + rh) / cell) as usize,
+            ((p.y + rh) / cell) as usize,
+            ((p.z + half) / cell) as usize,
+        ]
+    };
+    let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
+    let bodies: Vec<&Wall> = walls.iter().filter(|w| w.group == Group::Piston).collect();
+    let mut g = Grains::default();
+    for (k, &r) in radii.iter().enumerate() {
+        let rs = scale * r;
+        let mut placed = false;
+        for _ in 0..5000 {
+            let z = rng.range(-half + rs, half - rs);
+            let rho = rng.range((rr + rs).powi(2), (rh - rs).powi(2)).sqrt();
+            let a = rng.range(0.0, 2.0 * PI);
+            let p = V3::new(rho * a.cos(), rho * a.sin(), z);
+            if bodies.iter().any(|w| w.surface(&p).0 < rs) {
+                continue;
+            }
+            let c = cell_of(&p);
+            let mut free = true;
+            'search: for dz in -1i64..=1 {
+                for dy in -1i64..=1 {
+                    for dx in -1i64..=1 {
+                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if (0..3).any(|i| q[i] < 0 || q[i] as usize >= dims[i]) {
+                            continue;
+                        }
+                        let idx =
+                            (q[2] as usize * dims[1] + q[1] as usize) * dims[0] + q[0] as usize;
+                        for &o in &cells[idx] {
+                            let o = o as usize;
+                            if (g.x[o] - p).norm() < g.r[o] + rs {
+                                free = false;
+                                break 'search;
+                            }
+                        }
+                    }
+                }
+            }
+            if free {
+                cells[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(g.len() as u32);
+                g.push(p, V3::zeros(), r, rs, res.density);
+                placed = true;
+                break;
+            }
+        }
+        if !placed {
+            return Err(SceneError(format!(
+                "preparation: could not insert grain {k} of {} at preparation.insertion_scale = \
+                 {scale}; lower it (e.g. 0.6) or raise grains.porosity",
+                radii.len()
+            )));
+        }
+    }
+    Ok(g)
+}
+
+impl<R: Rolling> Protocol<R> {
+    fn new(scene: &Scene, res: Resolved) -> Result<Self, SceneError> {
+        let walls = damper_walls(&res);
+        let prep = scene.preparation.clone();
+        let grains = fill(&res, &walls, scene.seed, prep.insertion_scale)?;
+        let seed_grains = grains.len();
+        let mut sys = System::new(grains, walls, res.grain_grain, res.zones, res.dt, res.skin);
+        sys.set_radius_scale(prep.insertion_scale);
+        let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
+        Ok(Protocol {
+            growth_friction: prep.growth_friction,
+            prep,
+            res,
+            sys,
+            seed_grains,
+            plate_area,
+            bottom: 1,
+            top: 2,
+            housing: 0,
+        })
+    }
+
+    fn plate_gap(&self) -> f64 {
+        self.sys.walls[self.top].z - self.sys.walls[self.bottom].z
+    }
+
+    fn porosity(&self) -> f64 {
+        let bodies: f64 = self
+            .sys
+            .walls
+            .iter()
+            .map(|w| w.body_volume_outside_rod(self.res.rod_radius))
+            .sum();
+        let free = self.plate_area * self.plate_gap() - bodies;
+        1.0 - self.sys.grains.solid_volume() / free
+    }
+
+    fn pressures(&self) -> (f64, f64, f64) {
+        let s = &self.sys;
+        let side = 2.0 * PI * self.res.housing_radius * self.plate_gap();
+        (
+            s.wall_normal[self.bottom] / self.plate_area,
+            s.wall_normal[self.top] / self.plate_area,
+            s.wall_normal[self.housing] / side,
+        )
+    }
+
+    /// Plate velocity (into the sample) that the servo law asks for to correct the normal
+    /// force `force` towards the target over `contacts` wall contacts: the plate moves
+    /// alpha dF / (k_wall N_contacts) per step, capped at the plate speed limit.
+    fn servo_speed(&self, force: f64, contacts: u32) -> f64 {
+        let target = self.res.pressure * self.plate_area;
+        let k = self.sys.walls[self.bottom].params.kn;
+        let nc = contacts.max(1) as f64;
+        let v = self.prep.max_plate_speed_m_s;
+        (self.prep.servo_gain * (target - force) / (k * nc * self.sys.dt)).clamp(-v, v)
+    }
+
+    fn move_plates(&mut self, bottom_speed: f64, top_speed: f64) {
+        let dt = self.sys.dt;
+        let zb = self.sys.walls[self.bottom].z + bottom_speed * dt;
+        let zt = self.sys.walls[self.top].z - top_speed * dt;
+        self.sys.set_group_position(Group::PlateBottom, zb);
+        self.sys.set_group_position(Group::PlateTop, zt);
+    }
+
+    /// Preparation servo: each plate to the target pressure on its own.
+    fn servo(&mut self) {
+        let s = &self.sys;
+        let vb = self.servo_speed(s.wall_normal[self.bottom], s.wall_contacts[self.bottom]);
+        let vt = self.servo_speed(s.wall_normal[self.top], s.wall_contacts[self.top]);
+        self.move_plates(vb, vt);
+    }
+
+    /// Loading servo: the plates keep the mean axial pressure, moving together as the device's
+    /// post-tensioned rods make them; the piston's thrust passes to the plate it pushes towards.
+    fn servo_mean(&mut self) {
+        let s = &self.sys;
+        let force = 0.5 * (s.wall_normal[self.bottom] + s.wall_normal[self.top]);
+        let contacts = (s.wall_contacts[self.bottom] + s.wall_contacts[self.top]).div_ceil(2);
+        let v = self.servo_speed(force, contacts);
+        self.move_plates(v, v);
+    }
+
+    fn set_friction(&mut self, scale_to: Option<f64>) {
+        let res = &self.res;
+        let mut walls_mu: Vec<f64> = vec![
+            res.grain_housing.friction,
+            res.grain_plate.friction,
+            res.grain_plate.friction,
+            res.grain_rod.friction,
+        ];
+        walls_mu.extend(res.bodies.iter().map(|b| b.params.friction));
+        self.sys.gg.friction = scale_to.unwrap_or(res.grain_grain.friction);
+        for (w, mu) in self.sys.walls.iter_mut().zip(walls_mu) {
+            w.params.friction = scale_to.unwrap_or(mu);
+        }
+    }
+
+    fn max_overlap_ratio(&self) -> f64 {
+        let g = &self.sys.grains;
+        self.sys
+            .touching_pairs()
+            .map(|(i, j, _)| {
+                let d = (g.x[j] - g.x[i]).norm();
+                (g.r[i] + g.r[j] - d) / g.r[i].min(g.r[j])
+            })
+            .fold(0.0, f64::max)
+    }
+
+    fn prepare(&mut self, obs: &mut dyn Observer) -> PrepReport {
+        let porosity_filled = {
+            // porosity at full size in the nominal volume
+            1.0 - self
+                .sys
+                .grains
+                .r_full
+                .iter()
+                .map(|r| 4.0 / 3.0 * PI * r.powi(3))
+                .sum::<f64>()
+                / self.res.free_volume
+        };
+        let dt = self.sys.dt;
+        let lambda = self.prep.insertion_scale;
+        self.sys.local_damping = self.prep.local_damping;
+        self.set_friction(Some(self.growth_friction));
+        let growth_steps =
+            (((1.0 - lambda) * self.res.r_max / self.prep.growth_speed_m_s) / dt).ceil() as u64;
+        let relax_steps = growth_steps / 4 + 1;
+        let total = growth_steps + relax_steps;
+        for k in 0..total {
+            if k < growth_steps {
+                let s = lambda + (1.0 - lambda) * (k + 1) as f64 / growth_steps as f64;
+                self.sys.set_radius_scale(s);
+            }
+            self.sys.step(false, None);
+            if k % 500 == 0 {
+                obs.progress(&Progress {
+                    phase: Phase::Growth,
+                    step: k,
+                    total,
+                    force_kn: 0.0,
+                });
+            }
+        }
+        let (gb, gt, gh) = self.pressures();
+        // consolidate without friction first, so the stress relaxes to the target isotropically
+        // (a frictional sample would keep the radial stress the growth locked in), then again
+        // with the scene's friction
+        let (relax_steps, _) = self.servo_until_converged(obs, 10.0 * self.res.tolerance);
+        self.set_friction(None);
+        let (servo_steps, converged) = self.servo_until_converged(obs, self.res.tolerance);
+        let servo_steps = servo_steps + relax_steps;
+        // one more step to refresh the ledger's stored energies
+        self.sys.step(true, None);
+        let (pb, pt, ph) = self.pressures();
+        PrepReport {
+            grains: self.seed_grains,
+            porosity_filled,
+            porosity_final: self.porosity(),
+            pressure_bottom_mpa: pb / 1e6,
+            pressure_top_mpa: pt / 1e6,
+            housing_radial_mpa: ph / 1e6,
+            grown_plate_mpa: 0.5 * (gb + gt) / 1e6,
+            grown_housing_mpa: gh / 1e6,
+            growth_steps,
+            servo_steps,
+            servo_converged: converged,
+            max_overlap_ratio: self.max_overlap_ratio(),
+            plate_gap_mm: self.plate_gap() * 1e3,
+        }
+    }
+
+    /// Servo the plates until both pressures stay within half the tolerance for 500 steps, or
+    /// the servo time limit passes. Returns the steps taken and whether it converged.
+    fn servo_until_converged(&mut self, obs: &mut dyn Observer, tolerance: f64) -> (u64, bool) {
+        let max_servo = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
+        let window = 500u64;
+        let tol = tolerance / 2.0;
+        let target = self.res.pressure;
+        let mut window_start = 0;
+        for k in 1..=max_servo {
+            self.sys.step(false, None);
+            let (pb, pt, _) = self.pressures();
+            if (pb - target).abs().max((pt - target).abs()) > tol * target {
+                window_start = k;
+            } else if k - window_start >= window {
+                return (k, true);
+            }
+            self.servo();
+            if k % 500 == 0 {
+                obs.progress(&Progress {
+                    phase: Phase::Servo,
+                    step: k,
+                    total: max_servo,
+                    force_kn: 0.0,
+                });
+            }
+        }
+        (max_servo, false)
+    }
+
+    fn piston_force(&self) -> f64 {
+        self.sys
+            .walls
+            .iter()
+            .zip(&self.sys.wall_force)
+            .filter(|(w, _)| w.group == Group::Piston)
+            .map(|(_, f)| f.z)
+            .sum()
+    }
+
+    fn group_work(&self, g: Group) -> f64 {
+        self.sys
+            .walls
+            .iter()
+            .zip(&self.sys.ledger.wall_work)
+            .filter(|(w, _)| w.group == g)
+            .map(|(_, e)| e)
+            .sum()
+    }
+
+    fn run(mut self, obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+        let start = Instant::now();
+        let preparation = self.prepare(obs);
+        let prep_steps = self.sys.steps;
+        self.sys.local_damping = 0.0;
+        self.sys.ledger.reset();
+
+        let res = self.res.clone();
+        let dt = self.sys.dt;
+        let omega = 2.0 * PI * res.frequency;
+        let u = |t: f64| res.amplitude * (omega * t).sin();
+        let n_steps = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
+        let sample_every = ((res.sample_interval / dt).round() as u64).max(1);
+        let snap_every = obs.snapshot_every();
+        self.sys
+            .place_group(Group::Piston, u(0.0), (u(0.0) - u(-dt)) / dt);
+        let mut peaks: Vec<CyclePeak> = (0..res.cycles)
+            .map(|c| CyclePeak {
+                cycle: c + 1,
+                max_kn: f64::NEG_INFINITY,
+                min_kn: f64::INFINITY,
+            })
+            .collect();
+        let mut trace = Vec::new();
+        let mut zones = Vec::new();
+        let mut measure = Vec::new();
+        for k in 0..n_steps {
+            let t = k as f64 * dt;
+            let sample = k % sample_every == 0 || k + 1 == n_steps;
+            let mut probes: Option<Vec<ProbeSample>> = None;
+            if sample && !res.probes.is_empty() {
+                let mut take = |s: &System<R>| {
+                    probes = Some(measure::sample(s, &res.probes, res.probe_radius));
+                };
+                self.sys.step(true, Some(&mut take));
+            } else {
+                self.sys.step(sample, None);
+            }
+            if self.sys.diag.nonfinite > 0 {
+                return Err(SceneError(format!(
+                    "the run became unstable at t = {t:.6} s (non-finite grain positions): lower \
+                     numerics.dt_safety"
+                )));
+            }
+            let force_kn = self.piston_force() / 1e3;
+            let cycle = ((t * res.frequency) as usize).min(peaks.len() - 1);
+            peaks[cycle].max_kn = peaks[cycle].max_kn.max(force_kn);
+            peaks[cycle].min_kn = peaks[cycle].min_kn.min(force_kn);
+            if let Some(p) = probes {
+                measure.push(MeasureRow { t_s: t, samples: p });
+            }
+            if sample {
+                let (pb, pt, ph) = self.pressures();
+                let l = &self.sys.ledger;
+                trace.push(TraceRow {
+                    t_s: t,
+                    u_mm: u(t) * 1e3,
+                    v_m_s: omega * res.amplitude * (omega * t).cos(),
+                    force_kn,
+                    z_plate_bottom_mm: self.sys.walls[self.bottom].z * 1e3,
+                    z_plate_top_mm: self.sys.walls[self.top].z * 1e3,
+                    p_bottom_mpa: pb / 1e6,
+                    p_top_mpa: pt / 1e6,
+                    housing_radial_mpa: ph / 1e6,
+                    w_piston_j: self.group_work(Group::Piston),
+                    w_plate_bottom_j: self.group_work(Group::PlateBottom),
+                    w_plate_top_j: self.group_work(Group::PlateTop),
+                    w_housing_j: self.group_work(Group::Fixed),
+                    w_in_j: l.input_work(),
+                    e_kinetic_j: l.kinetic,
+                    e_strain_j: l.zones.total_strain(),
+                    e_slip_j: l.zones.total_slip(),
+                    e_dashpot_j: l.zones.total_dashpot(),
+                    residual_j: l.residual(),
+                    closure: l.closure(),
+                });
+                zones.push(ZoneRow {
+                    t_s: t,
+                    energy: l.zones,
+                });
+            }
+            if let Some(every) = snap_every {
+                if k % every == 0 {
+                    obs.snapshot(&self.snapshot(t));
+                }
+            }
+            if k % 200 == 0 {
+                obs.progress(&Progress {
+                    phase: Phase::Loading,
+                    step: k,
+                    total: n_steps,
+                    force_kn,
+                });
+            }
+            self.sys.set_group_position(Group::Piston, u(t + dt));
+            if res.plates == PlateMode::Servo {
+                self.servo_mean();
+            }
+        }
+        let wall_s = start.elapsed().as_secs_f64();
+        let l = &self.sys.ledger;
+        Ok(RunResult {
+            preparation,
+            trace,
+            zones,
+            measure,
+            peaks,
+            prep_steps,
+            loading_steps: n_steps,
+            grain_steps: self.sys.grains.len() as f64 * self.sys.steps as f64,
+            dissipated_j: l.dissipated(),
+            energy_closure: l.closure(),
+            diagnostics: self.sys.diag.clone(),
+            wall_s,
+            rolling: R::ENABLED,
+            resolved: self.res,
+        })
+    }
+
+    fn snapshot(&self, t: f64) -> Snapshot<'_> {
+        let g = &self.sys.grains;
+        Snapshot {
+            time: t,
+            x: &g.x,
+            v: &g.v,
+            r: &g.r,
+            force: self.sys.contact_force_magnitudes(),
+            zone: g
+                .x
+                .iter()
+                .map(|p| self.sys.zones.index(p) as u8 + 1)
+                .collect(),
+            walls: &self.sys.walls,
+            housing_length: (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z),
+        }
+    }
+}

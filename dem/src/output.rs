@@ -1,0 +1,184 @@
+//! Run outputs: trace.csv, zones.csv, measure.csv and run.json, each written atomically (to a
+//! temporary name, then renamed), run.json last: a directory with a run.json holds a finished run.
+
+use crate::damper::RunResult;
+use crate::ledger::N_ZONES;
+use crate::scene::Scene;
+use serde::Serialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+pub type IoResult<T> = Result<T, String>;
+
+/// Write `bytes` to `path` through a temporary file in the same directory and a rename.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| format!("{}: not a file path", path.display()))?
+        .to_string_lossy()
+        .to_string();
+    let tmp: PathBuf = path.with_file_name(format!(".{name}.tmp"));
+    let fail = |e: std::io::Error| format!("writing {}: {e}", path.display());
+    {
+        let mut f = std::fs::File::create(&tmp).map_err(fail)?;
+        f.write_all(bytes).map_err(fail)?;
+        f.sync_all().map_err(fail)?;
+    }
+    std::fs::rename(&tmp, path).map_err(fail)
+}
+
+fn csv_bytes<F: FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>>(f: F) -> IoResult<Vec<u8>> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    f(&mut w).map_err(|e| e.to_string())?;
+    w.into_inner().map_err(|e| e.to_string())
+}
+
+pub fn trace_csv(r: &RunResult) -> IoResult<Vec<u8>> {
+    csv_bytes(|w| {
+        for row in &r.trace {
+            w.serialize(row)?;
+        }
+        Ok(())
+    })
+}
+
+const CLASS_NAMES: [&str; 3] = ["grain_grain", "grain_piston", "grain_housing_plates"];
+
+pub fn zones_csv(r: &RunResult) -> IoResult<Vec<u8>> {
+    csv_bytes(|w| {
+        let mut head = vec!["t_s".to_string()];
+        for z in 1..=N_ZONES {
+            for term in ["slip", "dashpot", "strain"] {
+                head.push(format!("zone{z}_{term}_j"));
+            }
+        }
+        for c in CLASS_NAMES {
+            for term in ["slip", "dashpot", "strain"] {
+                head.push(format!("{c}_{term}_j"));
+            }
+        }
+        w.write_record(&head)?;
+        for row in &r.zones {
+            let mut rec = vec![row.t_s.to_string()];
+            for z in 0..N_ZONES {
+                let (s, d, e) = row.energy.zone_totals(z);
+                rec.extend([s, d, e].map(|v| v.to_string()));
+            }
+            for c in 0..CLASS_NAMES.len() {
+                let (s, d, e) = row.energy.class_totals(c);
+                rec.extend([s, d, e].map(|v| v.to_string()));
+            }
+            w.write_record(&rec)?;
+        }
+        Ok(())
+    })
+}
+
+pub fn measure_csv(r: &RunResult) -> IoResult<Vec<u8>> {
+    csv_bytes(|w| {
+        w.write_record([
+            "t_s", "sphere", "x_mm", "y_mm", "z_mm", "grains", "porosity", "sxx_pa", "syy_pa",
+            "szz_pa", "sxy_pa", "syz_pa", "sxz_pa", "dxx_1_s", "dyy_1_s", "dzz_1_s", "dxy_1_s",
+            "dyz_1_s", "dxz_1_s",
+        ])?;
+        for row in &r.measure {
+            for (k, (s, c)) in row.samples.iter().zip(&r.resolved.probes).enumerate() {
+                let mut rec = vec![
+                    row.t_s.to_string(),
+                    (k + 1).to_string(),
+                    (c.x * 1e3).to_string(),
+                    (c.y * 1e3).to_string(),
+                    (c.z * 1e3).to_string(),
+                    s.grains.to_string(),
+                    s.porosity.to_string(),
+                ];
+                rec.extend(s.stress.iter().map(|v| v.to_string()));
+                rec.extend(s.strain_rate.iter().map(|v| v.to_string()));
+                w.write_record(&rec)?;
+            }
+        }
+        Ok(())
+    })
+}
+
+/// The run summary. Field names are a contract with scripts: add, never rename.
+#[derive(Serialize)]
+pub struct RunJson<'a> {
+    pub version: &'static str,
+    pub command: String,
+    pub configuration: &'a str,
+    pub pressure_mpa: f64,
+    pub u0_mm: f64,
+    pub freq_hz: f64,
+    pub cycles: u32,
+    pub seed: u64,
+    pub grains: usize,
+    pub steps: u64,
+    pub prep_steps: u64,
+    pub loading_steps: u64,
+    pub dt_s: f64,
+    pub dt_critical_s: f64,
+    pub threads: usize,
+    pub wall_s: f64,
+    pub grain_steps_per_s: f64,
+    pub energy_closure: f64,
+    pub dissipated_j: f64,
+    pub input_work_j: f64,
+    pub peak_force_kn: &'a [crate::damper::CyclePeak],
+    pub rolling_resistance: bool,
+    pub preparation: &'a crate::damper::PrepReport,
+    pub diagnostics: &'a crate::system::Diagnostics,
+    pub scene: &'a Scene,
+    pub resolved: &'a crate::resolve::Resolved,
+}
+
+impl<'a> RunJson<'a> {
+    pub fn new(scene: &'a Scene, r: &'a RunResult, command: String, threads: usize) -> Self {
+        let steps = r.prep_steps + r.loading_steps;
+        RunJson {
+            version: env!("CARGO_PKG_VERSION"),
+            command,
+            configuration: &r.resolved.configuration,
+            pressure_mpa: r.resolved.pressure / 1e6,
+            u0_mm: r.resolved.amplitude * 1e3,
+            freq_hz: r.resolved.frequency,
+            cycles: r.resolved.cycles,
+            seed: scene.seed,
+            grains: r.preparation.grains,
+            steps,
+            prep_steps: r.prep_steps,
+            loading_steps: r.loading_steps,
+            dt_s: r.resolved.dt,
+            dt_critical_s: r.resolved.dt_critical,
+            threads,
+            wall_s: r.wall_s,
+            grain_steps_per_s: r.grain_steps / r.wall_s.max(1e-9),
+            energy_closure: r.energy_closure,
+            dissipated_j: r.dissipated_j,
+            input_work_j: r.trace.last().map(|t| t.w_in_j).unwrap_or(0.0),
+            peak_force_kn: &r.peaks,
+            rolling_resistance: r.rolling,
+            preparation: &r.preparation,
+            diagnostics: &r.diagnostics,
+            scene,
+            resolved: &r.resolved,
+        }
+    }
+}
+
+/// Write all run files into `dir` (created if needed); run.json goes last.
+pub fn write_run(
+    dir: &Path,
+    scene: &Scene,
+    r: &RunResult,
+    command: String,
+    threads: usize,
+) -> IoResult<()> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    write_atomic(&dir.join("trace.csv"), &trace_csv(r)?)?;
+    write_atomic(&dir.join("zones.csv"), &zones_csv(r)?)?;
+    write_atomic(&dir.join("measure.csv"), &measure_csv(r)?)?;
+    let json = serde_json::to_vec_pretty(&RunJson::new(scene, r, command, threads))
+        .map_err(|e| e.to_string())?;
+    write_atomic(&dir.join("run.json"), &json)
+}

@@ -1,0 +1,503 @@
+//! From a scene to validated SI quantities: geometry, materials, time step, read-out layout.
+//! Every check names the scene field and the accepted range.
+
+use crate::contact::ContactParams;
+use crate::ledger::Zones;
+use crate::math::V3;
+use crate::scene::{Body, Material, PlateMode, Scene, SceneError};
+use crate::system::{critical_dt, MAX_WALLS};
+use crate::walls::piston::{CubeBody, SphereBody};
+use crate::walls::WallShape;
+use serde::Serialize;
+use std::f64::consts::PI;
+
+pub const CONFIGURATIONS: [&str; 9] = [
+    "base",
+    "two-spheres",
+    "three-spheres",
+    "large-sphere",
+    "rough-sphere",
+    "cube-60",
+    "cube-48",
+    "grains-1-5",
+    "custom",
+];
+
+/// A piston body in SI with its own contact parameters.
+#[derive(Debug, Clone, Serialize)]
+pub struct BodySi {
+    pub shape: WallShape,
+    pub params: ContactParams,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Resolved {
+    pub configuration: String,
+    pub housing_radius: f64,
+    pub length: f64,
+    pub rod_radius: f64,
+    pub bodies: Vec<BodySi>,
+    pub r_min: f64,
+    pub r_max: f64,
+    pub density: f64,
+    pub porosity: f64,
+    pub grain_grain: ContactParams,
+    pub grain_housing: ContactParams,
+    pub grain_plate: ContactParams,
+    pub grain_rod: ContactParams,
+    pub pressure: f64,
+    pub plates: PlateMode,
+    pub tolerance: f64,
+    pub amplitude: f64,
+    pub frequency: f64,
+    pub cycles: u32,
+    pub dt: f64,
+    pub dt_critical: f64,
+    pub skin: f64,
+    pub sample_interval: f64,
+    pub zones: Zones,
+    pub probe_radius: f64,
+    pub probes: Vec<V3>,
+    /// Solid volume the grains must fill at the scene's porosity (m^3).
+    pub free_volume: f64,
+}
+
+fn positive(field: &str, v: f64) -> Result<f64, SceneError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(v)
+    } else {
+        Err(SceneError(format!(
+            "{field} = {v}: must be a finite number > 0"
+        )))
+    }
+}
+
+fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, SceneError> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(SceneError(format!(
+            "{field} = {v}: must be in [{lo}, {hi}]"
+        )))
+    }
+}
+
+/// Defaults by class: grain-grain k = 1e7 N/m, mu = 0.5; walls k = 1e8 N/m, mu = 0.15;
+/// damping ratio 0.1 everywhere; no rolling resistance.
+fn material(field: &str, m: &Material, wall: bool) -> Result<ContactParams, SceneError> {
+    let k = if wall { 1e8 } else { 1e7 };
+    let mu = if wall { 0.15 } else { 0.5 };
+    let kn = positive(&format!("{field}.kn_n_per_m"), m.kn_n_per_m.unwrap_or(k))?;
+    let ks = positive(&format!("{field}.ks_n_per_m"), m.ks_n_per_m.unwrap_or(k))?;
+    let friction = in_range(
+        &format!("{field}.friction"),
+        m.friction.unwrap_or(mu),
+        0.0,
+        10.0,
+    )?;
+    let damping_ratio = in_range(
+        &format!("{field}.damping_ratio"),
+        m.damping_ratio.unwrap_or(0.1),
+        0.0,
+        0.99,
+    )?;
+    let rolling_friction = in_range(
+        &format!("{field}.rolling_friction"),
+        m.rolling_friction.unwrap_or(0.0),
+        0.0,
+        1.0,
+    )?;
+    Ok(ContactParams {
+        kn,
+        ks,
+        friction,
+        damping_ratio,
+        rolling_friction,
+    })
+}
+
+fn close(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 1e-3 * b.abs().max(1.0)
+}
+
+/// The reference configuration a scene is, or "custom".
+fn infer_configuration(s: &Scene, piston_friction: f64) -> &'static str {
+    let ratio = s.grains.radius_max_mm / s.grains.radius_min_mm;
+    let spheres: Vec<(f64, f64, f64)> = s
+        .piston
+        .bodies
+        .iter()
+        .filter_map(|b| match b {
+            Body::Sphere {
+                radius_mm,
+                offset_mm,
+                friction,
+            } => Some((*radius_mm, *offset_mm, friction.unwrap_or(piston_friction))),
+            _ => None,
+        })
+        .collect();
+    let cubes: Vec<(f64, f64)> = s
+        .piston
+        .bodies
+        .iter()
+        .filter_map(|b| match b {
+            Body::Cube {
+                edge_mm, offset_mm, ..
+            } => Some((*edge_mm, *offset_mm)),
+            _ => None,
+        })
+        .collect();
+    let smooth = |f: f64| close(f, 0.15);
+    let standard = close(s.housing.diameter_mm, 189.0)
+        && close(s.housing.length_mm, 620.0)
+        && close(s.rod.diameter_mm, 40.0);
+    if !standard {
+        return "custom";
+    }
+    let one_at_origin = |r: f64| {
+        spheres.len() == 1 && cubes.is_empty() && close(spheres[0].0, r) && spheres[0].1 == 0.0
+    };
+    if close(ratio, 5.0) {
+        return if one_at_origin(30.0) && smooth(spheres[0].2) {
+            "grains-1-5"
+        } else {
+            "custom"
+        };
+    }
+    if !close(ratio, 2.0) {
+        return "custom";
+    }
+    if one_at_origin(30.0) {
+        return if smooth(spheres[0].2) {
+            "base"
+        } else if close(spheres[0].2, 0.9) {
+            "rough-sphere"
+        } else {
+            "custom"
+        };
+    }
+    if one_at_origin(33.18) && smooth(spheres[0].2) {
+        return "large-sphere";
+    }
+    let mut offsets: Vec<f64> = spheres.iter().map(|s| s.1).collect();
+    offsets.sort_by(f64::total_cmp);
+    let all_30 = spheres.iter().all(|s| close(s.0, 30.0) && smooth(s.2));
+    if cubes.is_empty() && all_30 {
+        if offsets.len() == 2 && close(offsets[0], -120.0) && close(offsets[1], 120.0) {
+            return "two-spheres";
+        }
+        if offsets.len() == 3
+            && close(offsets[0], -120.0)
+            && offsets[1] == 0.0
+            && close(offsets[2], 120.0)
+        {
+            return "three-spheres";
+        }
+    }
+    if spheres.is_empty() && cubes.len() == 1 && cubes[0].1 == 0.0 {
+        if close(cubes[0].0, 60.0) {
+            return "cube-60";
+        }
+        if close(cubes[0].0, 48.4) {
+            return "cube-48";
+        }
+    }
+    "custom"
+}
+
+impl Resolved {
+    pub fn new(s: &Scene) -> Result<Resolved, SceneError> {
+        let mm = 1e-3;
+        let rh = positive("housing.diameter_mm", s.housing.diameter_mm)? * mm / 2.0;
+        let length = positive("housing.length_mm", s.housing.length_mm)? * mm;
+        let rr = positive("rod.diameter_mm", s.rod.diameter_mm)? * mm / 2.0;
+        if rr >= rh {
+            return Err(SceneError(format!(
+                "rod.diameter_mm = {}: the rod must be thinner than the housing (diameter {} mm)",
+                s.rod.diameter_mm, s.housing.diameter_mm
+            )));
+        }
+        let g = &s.grains;
+        let r_min = positive("grains.radius_min_mm", g.radius_min_mm)? * mm;
+        let r_max = positive("grains.radius_max_mm", g.radius_max_mm)? * mm;
+        if r_min > r_max {
+            return Err(SceneError(format!(
+                "grains.radius_min_mm = {} is larger than grains.radius_max_mm = {}: swap them",
+                g.radius_min_mm, g.radius_max_mm
+            )));
+        }
+        if 2.0 * r_max > (rh - rr) / 2.0 {
+            return Err(SceneError(format!(
+                "grains.radius_max_mm = {}: at most a quarter of the annulus width ({:.1} mm) so \
+                 that at least two grains fit across it",
+                g.radius_max_mm,
+                (rh - rr) / 4.0 / mm
+            )));
+        }
+        let density = positive("grains.density_kg_m3", g.density_kg_m3)?;
+        let porosity = in_range("grains.porosity", g.porosity, 0.30, 0.90)?;
+        let gg = material("contact.grain_grain", &s.contact.grain_grain, false)?;
+        let housing = material("contact.grain_housing", &s.contact.grain_housing, true)?;
+        let plate = material("contact.grain_plate", &s.contact.grain_plate, true)?;
+        let piston = material("contact.grain_piston", &s.contact.grain_piston, true)?;
+
+        let amplitude = positive("loading.amplitude_mm", s.loading.amplitude_mm)? * mm;
+        let frequency = positive("loading.frequency_hz", s.loading.frequency_hz)?;
+        if s.loading.cycles == 0 {
+            return Err(SceneError("loading.cycles = 0: must be >= 1".into()));
+        }
+        if s.piston.bodies.is_empty() {
+            return Err(SceneError(
+                "piston.bodies is empty: give at least one sphere or cube".into(),
+            ));
+        }
+        if s.piston.bodies.len() + 4 > MAX_WALLS {
+            return Err(SceneError(format!(
+                "piston.bodies has {} bodies: at most {}",
+                s.piston.bodies.len(),
+                MAX_WALLS - 4
+            )));
+        }
+        let mut bodies = Vec::new();
+        let mut extents: Vec<(f64, f64)> = Vec::new();
+        for (k, b) in s.piston.bodies.iter().enumerate() {
+            let field = format!("piston.bodies[{k}]");
+            let (shape, friction, half_len, reach) = match b {
+                Body::Sphere {
+                    radius_mm,
+                    offset_mm,
+                    friction,
+                } => {
+                    let r = positive(&format!("{field}.radius_mm"), *radius_mm)? * mm;
+                    (
+                        WallShape::Sphere(SphereBody {
+                            radius: r,
+                            offset: offset_mm * mm,
+                        }),
+                        friction,
+                        r,
+                        r,
+                    )
+                }
+                Body::Cube {
+                    edge_mm,
+                    offset_mm,
+                    friction,
+                } => {
+                    let e = positive(&format!("{field}.edge_mm"), *edge_mm)? * mm;
+                    (
+                        WallShape::Cube(CubeBody {
+                            half: e / 2.0,
+                            offset: offset_mm * mm,
+                        }),
+                        friction,
+                        e / 2.0,
+                        e / 2.0 * 2f64.sqrt(),
+                    )
+                }
+            };
+            let offset = match b {
+                Body::Sphere { offset_mm, .. } | Body::Cube { offset_mm, .. } => *offset_mm,
+            };
+            if !offset.is_finite() {
+                return Err(SceneError(format!(
+                    "{field}.offset_mm = {offset}: must be finite"
+                )));
+            }
+            if reach + 2.0 * r_min > rh {
+                return Err(SceneError(format!(
+                    "{field}: the body reaches {:.1} mm from the axis and does not fit in the \
+                     housing (inner radius {:.1} mm, with room for one grain)",
+                    reach / mm,
+                    rh / mm
+                )));
+            }
+            if half_len <= rr {
+                return Err(SceneError(format!(
+                    "{field}: the body ({:.1} mm from the axis) is hidden inside the rod (radius \
+                     {:.1} mm)",
+                    half_len / mm,
+                    rr / mm
+                )));
+            }
+            let z = offset * mm;
+            if (z.abs() + half_len + amplitude) >= length / 2.0 {
+                return Err(SceneError(format!(
+                    "{field}: at offset {offset} mm with stroke amplitude {} mm the body hits an \
+                     end plate (half length {} mm)",
+                    s.loading.amplitude_mm,
+                    length / 2.0 / mm
+                )));
+            }
+            for (j, &(zj, hj)) in extents.iter().enumerate() {
+                if (z - zj).abs() < half_len + hj {
+                    return Err(SceneError(format!(
+                        "{field} overlaps piston.bodies[{j}]: move their offset_mm apart"
+                    )));
+                }
+            }
+            extents.push((z, half_len));
+            let mut params = piston;
+            if let Some(f) = friction {
+                params.friction = in_range(&format!("{field}.friction"), *f, 0.0, 10.0)?;
+            }
+            bodies.push(BodySi { shape, params });
+        }
+
+        let pressure = positive("pressure.pressure_mpa", s.pressure.pressure_mpa)? * 1e6;
+        let tolerance = in_range("pressure.tolerance", s.pressure.tolerance, 1e-4, 0.5)?;
+
+        let m_min = density * 4.0 / 3.0 * PI * r_min.powi(3);
+        let k_max = [gg, housing, plate, piston]
+            .iter()
+            .chain(bodies.iter().map(|b| &b.params))
+            .map(|p| p.kn.max(p.ks))
+            .fold(0.0, f64::max);
+        let dt_critical = critical_dt(m_min, k_max);
+        let n = &s.numerics;
+        let safety = in_range("numerics.dt_safety", n.dt_safety, 1e-4, 1.0)?;
+        let dt = match n.dt_s {
+            Some(dt) => {
+                let dt = positive("numerics.dt_s", dt)?;
+                if dt > dt_critical {
+                    return Err(SceneError(format!(
+                        "numerics.dt_s = {dt:.3e} s is above the critical time step {dt_critical:.3e} s \
+                         (sqrt(m_min / k_max) for the smallest grain and the stiffest spring): \
+                         use at most {:.3e} s, or drop dt_s to get dt_safety x critical",
+                        dt_critical * 0.2
+                    )));
+                }
+                dt
+            }
+            None => safety * dt_critical,
+        };
+        let skin = in_range("numerics.skin_fraction", n.skin_fraction, 0.01, 2.0)? * r_min;
+        let period = 1.0 / frequency;
+        let sample_interval = match n.sample_interval_s {
+            Some(v) => in_range("numerics.sample_interval_s", v, dt, period)?,
+            None => period / 200.0,
+        };
+
+        let p = &s.preparation;
+        in_range("preparation.insertion_scale", p.insertion_scale, 0.3, 1.0)?;
+        positive("preparation.growth_speed_m_s", p.growth_speed_m_s)?;
+        in_range("preparation.growth_friction", p.growth_friction, 0.0, 10.0)?;
+        in_range("preparation.local_damping", p.local_damping, 0.0, 0.95)?;
+        in_range("preparation.servo_gain", p.servo_gain, 1e-4, 1.0)?;
+        positive("preparation.max_plate_speed_m_s", p.max_plate_speed_m_s)?;
+        positive("preparation.max_servo_time_s", p.max_servo_time_s)?;
+
+        let third = (rh - rr) / 3.0;
+        let ring_edges = match s.zones.ring_edges_mm {
+            Some([a, b]) => {
+                let (a, b) = (a * mm, b * mm);
+                if !(a > rr && a < b && b < rh) {
+                    return Err(SceneError(format!(
+                        "zones.ring_edges_mm = [{}, {}]: need rod radius < first < second < \
+                         housing radius ({} .. {} mm)",
+                        a / mm,
+                        b / mm,
+                        rr / mm,
+                        rh / mm
+                    )));
+                }
+                [a, b]
+            }
+            None => [rr + third, rr + 2.0 * third],
+        };
+        let band_edges = match s.zones.band_edges_mm {
+            Some([a, b]) => {
+                let (a, b) = (a * mm, b * mm);
+                if !(a < b && a > -length / 2.0 && b < length / 2.0) {
+                    return Err(SceneError(format!(
+                        "zones.band_edges_mm = [{}, {}]: need -L/2 < lower < upper < L/2",
+                        a / mm,
+                        b / mm
+                    )));
+                }
+                [a, b]
+            }
+            None => [-length / 6.0, length / 6.0],
+        };
+        let probe_radius = positive("measure.radius_mm", s.measure.radius_mm)? * mm;
+        let probes: Vec<V3> = s
+            .measure
+            .centres_mm
+            .iter()
+            .map(|c| V3::new(c[0], c[1], c[2]) * mm)
+            .collect();
+        for (k, c) in probes.iter().enumerate() {
+            if !c.iter().all(|v| v.is_finite()) || c.z.abs() > length / 2.0 {
+                return Err(SceneError(format!(
+                    "measure.centres_mm[{k}]: the centre must lie between the end plates"
+                )));
+            }
+        }
+
+        let body_volume: f64 = bodies
+            .iter()
+            .map(|b| match &b.shape {
+                WallShape::Sphere(s) => s.volume_outside_rod(rr),
+                WallShape::Cube(c) => c.volume_outside_rod(rr),
+                _ => 0.0,
+            })
+            .sum();
+        let free_volume = PI * (rh * rh - rr * rr) * length - body_volume;
+
+        let configuration = match &s.configuration {
+            Some(c) if CONFIGURATIONS.contains(&c.as_str()) => c.clone(),
+            Some(c) => {
+                return Err(SceneError(format!(
+                    "configuration = \"{c}\": must be one of {}",
+                    CONFIGURATIONS.join(", ")
+                )))
+            }
+            None => infer_configuration(s, piston.friction).to_string(),
+        };
+
+        Ok(Resolved {
+            configuration,
+            housing_radius: rh,
+            length,
+            rod_radius: rr,
+            bodies,
+            r_min,
+            r_max,
+            density,
+            porosity,
+            grain_grain: gg,
+            grain_housing: housing,
+            grain_plate: plate,
+            grain_rod: piston,
+            pressure,
+            plates: s.pressure.plates,
+            tolerance,
+            amplitude,
+            frequency,
+            cycles: s.loading.cycles,
+            dt,
+            dt_critical,
+            skin,
+            sample_interval,
+            zones: Zones {
+                ring_edges,
+                band_edges,
+            },
+            probe_radius,
+            probes,
+            free_volume,
+        })
+    }
+
+    /// Expected number of grains: solid volume over the mean grain volume, E[r^3] of a uniform
+    /// radius distribution.
+    pub fn expected_grains(&self) -> f64 {
+        let (a, b) = (self.r_min, self.r_max);
+        let mean_r3 = if b > a {
+            (b.powi(4) - a.powi(4)) / (4.0 * (b - a))
+        } else {
+            a.powi(3)
+        };
+        (1.0 - self.porosity) * self.free_volume / (4.0 / 3.0 * PI * mean_r3)
+    }
+}

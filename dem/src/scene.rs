@@ -1,0 +1,370 @@
+//! Scenes: the TOML description of a damper run, its defaults (the reference base case), its
+//! validation, and the built-in presets.
+//!
+//! Units are in the field names (`_mm`, `_mpa`, `_n_per_m`, `_s`, `_hz`, `_kg_m3`). Unknown
+//! fields are rejected. Every check names the field and the accepted range, so a scene written
+//! by hand fails with a message that says what to change.
+
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::fmt;
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SceneError(pub String);
+
+impl fmt::Display for SceneError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SceneError {}
+
+fn err<T>(msg: String) -> Result<T, SceneError> {
+    Err(SceneError(msg))
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Scene {
+    /// Short configuration name for reports; inferred from the geometry when absent.
+    pub configuration: Option<String>,
+    /// Seed of the sample generator: the same seed gives the same sample and run.
+    pub seed: u64,
+    pub housing: Housing,
+    pub rod: Rod,
+    pub piston: Piston,
+    pub grains: GrainSpec,
+    pub contact: Contacts,
+    pub pressure: Pressure,
+    pub loading: Loading,
+    pub numerics: Numerics,
+    pub preparation: Preparation,
+    pub measure: Measure,
+    pub zones: ZoneSpec,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Housing {
+    pub diameter_mm: f64,
+    pub length_mm: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Rod {
+    pub diameter_mm: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Piston {
+    pub bodies: Vec<Body>,
+}
+
+/// A body fixed on the rod. `friction` overrides `contact.grain_piston.friction` for it (the
+/// reference's rough sphere has 0.9).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
+pub enum Body {
+    Sphere {
+        radius_mm: f64,
+        #[serde(default)]
+        offset_mm: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<f64>,
+    },
+    Cube {
+        edge_mm: f64,
+        #[serde(default)]
+        offset_mm: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        friction: Option<f64>,
+    },
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum Shape {
+    Sphere,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct GrainSpec {
+    pub shape: Shape,
+    /// Radii are uniform in [radius_min_mm, radius_max_mm].
+    pub radius_min_mm: f64,
+    pub radius_max_mm: f64,
+    pub density_kg_m3: f64,
+    /// Porosity of the generated sample, before the servo consolidates it.
+    pub porosity: f64,
+}
+
+/// One material pair. Absent fields take the defaults of its class (reference section 2).
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Material {
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub kn_n_per_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ks_n_per_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub friction: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping_ratio: Option<f64>,
+    /// Rolling-resistance coefficient mu_r (spheres only); 0 (default) turns it off.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rolling_friction: Option<f64>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Contacts {
+    pub grain_grain: Material,
+    pub grain_housing: Material,
+    pub grain_plate: Material,
+    pub grain_piston: Material,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq)]
+#[serde(rename_all = "lowercase")]
+pub enum PlateMode {
+    /// The plates keep the mean axial pressure (p_bottom + p_top)/2 = p by servo during cycling,
+    /// moving together as the device's post-tensioned rods make them (default).
+    Servo,
+    /// The plates stay where the preparation left them.
+    Locked,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Pressure {
+    pub pressure_mpa: f64,
+    pub plates: PlateMode,
+    /// Preparation ends when both plate pressures are within this fraction of the target.
+    pub tolerance: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Loading {
+    /// u(t) = amplitude sin(2 pi f t).
+    pub amplitude_mm: f64,
+    pub frequency_hz: f64,
+    pub cycles: u32,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Numerics {
+    /// dt = dt_safety x sqrt(m_min / k_max) unless dt_s is given.
+    pub dt_safety: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dt_s: Option<f64>,
+    /// Verlet skin as a fraction of the smallest grain radius.
+    pub skin_fraction: f64,
+    /// Trace sample interval; default 1/200 of a loading period.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub sample_interval_s: Option<f64>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Preparation {
+    /// Grains are inserted at this fraction of their radius, then grown to full size.
+    pub insertion_scale: f64,
+    /// Speed at which grain surfaces grow (m/s): sets the growth time.
+    pub growth_speed_m_s: f64,
+    /// Friction while the grains grow (0: the sample reaches the target porosity without
+    /// jamming); the scene's friction applies from the servo stage on.
+    pub growth_friction: f64,
+    /// PFC-style local damping during preparation only (0..1).
+    pub local_damping: f64,
+    /// Servo gain alpha: a plate moves alpha dF / (k_wall N_contacts) per step.
+    pub servo_gain: f64,
+    pub max_plate_speed_m_s: f64,
+    /// Longest servo stage before the run gives up waiting for the pressure (s).
+    pub max_servo_time_s: f64,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct Measure {
+    pub radius_mm: f64,
+    /// Centres (x, y, z) in mm; the default is the reference's eight points.
+    pub centres_mm: Vec<[f64; 3]>,
+}
+
+#[derive(Debug, Clone, Default, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZoneSpec {
+    /// Outer radii of rings 1 and 2; default: the annulus in equal thirds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ring_edges_mm: Option<[f64; 2]>,
+    /// z of the central band's edges; default: the housing length in equal thirds.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub band_edges_mm: Option<[f64; 2]>,
+}
+
+impl Default for Scene {
+    fn default() -> Self {
+        Scene {
+            configuration: None,
+            seed: 1,
+            housing: Housing::default(),
+            rod: Rod::default(),
+            piston: Piston::default(),
+            grains: GrainSpec::default(),
+            contact: Contacts::default(),
+            pressure: Pressure::default(),
+            loading: Loading::default(),
+            numerics: Numerics::default(),
+            preparation: Preparation::default(),
+            measure: Measure::default(),
+            zones: ZoneSpec::default(),
+        }
+    }
+}
+
+impl Default for Housing {
+    fn default() -> Self {
+        Housing {
+            diameter_mm: 189.0,
+            length_mm: 620.0,
+        }
+    }
+}
+
+impl Default for Rod {
+    fn default() -> Self {
+        Rod { diameter_mm: 40.0 }
+    }
+}
+
+impl Default for Piston {
+    fn default() -> Self {
+        Piston {
+            bodies: vec![Body::Sphere {
+                radius_mm: 30.0,
+                offset_mm: 0.0,
+                friction: None,
+            }],
+        }
+    }
+}
+
+impl Default for GrainSpec {
+    fn default() -> Self {
+        GrainSpec {
+            shape: Shape::Sphere,
+            radius_min_mm: 2.0,
+            radius_max_mm: 4.0,
+            density_kg_m3: 2660.0,
+            porosity: 0.40,
+        }
+    }
+}
+
+impl Default for Pressure {
+    fn default() -> Self {
+        Pressure {
+            pressure_mpa: 1.0,
+            plates: PlateMode::Servo,
+            tolerance: 0.01,
+        }
+    }
+}
+
+impl Default for Loading {
+    fn default() -> Self {
+        Loading {
+            amplitude_mm: 40.0,
+            frequency_hz: 20.0,
+            cycles: 3,
+        }
+    }
+}
+
+impl Default for Numerics {
+    fn default() -> Self {
+        Numerics {
+            dt_safety: 0.2,
+            dt_s: None,
+            skin_fraction: 0.3,
+            sample_interval_s: None,
+        }
+    }
+}
+
+impl Default for Preparation {
+    fn default() -> Self {
+        Preparation {
+            insertion_scale: 0.7,
+            growth_speed_m_s: 0.2,
+            growth_friction: 0.0,
+            local_damping: 0.7,
+            servo_gain: 0.2,
+            max_plate_speed_m_s: 1.0,
+            max_servo_time_s: 0.2,
+        }
+    }
+}
+
+impl Default for Measure {
+    fn default() -> Self {
+        // 150 mm either side of the rod centre, four azimuths each, at mid-annulus radius
+        let rho = 57.25;
+        let mut centres = Vec::new();
+        for z in [150.0, -150.0] {
+            for k in 0..4 {
+                let a = k as f64 * PI / 2.0;
+                centres.push([rho * a.cos(), rho * a.sin(), z]);
+            }
+        }
+        Measure {
+            radius_mm: 35.5,
+            centres_mm: centres,
+        }
+    }
+}
+
+/// The built-in presets.
+pub const PRESETS: [&str; 5] = ["base", "coarse-2", "coarse-3", "coarse-4", "ci"];
+
+impl Scene {
+    pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
+        let scene: Scene = toml::from_str(text).map_err(|e| SceneError(format!("scene: {e}")))?;
+        Ok(scene)
+    }
+
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a scene always serializes")
+    }
+
+    /// A built-in preset by name.
+    pub fn preset(name: &str) -> Result<Scene, SceneError> {
+        let mut s = Scene::default();
+        match name {
+            "base" => {}
+            "coarse-2" | "coarse-3" | "coarse-4" => {
+                let k: f64 = name[7..].parse().unwrap();
+                s.grains.radius_min_mm *= k;
+                s.grains.radius_max_mm *= k;
+            }
+            "ci" => {
+                s.grains.radius_min_mm *= 4.0;
+                s.grains.radius_max_mm *= 4.0;
+                s.loading.cycles = 1;
+            }
+            _ => {
+                return err(format!(
+                    "unknown preset `{name}`; the presets are: {}",
+                    PRESETS.join(", ")
+                ))
+            }
+        }
+        Ok(s)
+    }
+}

@@ -1,0 +1,65 @@
+//! Progress bar on stderr: phase, ETA and the current piston force. Hidden when stderr is not a
+//! terminal or with --quiet.
+
+use dem::damper::{Observer, Phase, Progress, Snapshot};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use std::io::IsTerminal;
+
+pub struct Bar {
+    bar: ProgressBar,
+    phase: Option<Phase>,
+    pub snapshots: Option<crate::simulate::VtkWriter>,
+}
+
+impl Bar {
+    pub fn new(quiet: bool) -> Bar {
+        let bar = ProgressBar::new(1);
+        if quiet || !std::io::stderr().is_terminal() {
+            bar.set_draw_target(ProgressDrawTarget::hidden());
+        }
+        bar.set_style(
+            ProgressStyle::with_template(
+                "{prefix:>8} [{elapsed_precise}] {wide_bar} {pos}/{len} steps, ETA {eta} {msg}",
+            )
+            .expect("valid template"),
+        );
+        Bar {
+            bar,
+            phase: None,
+            snapshots: None,
+        }
+    }
+
+    pub fn finish(&self) {
+        self.bar.finish_and_clear();
+    }
+}
+
+impl Observer for Bar {
+    fn progress(&mut self, p: &Progress) {
+        if self.phase != Some(p.phase) {
+            self.phase = Some(p.phase);
+            self.bar.reset();
+            self.bar.set_length(p.total);
+            self.bar.set_prefix(match p.phase {
+                Phase::Growth => "growth",
+                Phase::Servo => "servo",
+                Phase::Loading => "loading",
+            });
+        }
+        self.bar.set_position(p.step);
+        if p.phase == Phase::Loading {
+            self.bar.set_message(format!("F = {:8.2} kN", p.force_kn));
+        }
+    }
+
+    fn snapshot_every(&self) -> Option<u64> {
+        self.snapshots.as_ref().map(|v| v.every)
+    }
+
+    fn snapshot(&mut self, s: &Snapshot) {
+        if let Some(v) = self.snapshots.as_mut() {
+            v.write(s);
+        }
+    }
+}

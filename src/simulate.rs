@@ -1,0 +1,175 @@
+//! `psd-fit simulate`: run a scene (a preset or a TOML file) and write its outputs.
+
+use crate::progress::Bar;
+use dem::damper::Snapshot;
+use dem::scene::{Scene, PRESETS};
+use std::path::PathBuf;
+
+#[derive(clap::Args)]
+pub struct Args {
+    /// Scene file (TOML); see `psd-fit scene --preset base` for every field.
+    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    scene: Option<PathBuf>,
+    /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci.
+    #[arg(long)]
+    preset: Option<String>,
+    /// Output directory.
+    #[arg(long)]
+    out: PathBuf,
+    /// Override the number of loading cycles.
+    #[arg(long)]
+    cycles: Option<u32>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+    /// Write grain and wall snapshots (VTK XML, ParaView) every N loading steps to OUT/vtk/.
+    #[arg(long)]
+    vtk_every: Option<u64>,
+}
+
+pub fn load_scene(path: Option<&PathBuf>, preset: Option<&str>) -> Result<Scene, String> {
+    match (path, preset) {
+        (_, Some(p)) => Scene::preset(p).map_err(|e| e.to_string()),
+        (Some(path), None) => {
+            let text = std::fs::read_to_string(path)
+                .map_err(|e| format!("reading scene {}: {e}", path.display()))?;
+            Scene::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))
+        }
+        (None, None) => Err("give a scene file or --preset NAME".into()),
+    }
+}
+
+pub fn run(a: Args) -> Result<(), String> {
+    let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
+    if a.cycles == Some(0) {
+        return Err("--cycles 0: give at least 1 cycle".into());
+    }
+    if a.vtk_every == Some(0) {
+        return Err("--vtk-every 0: give a step interval >= 1".into());
+    }
+    // validate before any output is touched
+    dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
+    let threads = match a.threads {
+        Some(0) => return Err("--threads 0: give at least 1 thread".into()),
+        Some(n) => n,
+        None => std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1),
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| format!("thread pool: {e}"))?;
+    std::fs::create_dir_all(&a.out).map_err(|e| format!("creating {}: {e}", a.out.display()))?;
+    // a stale run.json would make an interrupted run look complete
+    let stale = a.out.join("run.json");
+    if stale.exists() {
+        std::fs::remove_file(&stale).map_err(|e| format!("removing {}: {e}", stale.display()))?;
+    }
+    let mut bar = Bar::new(a.quiet);
+    if let Some(every) = a.vtk_every {
+        bar.snapshots = Some(VtkWriter::new(a.out.join("vtk"), every)?);
+    }
+    let result = pool.install(|| dem::damper::run(&scene, a.cycles, &mut bar));
+    bar.finish();
+    let result = result.map_err(|e| e.to_string())?;
+    if let Some(v) = bar.snapshots.take() {
+        v.finish()?;
+    }
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    dem::output::write_run(&a.out, &scene, &result, command, threads)?;
+    if !a.quiet {
+        let p = &result.preparation;
+        eprintln!(
+            "{} grains, porosity {:.3} -> {:.3}, plates {:.3}/{:.3} MPa, housing {:.3} MPa",
+            p.grains,
+            p.porosity_filled,
+            p.porosity_final,
+            p.pressure_bottom_mpa,
+            p.pressure_top_mpa,
+            p.housing_radial_mpa
+        );
+        for c in &result.peaks {
+            eprintln!(
+                "cycle {}: F+ {:8.2} kN, F- {:8.2} kN",
+                c.cycle, c.max_kn, c.min_kn
+            );
+        }
+        eprintln!(
+            "dissipated {:.1} J, closure {:.2e}, {:.0} s, {:.3e} grain-steps/s -> {}",
+            result.dissipated_j,
+            result.energy_closure,
+            result.wall_s,
+            result.grain_steps / result.wall_s.max(1e-9),
+            a.out.display()
+        );
+    }
+    Ok(())
+}
+
+pub fn print_scene(preset: Option<&str>) -> Result<(), String> {
+    match preset {
+        None => {
+            for p in PRESETS {
+                println!("{p}");
+            }
+            Ok(())
+        }
+        Some(p) => {
+            let s = Scene::preset(p).map_err(|e| e.to_string())?;
+            print!("{}", s.to_toml());
+            Ok(())
+        }
+    }
+}
+
+/// Streams VTK snapshots during loading; the .pvd series files are written at the end.
+pub struct VtkWriter {
+    pub every: u64,
+    dir: PathBuf,
+    frames: Vec<(f64, String, String)>,
+    error: Option<String>,
+}
+
+impl VtkWriter {
+    fn new(dir: PathBuf, every: u64) -> Result<Self, String> {
+        std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+        Ok(VtkWriter {
+            every,
+            dir,
+            frames: Vec::new(),
+            error: None,
+        })
+    }
+
+    pub fn write(&mut self, s: &Snapshot) {
+        if self.error.is_some() {
+            return;
+        }
+        let k = self.frames.len();
+        let g = format!("grains_{k:05}.vtp");
+        let w = format!("walls_{k:05}.vtp");
+        let r = dem::output::write_atomic(&self.dir.join(&g), dem::vtk::grains(s).as_bytes())
+            .and_then(|_| {
+                dem::output::write_atomic(&self.dir.join(&w), dem::vtk::walls(s).as_bytes())
+            });
+        match r {
+            Ok(()) => self.frames.push((s.time, g, w)),
+            Err(e) => self.error = Some(e),
+        }
+    }
+
+    fn finish(self) -> Result<(), String> {
+        if let Some(e) = self.error {
+            return Err(e);
+        }
+        let series = |pick: fn(&(f64, String, String)) -> &String| {
+            dem::vtk::pvd(self.frames.iter().map(|f| (f.0, pick(f).as_str())))
+        };
+        dem::output::write_atomic(&self.dir.join("grains.pvd"), series(|f| &f.1).as_bytes())?;
+        dem::output::write_atomic(&self.dir.join("walls.pvd"), series(|f| &f.2).as_bytes())
+    }
+}

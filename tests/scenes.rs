@@ -1,0 +1,42 @@
+//! Every example scene in data/scenes parses, validates and is the configuration its name says.
+
+#[test]
+fn example_scenes_resolve_to_their_configuration() {
+    let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/data/scenes");
+    let mut n = 0;
+    for e in std::fs::read_dir(dir).unwrap() {
+        let path = e.unwrap().path();
+        if path.extension().map(|x| x != "toml").unwrap_or(true) {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let scene = dem::scene::Scene::from_toml(&text).unwrap();
+        let res = dem::resolve::Resolved::new(&scene).unwrap();
+        let stem = path.file_stem().unwrap().to_string_lossy().to_string();
+        let expected = match stem.as_str() {
+            "base-rolling" | "p5-u40-locked" => "base",
+            s => s,
+        };
+        assert_eq!(res.configuration, expected, "{}", path.display());
+        n += 1;
+    }
+    assert!(n >= 9);
+    for p in dem::scene::PRESETS {
+        let s = dem::scene::Scene::preset(p).unwrap();
+        let r = dem::resolve::Resolved::new(&s).unwrap();
+        assert_eq!(r.configuration, "base");
+        // the TOML a preset prints reads back as the same scene
+        assert_eq!(dem::scene::Scene::from_toml(&s.to_toml()).unwrap(), s);
+    }
+}
+
+#[test]
+fn base_preset_has_the_reference_grain_count() {
+    let s = dem::scene::Scene::preset("base").unwrap();
+    let r = dem::resolve::Resolved::new(&s).unwrap();
+    let n = r.expected_grains();
+    // reference: about 70,000 grains of 2-4 mm at porosity 0.40
+    assert!(n > 60_000.0 && n < 90_000.0, "{n}");
+    let c2 = dem::resolve::Resolved::new(&dem::scene::Scene::preset("coarse-2").unwrap()).unwrap();
+    assert!((n / c2.expected_grains() - 8.0).abs() < 0.5);
+}

@@ -1,0 +1,163 @@
+//! `psd-fit simulate` end to end: the ci scene's ledger and servo, determinism across thread
+//! counts, and clear refusals of bad scenes.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("psd-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn simulate_ci(out: &Path, threads: &str) -> serde_json::Value {
+    let st = bin()
+        .args([
+            "simulate",
+            "--preset",
+            "ci",
+            "--quiet",
+            "--threads",
+            threads,
+            "--out",
+        ])
+        .arg(out)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn ci_scene_closes_ledger_and_is_thread_independent() {
+    let (a, b) = (tmp("t1"), tmp("t2"));
+    let ja = simulate_ci(&a, "1");
+    let jb = simulate_ci(&b, "2");
+    for f in ["trace.csv", "zones.csv", "measure.csv"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(!x.is_empty());
+        assert!(x == y, "{f} differs between 1 and 2 threads");
+    }
+    let closure = ja["energy_closure"].as_f64().unwrap();
+    assert!(closure < 0.005, "ledger closure {closure}");
+    assert_eq!(ja["energy_closure"], jb["energy_closure"]);
+    let prep = &ja["preparation"];
+    for k in ["pressure_bottom_mpa", "pressure_top_mpa"] {
+        let p = prep[k].as_f64().unwrap();
+        assert!((p - 1.0).abs() < 0.01, "{k} = {p} MPa, target 1 MPa");
+    }
+    assert_eq!(prep["servo_converged"], true);
+    assert_eq!(ja["diagnostics"]["lost_contacts"], 0);
+    // the contract fields of run.json
+    for k in [
+        "scene",
+        "version",
+        "seed",
+        "grains",
+        "steps",
+        "dt_s",
+        "wall_s",
+        "grain_steps_per_s",
+        "energy_closure",
+        "peak_force_kn",
+        "configuration",
+        "pressure_mpa",
+        "u0_mm",
+        "freq_hz",
+        "cycles",
+        "dissipated_j",
+    ] {
+        assert!(!ja[k].is_null(), "run.json lacks {k}");
+    }
+    assert_eq!(ja["configuration"], "base");
+    assert_eq!(ja["cycles"], 1);
+    let peaks = ja["peak_force_kn"].as_array().unwrap();
+    assert_eq!(peaks.len(), 1);
+    assert!(peaks[0]["max_kn"].as_f64().unwrap() > 0.0);
+    assert!(peaks[0]["min_kn"].as_f64().unwrap() < 0.0);
+    let dissipated = ja["dissipated_j"].as_f64().unwrap();
+    let work = ja["input_work_j"].as_f64().unwrap();
+    assert!(dissipated > 0.5 * work && dissipated < work);
+    let trace = std::fs::read_to_string(a.join("trace.csv")).unwrap();
+    let head = trace.lines().next().unwrap();
+    for col in [
+        "t_s",
+        "u_mm",
+        "v_m_s",
+        "force_kn",
+        "p_bottom_mpa",
+        "p_top_mpa",
+        "w_in_j",
+        "e_slip_j",
+        "closure",
+    ] {
+        assert!(head.split(',').any(|c| c == col), "trace.csv lacks {col}");
+    }
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// Each bad scene exits non-zero with a message naming the field, without a panic or a run.json.
+#[test]
+fn bad_scenes_are_refused_with_the_field_named() {
+    let cases: &[(&str, &str, &str)] = &[
+        (
+            "unknown",
+            "[grains]\nradius_mim_mm = 2.0\n",
+            "radius_mim_mm",
+        ),
+        (
+            "negative",
+            "[grains]\nradius_min_mm = -2.0\n",
+            "grains.radius_min_mm",
+        ),
+        (
+            "swapped",
+            "[grains]\nradius_min_mm = 5.0\nradius_max_mm = 4.0\n",
+            "grains.radius_min_mm",
+        ),
+        (
+            "big-sphere",
+            "[piston]\nbodies = [{ kind = \"sphere\", radius_mm = 100.0 }]\n",
+            "piston.bodies[0]",
+        ),
+        ("dt", "[numerics]\ndt_s = 1e-4\n", "numerics.dt_s"),
+        ("type", "[loading]\ncycles = \"three\"\n", "cycles"),
+        (
+            "nan",
+            "[pressure]\npressure_mpa = nan\n",
+            "pressure.pressure_mpa",
+        ),
+        ("top-level", "colour = 3\n", "colour"),
+    ];
+    let dir = tmp("bad");
+    for (name, text, field) in cases {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = dir.join(format!("{name}-out"));
+        let o = bin()
+            .args(["simulate", "--quiet", "--out"])
+            .arg(&out)
+            .arg(&path)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains(field),
+            "{name}: message does not name {field}: {err}"
+        );
+        assert!(!err.contains("panicked"), "{name}: {err}");
+        assert!(!out.join("run.json").exists());
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
