@@ -22,6 +22,8 @@ struct Cli {
 enum Command {
     /// Prepare a damper sample and cycle the piston; writes trace.csv, zones.csv, measure.csv, run.json.
     Simulate(simulate::Args),
+    /// Time the engine: prepare a scene, then run a number of loading steps; prints grain-steps/s.
+    Bench(simulate::BenchArgs),
     /// List the built-in presets, or print one as a scene file to start from.
     Scene {
         /// Preset to print as TOML (all fields, defaults filled in).
@@ -34,6 +36,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(a),
+        Command::Bench(a) => simulate::bench(a),
         Command::Scene { preset } => simulate::print_scene(preset.as_deref()),
     };
     match result {

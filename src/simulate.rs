@@ -73,7 +73,11 @@ pub fn run(a: Args) -> Result<(), String> {
     if let Some(every) = a.vtk_every {
         bar.snapshots = Some(VtkWriter::new(a.out.join("vtk"), every)?);
     }
-    let result = pool.install(|| dem::damper::run(&scene, a.cycles, &mut bar));
+    let limits = dem::damper::RunLimits {
+        cycles: a.cycles,
+        loading_steps: None,
+    };
+    let result = pool.install(|| dem::damper::run(&scene, limits, &mut bar));
     bar.finish();
     let result = result.map_err(|e| e.to_string())?;
     if let Some(v) = bar.snapshots.take() {
@@ -106,6 +110,66 @@ pub fn run(a: Args) -> Result<(), String> {
             result.grain_steps / result.wall_s.max(1e-9),
             a.out.display()
         );
+    }
+    Ok(())
+}
+
+#[derive(clap::Args)]
+pub struct BenchArgs {
+    /// Scene file (TOML).
+    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    scene: Option<PathBuf>,
+    /// Built-in preset.
+    #[arg(long)]
+    preset: Option<String>,
+    /// Loading steps to time after the preparation.
+    #[arg(long, default_value_t = 500)]
+    steps: u64,
+    /// Thread counts to time, comma separated (the sample is prepared once per count).
+    #[arg(long, default_value = "1")]
+    threads: String,
+}
+
+/// `psd-fit bench`: prepare the scene, time a number of loading steps, print grain-steps/s.
+pub fn bench(a: BenchArgs) -> Result<(), String> {
+    let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
+    dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
+    if a.steps == 0 {
+        return Err("--steps 0: give at least 1 step".into());
+    }
+    for t in a.threads.split(',') {
+        let threads: usize = t
+            .trim()
+            .parse()
+            .ok()
+            .filter(|&n| n > 0)
+            .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| format!("thread pool: {e}"))?;
+        let limits = dem::damper::RunLimits {
+            cycles: None,
+            loading_steps: Some(a.steps),
+        };
+        let mut bar = Bar::new(true);
+        let r = pool
+            .install(|| dem::damper::run(&scene, limits, &mut bar))
+            .map_err(|e| e.to_string())?;
+        let line = serde_json::json!({
+            "threads": threads,
+            "grains": r.preparation.grains,
+            "prep_steps": r.prep_steps,
+            "loading_steps": r.loading_steps,
+            "prep_wall_s": r.wall_s - r.loading_wall_s,
+            "loading_wall_s": r.loading_wall_s,
+            "grain_steps_per_s": r.loading_grain_steps / r.loading_wall_s.max(1e-9),
+            "prep_grain_steps_per_s": (r.grain_steps - r.loading_grain_steps) / (r.wall_s - r.loading_wall_s).max(1e-9),
+            "pairs_per_grain": r.pairs_per_grain,
+            "contacts_per_grain": r.contacts_per_grain,
+            "rebuilds": r.diagnostics.rebuilds,
+        });
+        println!("{line}");
     }
     Ok(())
 }

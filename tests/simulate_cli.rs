@@ -85,8 +85,20 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
     assert!(peaks[0]["min_kn"].as_f64().unwrap() < 0.0);
     let dissipated = ja["dissipated_j"].as_f64().unwrap();
     let work = ja["input_work_j"].as_f64().unwrap();
-    assert!(dissipated > 0.5 * work && dissipated < work);
+    // most of the work is dissipated (the rest changes the stored energy of the sample)
+    assert!(dissipated > 0.5 * work, "dissipated {dissipated} J of {work} J");
     let trace = std::fs::read_to_string(a.join("trace.csv")).unwrap();
+    // the reference: slip is by far the main dissipation, the dashpots are orders smaller
+    let cols: Vec<&str> = trace.lines().next().unwrap().split(',').collect();
+    let last: Vec<f64> = trace
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .map(|v| v.parse().unwrap())
+        .collect();
+    let col = |name: &str| last[cols.iter().position(|c| *c == name).unwrap()];
+    assert!(col("e_slip_j") > 10.0 * col("e_dashpot_j"));
     let head = trace.lines().next().unwrap();
     for col in [
         "t_s",

@@ -9,6 +9,7 @@ use crate::math::{Rng, V3};
 use crate::measure::{self, ProbeSample};
 use crate::resolve::Resolved;
 use crate::scene::{PlateMode, Scene, SceneError};
+use crate::shape::Spheres;
 use crate::system::{Diagnostics, System};
 use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 use serde::Serialize;
@@ -114,6 +115,8 @@ pub struct PrepReport {
     pub grown_plate_mpa: f64,
     pub grown_housing_mpa: f64,
     pub growth_steps: u64,
+    /// Steps of the frictionless servo stage that releases the stress the growth locked in.
+    pub relax_steps: u64,
     pub servo_steps: u64,
     pub servo_converged: bool,
     /// Largest grain-grain overlap over the smaller radius at the end of preparation.
@@ -136,15 +139,31 @@ pub struct RunResult {
     pub energy_closure: f64,
     pub diagnostics: Diagnostics,
     pub wall_s: f64,
+    /// Wall time and grain-steps of the loading stage alone.
+    pub loading_wall_s: f64,
+    pub loading_grain_steps: f64,
+    /// Grain-grain pairs in the neighbour list and in contact at the end, per grain.
+    pub pairs_per_grain: f64,
+    pub contacts_per_grain: f64,
     pub rolling: bool,
 }
 
-/// Run a scene: preparation, then loading for `cycles` (or the scene's count).
+/// How far a run goes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunLimits {
+    /// Override the scene's number of loading cycles.
+    pub cycles: Option<u32>,
+    /// Stop after this many loading steps (benchmarks).
+    pub loading_steps: Option<u64>,
+}
+
+/// Run a scene: preparation, then loading for the scene's cycles (or as `limits` says).
 pub fn run(
     scene: &Scene,
-    cycles: Option<u32>,
+    limits: RunLimits,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
+    let cycles = limits.cycles;
     let mut scene = scene.clone();
     if let Some(c) = cycles {
         scene.loading.cycles = c;
@@ -168,15 +187,15 @@ pub fn run(
     .chain(res.bodies.iter().map(|b| &b.params))
     .any(|p| p.rolling_friction > 0.0);
     if rolling {
-        Protocol::<RollingSpring>::new(&scene, res)?.run(obs)
+        Protocol::<RollingSpring>::new(&scene, res)?.run(obs, limits.loading_steps)
     } else {
-        Protocol::<NoRolling>::new(&scene, res)?.run(obs)
+        Protocol::<NoRolling>::new(&scene, res)?.run(obs, limits.loading_steps)
     }
 }
 
 struct Protocol<R: Rolling> {
     res: Resolved,
-    sys: System<R>,
+    sys: System<Spheres, R>,
     seed_grains: usize,
     growth_friction: f64,
     prep: crate::scene::Preparation,
@@ -348,7 +367,15 @@ impl<R: Rolling> Protocol<R> {
         let prep = scene.preparation.clone();
         let grains = fill(&res, &walls, scene.seed, prep.insertion_scale)?;
         let seed_grains = grains.len();
-        let mut sys = System::new(grains, walls, res.grain_grain, res.zones, res.dt, res.skin);
+        let mut sys = System::new(
+            Spheres,
+            grains,
+            walls,
+            res.grain_grain,
+            res.zones,
+            res.dt,
+            res.skin,
+        );
         sys.set_radius_scale(prep.insertion_scale);
         let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
         Ok(Protocol {
@@ -494,7 +521,6 @@ impl<R: Rolling> Protocol<R> {
         let (relax_steps, _) = self.servo_until_converged(obs, 10.0 * self.res.tolerance);
         self.set_friction(None);
         let (servo_steps, converged) = self.servo_until_converged(obs, self.res.tolerance);
-        let servo_steps = servo_steps + relax_steps;
         // one more step to refresh the ledger's stored energies
         self.sys.step(true, None);
         let (pb, pt, ph) = self.pressures();
@@ -508,6 +534,7 @@ impl<R: Rolling> Protocol<R> {
             grown_plate_mpa: 0.5 * (gb + gt) / 1e6,
             grown_housing_mpa: gh / 1e6,
             growth_steps,
+            relax_steps,
             servo_steps,
             servo_converged: converged,
             max_overlap_ratio: self.max_overlap_ratio(),
@@ -564,7 +591,7 @@ impl<R: Rolling> Protocol<R> {
             .sum()
     }
 
-    fn run(mut self, obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+    fn run(mut self, obs: &mut dyn Observer, stop: Option<u64>) -> Result<RunResult, SceneError> {
         let start = Instant::now();
         let preparation = self.prepare(obs);
         let prep_steps = self.sys.steps;
@@ -575,7 +602,9 @@ impl<R: Rolling> Protocol<R> {
         let dt = self.sys.dt;
         let omega = 2.0 * PI * res.frequency;
         let u = |t: f64| res.amplitude * (omega * t).sin();
-        let n_steps = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
+        let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
+        let n_steps = stop.map(|s| s.min(full)).unwrap_or(full);
+        let loading_start = Instant::now();
         let sample_every = ((res.sample_interval / dt).round() as u64).max(1);
         let snap_every = obs.snapshot_every();
         self.sys
@@ -595,7 +624,7 @@ impl<R: Rolling> Protocol<R> {
             let sample = k % sample_every == 0 || k + 1 == n_steps;
             let mut probes: Option<Vec<ProbeSample>> = None;
             if sample && !res.probes.is_empty() {
-                let mut take = |s: &System<R>| {
+                let mut take = |s: &System<Spheres, R>| {
                     probes = Some(measure::sample(s, &res.probes, res.probe_radius));
                 };
                 self.sys.step(true, Some(&mut take));
@@ -664,6 +693,9 @@ impl<R: Rolling> Protocol<R> {
             }
         }
         let wall_s = start.elapsed().as_secs_f64();
+        let loading_wall_s = loading_start.elapsed().as_secs_f64();
+        let n = self.sys.grains.len() as f64;
+        let contacts = self.sys.touching_pairs().count() as f64;
         let l = &self.sys.ledger;
         Ok(RunResult {
             preparation,
@@ -678,6 +710,10 @@ impl<R: Rolling> Protocol<R> {
             energy_closure: l.closure(),
             diagnostics: self.sys.diag.clone(),
             wall_s,
+            loading_wall_s,
+            loading_grain_steps: n * n_steps as f64,
+            pairs_per_grain: self.sys.n_pairs() as f64 / n,
+            contacts_per_grain: contacts / n,
             rolling: R::ENABLED,
             resolved: self.res,
         })

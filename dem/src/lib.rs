@@ -14,6 +14,7 @@ pub mod neighbor;
 pub mod output;
 pub mod resolve;
 pub mod scene;
+pub mod shape;
 pub mod system;
 pub mod vtk;
 pub mod walls;

@@ -10,6 +10,7 @@
 
 use crate::contact::rolling::Rolling;
 use crate::math::{sphere_overlap_volume, V3};
+use crate::shape::Shape;
 use crate::system::System;
 use nalgebra::Matrix3;
 use serde::Serialize;
@@ -36,7 +37,11 @@ fn sym6(m: &Matrix3<f64>) -> [f64; 6] {
 }
 
 /// Sample every measurement sphere (centres `centres`, common radius `radius`).
-pub fn sample<R: Rolling>(sys: &System<R>, centres: &[V3], radius: f64) -> Vec<ProbeSample> {
+pub fn sample<S: Shape, R: Rolling>(
+    sys: &System<S, R>,
+    centres: &[V3],
+    radius: f64,
+) -> Vec<ProbeSample> {
     let g = &sys.grains;
     let vol = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
     let mut out = Vec::with_capacity(centres.len());

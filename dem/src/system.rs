@@ -20,6 +20,7 @@ use crate::grains::{permute_into, Grains};
 use crate::ledger::{Ledger, ZoneEnergy, Zones};
 use crate::math::V3;
 use crate::neighbor::{transpose, CellSort, Grid};
+use crate::shape::{Geom, Shape};
 use crate::walls::{Group, Wall};
 use rayon::prelude::*;
 
@@ -105,7 +106,8 @@ pub struct Diagnostics {
     pub nonfinite: u64,
 }
 
-pub struct System<R: Rolling> {
+pub struct System<S: Shape, R: Rolling> {
+    pub shape: S,
     pub grains: Grains,
     pub walls: Vec<Wall>,
     /// Grain-grain contact parameters.
@@ -126,12 +128,16 @@ pub struct System<R: Rolling> {
     pub wall_contacts: Vec<u32>,
 
     radius_scale: f64,
+    /// Largest full grain radius.
+    r_max: f64,
     sort: CellSort,
     pairs: Vec<[u32; 2]>,
     row_start: Vec<u32>,
     rev_start: Vec<u32>,
     rev_idx: Vec<u32>,
     cn: Vec<f64>,
+    force: Vec<V3>,
+    torque: Vec<V3>,
     hist: Vec<PairHist<R>>,
     out: Vec<PairOut>,
     slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
@@ -157,8 +163,9 @@ pub fn critical_dt(m_min: f64, k_max: f64) -> f64 {
     (m_min / k_max).sqrt()
 }
 
-impl<R: Rolling> System<R> {
+impl<S: Shape, R: Rolling> System<S, R> {
     pub fn new(
+        shape: S,
         grains: Grains,
         walls: Vec<Wall>,
         gg: ContactParams,
@@ -169,9 +176,13 @@ impl<R: Rolling> System<R> {
         assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
         let n = grains.len();
         let nw = walls.len();
+        let r_max = grains.max_radius();
         Self {
             x_ref: grains.x.clone(),
             slots: vec![[WallSlot::default(); WALL_SLOTS]; n],
+            force: vec![V3::zeros(); n],
+            torque: vec![V3::zeros(); n],
+            shape,
             wall_mask: vec![0; n],
             grains,
             wall_z_ref: walls.iter().map(|w| w.z).collect(),
@@ -189,6 +200,7 @@ impl<R: Rolling> System<R> {
             steps: 0,
             diag: Diagnostics::default(),
             radius_scale: 1.0,
+            r_max,
             sort: CellSort::default(),
             pairs: Vec::new(),
             row_start: Vec::new(),
@@ -294,7 +306,7 @@ impl<R: Rolling> System<R> {
         if !self.built {
             return true;
         }
-        let grow = self.grains.max_radius() * (self.radius_scale - self.scale_ref).max(0.0);
+        let grow = self.r_max * (self.radius_scale - self.scale_ref).max(0.0);
         let wall = self
             .walls
             .iter()
@@ -309,7 +321,7 @@ impl<R: Rolling> System<R> {
     pub fn rebuild(&mut self) {
         let n = self.grains.len();
         self.diag.rebuilds += 1;
-        let r_max = self.grains.max_radius();
+        let r_max = self.r_max;
         let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
         for p in &self.grains.x {
             if p.iter().all(|c| c.is_finite()) {
@@ -435,7 +447,8 @@ impl<R: Rolling> System<R> {
         if let Some(p) = probe {
             p(self);
         }
-        self.grain_pass(sample);
+        self.gather_pass(sample);
+        self.integrate_pass();
         self.reduce(sample);
         self.time += self.dt;
         self.steps += 1;
@@ -446,7 +459,9 @@ impl<R: Rolling> System<R> {
         let p = self.gg;
         let zones = self.zones;
         let g = &self.grains;
+        let shape = &self.shape;
         let roll_on = R::ENABLED && p.rolling_friction > 0.0;
+        let shear_ratio = p.shear_dashpot_ratio();
         self.out
             .par_chunks_mut(PAIR_CHUNK)
             .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
@@ -457,13 +472,10 @@ impl<R: Rolling> System<R> {
                 *acc = ZoneEnergy::default();
                 for k in 0..out.len() {
                     let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
-                    let d = g.x[j] - g.x[i];
-                    let reach = g.r[i] + g.r[j];
-                    let d2 = d.norm_squared();
                     let h = &mut hist[k];
-                    if d2 >= reach * reach {
+                    let Some(geom) = shape.pair(g, i, j) else {
                         if h.touching {
-                            let reff = g.r[i] * g.r[j] / reach;
+                            let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                             let e = ContactEnergy {
                                 slip: linear::release_on_separation(&p, &h.shear)
                                     + h.roll.release(p.rolling_stiffness(reff)),
@@ -474,21 +486,27 @@ impl<R: Rolling> System<R> {
                         }
                         out[k] = PairOut::default();
                         continue;
-                    }
-                    let dist = d2.sqrt();
-                    let n = d / dist;
-                    let delta = reach - dist;
-                    let ai = g.r[i] - 0.5 * delta;
-                    let aj = g.r[j] - 0.5 * delta;
-                    let vi = g.v[i] + g.w[i].cross(&(n * ai));
-                    let vj = g.v[j] - g.w[j].cross(&(n * aj));
-                    let law = linear::evaluate(&p, &n, delta, &(vj - vi), &mut h.shear, cn[k], dt);
+                    };
+                    let n = geom.n;
+                    let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
+                    let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
+                    let (c_n, c_s) = (cn[k], cn[k] * shear_ratio);
+                    let law = linear::evaluate(
+                        &p,
+                        &n,
+                        geom.delta,
+                        &(vj - vi),
+                        &mut h.shear,
+                        c_n,
+                        c_s,
+                        dt,
+                    );
                     h.touching = true;
                     let mut e = law.energy;
-                    let c = n.cross(&law.force);
-                    let (mut ti, mut tj) = (c * -ai, c * -aj);
+                    let (mut ti, mut tj) =
+                        (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
                     if roll_on {
-                        let reff = g.r[i] * g.r[j] / reach;
+                        let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                         let (m, s, st) = h.roll.update(
                             &n,
                             &((g.w[j] - g.w[i]) * dt),
@@ -500,7 +518,7 @@ impl<R: Rolling> System<R> {
                         e.slip += s;
                         e.strain += st;
                     }
-                    acc.book(0, zones.index(&(g.x[i] + n * ai)), &e, sample);
+                    acc.book(0, zones.index(&(g.x[i] + geom.arm_a)), &e, sample);
                     out[k] = PairOut {
                         f: law.force,
                         ti,
@@ -510,34 +528,25 @@ impl<R: Rolling> System<R> {
             });
     }
 
-    fn grain_pass(&mut self, sample: bool) {
+    /// Sum the pair slots of every grain in a fixed order and add its wall contacts.
+    fn gather_pass(&mut self, sample: bool) {
         let dt = self.dt;
         let zones = self.zones;
-        let damping = self.local_damping;
         let walls = &self.walls;
+        let shape = &self.shape;
+        let g = &self.grains;
         let (out, row_start, rev_start, rev_idx) =
             (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
-        let (mask, x_ref) = (&self.wall_mask, &self.x_ref);
-        let Grains {
-            x,
-            v,
-            w,
-            r,
-            m,
-            inv_m,
-            inv_i,
-            ..
-        } = &mut self.grains;
-        let (r, m, inv_m, inv_i) = (&*r, &*m, &*inv_m, &*inv_i);
-        x.par_chunks_mut(GRAIN_CHUNK)
-            .zip(v.par_chunks_mut(GRAIN_CHUNK))
-            .zip(w.par_chunks_mut(GRAIN_CHUNK))
+        let mask = &self.wall_mask;
+        self.force
+            .par_chunks_mut(GRAIN_CHUNK)
+            .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
             .zip(self.slots.par_chunks_mut(GRAIN_CHUNK))
             .zip(self.grain_acc.par_iter_mut())
             .enumerate()
-            .for_each(|(ci, ((((xs, vs), ws), slots), acc))| {
+            .for_each(|(ci, (((fs, ts), slots), acc))| {
                 *acc = GrainAcc::default();
-                for l in 0..xs.len() {
+                for l in 0..fs.len() {
                     let gi = ci * GRAIN_CHUNK + l;
                     let mut f = V3::zeros();
                     let mut t = V3::zeros();
@@ -553,23 +562,55 @@ impl<R: Rolling> System<R> {
                     while bits != 0 {
                         let wi = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
-                        wall_contact(
+                        let geom = shape.wall(g, gi, &walls[wi]);
+                        let (df, dtq) = wall_contact(
                             &walls[wi],
                             wi,
-                            &xs[l],
-                            &vs[l],
-                            &ws[l],
-                            r[gi],
-                            m[gi],
+                            geom,
+                            g,
+                            gi,
                             &mut slots[l],
                             dt,
                             &zones,
                             sample,
                             acc,
-                            &mut f,
-                            &mut t,
                         );
+                        f += df;
+                        t += dtq;
                     }
+                    fs[l] = f;
+                    ts[l] = t;
+                }
+            });
+    }
+
+    /// Leapfrog step of every grain: v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) +
+    /// v(t + dt/2) dt, and the same for the spin of a sphere.
+    fn integrate_pass(&mut self) {
+        let dt = self.dt;
+        let damping = self.local_damping;
+        let x_ref = &self.x_ref;
+        let Grains {
+            x,
+            v,
+            w,
+            m,
+            inv_m,
+            inv_i,
+            ..
+        } = &mut self.grains;
+        let (m, inv_m, inv_i) = (&*m, &*inv_m, &*inv_i);
+        x.par_chunks_mut(GRAIN_CHUNK)
+            .zip(v.par_chunks_mut(GRAIN_CHUNK))
+            .zip(w.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.force.par_chunks(GRAIN_CHUNK))
+            .zip(self.torque.par_chunks(GRAIN_CHUNK))
+            .zip(self.grain_acc.par_iter_mut())
+            .enumerate()
+            .for_each(|(ci, (((((xs, vs), ws), fs), ts), acc))| {
+                for l in 0..xs.len() {
+                    let gi = ci * GRAIN_CHUNK + l;
+                    let (mut f, mut t) = (fs[l], ts[l]);
                     if damping > 0.0 {
                         for k in 0..3 {
                             f[k] -= damping * f[k].abs() * vs[l][k].signum();
@@ -630,30 +671,25 @@ impl<R: Rolling> System<R> {
     }
 }
 
-/// One grain against one wall: contact law with the grain's slot history, forces, torques,
-/// the wall's force sum and the ledger, all in the grain pass.
+/// One grain against one wall: contact law with the grain's slot history, the wall's force sum
+/// and the ledger. Returns the force and torque on the grain.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn wall_contact<R: Rolling>(
     wall: &Wall,
     wi: usize,
-    x: &V3,
-    v: &V3,
-    w: &V3,
-    r: f64,
-    m: f64,
+    geom: Option<Geom>,
+    g: &Grains,
+    i: usize,
     slots: &mut [WallSlot<R>; WALL_SLOTS],
     dt: f64,
     zones: &Zones,
     sample: bool,
     acc: &mut GrainAcc,
-    f: &mut V3,
-    t: &mut V3,
-) {
-    let (d, n) = wall.surface(x);
-    let delta = r - d;
+) -> (V3, V3) {
+    let (x, v, w, r) = (&g.x[i], &g.v[i], &g.w[i], g.r[i]);
     let held = slots.iter().position(|s| s.wall == wi as u8);
-    if delta <= 0.0 {
+    let Some(geom) = geom else {
         if let Some(s) = held {
             let p = &wall.params;
             let e = ContactEnergy {
@@ -664,11 +700,11 @@ fn wall_contact<R: Rolling>(
                 ..Default::default()
             };
             acc.energy
-                .book(wall.class as usize, zones.index(&(x - n * r)), &e, false);
+                .book(wall.class as usize, zones.index(x), &e, false);
             slots[s] = WallSlot::default();
         }
-        return;
-    }
+        return (V3::zeros(), V3::zeros());
+    };
     let mut spare = WallSlot::<R>::default();
     let slot = match held.or_else(|| slots.iter().position(|s| s.wall == FREE)) {
         Some(s) => {
@@ -681,19 +717,14 @@ fn wall_contact<R: Rolling>(
         }
     };
     let p = &wall.params;
-    let arm = n * -(r - 0.5 * delta);
+    let n = geom.n;
+    let arm = geom.arm_b;
     let vrel = v + w.cross(&arm) - wall.velocity();
-    let law = linear::evaluate(
-        p,
-        &n,
-        delta,
-        &vrel,
-        &mut slot.shear,
-        p.normal_dashpot(m),
-        dt,
-    );
+    let cn = p.normal_dashpot(g.m[i]);
+    let cs = cn * p.shear_dashpot_ratio();
+    let law = linear::evaluate(p, &n, geom.delta, &vrel, &mut slot.shear, cn, cs, dt);
     let mut e = law.energy;
-    *t += arm.cross(&law.force);
+    let mut t = arm.cross(&law.force);
     if R::ENABLED && p.rolling_friction > 0.0 {
         let reff = wall.rolling_radius(r);
         let (mr, s, st) = slot.roll.update(
@@ -702,14 +733,14 @@ fn wall_contact<R: Rolling>(
             p.rolling_stiffness(reff),
             p.rolling_friction * reff * law.normal_spring,
         );
-        *t += mr;
+        t += mr;
         e.slip += s;
         e.strain += st;
     }
-    *f += law.force;
     acc.wall_force[wi] += law.force;
     acc.wall_normal[wi] += law.force.dot(&n);
     acc.wall_contacts[wi] += 1;
     acc.energy
         .book(wall.class as usize, zones.index(&(x + arm)), &e, sample);
+    (law.force, t)
 }

@@ -5,6 +5,7 @@ use dem::contact::ContactParams;
 use dem::grains::Grains;
 use dem::ledger::Zones;
 use dem::math::{Rng, V3};
+use dem::shape::Spheres;
 use dem::system::System;
 use dem::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 
@@ -45,7 +46,8 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
     let m_eff = g.m[0] / 2.0;
     let k = 1e7;
     let dt_c = dem::system::critical_dt(g.m[0], k);
-    let mut s: System<NoRolling> = System::new(
+    let mut s: System<Spheres, NoRolling> = System::new(
+        Spheres,
         g,
         vec![],
         params(beta, 0.5, k),
@@ -53,7 +55,7 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
         safety * dt_c,
         0.5e-3,
     );
-    let overlap = |s: &System<NoRolling>| {
+    let overlap = |s: &System<Spheres, NoRolling>| {
         let d = (s.grains.x[1] - s.grains.x[0]).norm();
         2.0 * r - d
     };
@@ -180,7 +182,8 @@ fn energy_conserved_without_dissipation() {
             hz,
         ),
     ];
-    let mut s: System<NoRolling> = System::new(g, walls, params(0.0, 0.0, 1e7), ZONES, 0.0, 0.4e-3);
+    let mut s: System<Spheres, NoRolling> =
+        System::new(Spheres, g, walls, params(0.0, 0.0, 1e7), ZONES, 0.0, 0.4e-3);
     // Half the default safety factor: the leapfrog's energy error comes from contacts that open
     // or close inside a step (the force is assumed linear over the whole step); it is a random
     // walk of about (omega dt)^2 per impact and scales as dt^2.5 over a fixed step count. This
@@ -234,7 +237,8 @@ fn sliding_on_walls_obeys_coulomb() {
     for w in &mut walls {
         w.params.friction = mu;
     }
-    let mut s: System<NoRolling> = System::new(g, walls, params(0.0, 0.5, 1e7), ZONES, 0.0, 0.4e-3);
+    let mut s: System<Spheres, NoRolling> =
+        System::new(Spheres, g, walls, params(0.0, 0.5, 1e7), ZONES, 0.0, 0.4e-3);
     s.dt = 0.2 * s.critical_dt();
     let fnorm = k * delta;
     let x0 = s.grains.x[0].x;

@@ -28,17 +28,24 @@ pub struct LawOutput {
 }
 
 /// Rotate a stored shear vector into the tangent plane of `n`, keeping its magnitude.
+///
+/// The normal turns little in a step, so the rescale factor 1/sqrt(1 - e), e = (v.n)^2/|v|^2,
+/// is taken from its series while e is tiny (error below 1e-15) and exactly otherwise.
 #[inline]
 pub fn rotate_into_plane(v: &mut V3, n: &V3) {
     let mag2 = v.norm_squared();
     if mag2 > 0.0 {
-        let t = *v - *n * v.dot(n);
-        let t2 = t.norm_squared();
-        if t2 > 0.0 {
-            *v = t * (mag2 / t2).sqrt();
+        let vn = v.dot(n);
+        let t = *v - *n * vn;
+        let e = vn * vn / mag2;
+        let factor = if e < 1e-5 {
+            1.0 + e * (0.5 + 0.375 * e)
+        } else if e < 1.0 {
+            (1.0 / (1.0 - e)).sqrt()
         } else {
-            *v = V3::zeros();
-        }
+            0.0
+        };
+        *v = t * factor;
     }
 }
 
@@ -46,8 +53,10 @@ pub fn rotate_into_plane(v: &mut V3, n: &V3) {
 ///
 /// `n`: unit normal from A to B; `delta`: overlap (> 0); `vrel`: velocity of B relative to A at the
 /// contact point; `shear`: the shear-spring force on B carried from the previous step (updated in
-/// place); `cn`: the normal dashpot coefficient of this pair; `dt`: the step.
-#[inline]
+/// place); `cn`, `cs`: the normal and shear dashpot coefficients of this pair (see
+/// [`ContactParams::normal_dashpot`] and [`ContactParams::shear_dashpot_ratio`]); `dt`: the step.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
 pub fn evaluate(
     p: &ContactParams,
     n: &V3,
@@ -55,6 +64,7 @@ pub fn evaluate(
     vrel: &V3,
     shear: &mut V3,
     cn: f64,
+    cs: f64,
     dt: f64,
 ) -> LawOutput {
     let vn = vrel.dot(n);
@@ -80,12 +90,11 @@ pub fn evaluate(
         fs_dash = V3::zeros();
     } else {
         *shear = trial;
-        let cs = cn * p.shear_dashpot_ratio();
         fs_dash = vt * (-cs);
         energy.dashpot = cs * vt.norm_squared() * dt;
     }
     energy.dashpot += cn * vn * vn * dt;
-    energy.strain = 0.5 * fn_spring * fn_spring / p.kn + 0.5 * shear.norm_squared() / p.ks;
+    energy.strain = 0.5 * (fn_spring * delta + shear.norm_squared() / p.ks);
     LawOutput {
         force: *n * (fn_spring + fn_dash) + *shear + fs_dash,
         normal_spring: fn_spring,
@@ -131,7 +140,7 @@ mod tests {
         let steps = 3000; // 30 um of travel
         let mut max_fs: f64 = 0.0;
         for k in 0..steps {
-            let out = evaluate(&p, &n, delta, &v, &mut shear, 0.0, dt);
+            let out = evaluate(&p, &n, delta, &v, &mut shear, 0.0, 0.0, dt);
             let fs = (out.force - n * out.force.dot(&n)).norm();
             max_fs = max_fs.max(fs);
             assert!(fs <= p.friction * fnorm * (1.0 + 1e-12));
@@ -168,7 +177,7 @@ mod tests {
             let vy = 0.01 * (k as f64 * 0.0031).cos();
             let v = V3::new(vx, vy, 0.0);
             let before = shear;
-            let out = evaluate(&p, &n, 2e-5, &v, &mut shear, 0.0, dt);
+            let out = evaluate(&p, &n, 2e-5, &v, &mut shear, 0.0, 0.0, dt);
             // work done on the contact by the imposed motion (trapezoid, minus sign: force on B)
             work += -0.5 * (before + shear).dot(&(v * dt));
             slip += out.energy.slip;

@@ -1,0 +1,70 @@
+//! Grain shapes: the contact geometry the engine is generic over.
+//!
+//! The pair and wall passes ask a [`Shape`] for the geometry of a contact (normal, overlap,
+//! lever arms) and hand it to the same contact law and ledger whatever the shape. The neighbour
+//! list works on bounding spheres (`Grains::r`). A sphere scene is compiled with [`Spheres`], a
+//! zero-sized type, so it carries no other shape's data or code.
+
+use crate::grains::Grains;
+use crate::math::V3;
+use crate::walls::Wall;
+
+/// Geometry of one contact between body A and body B.
+#[derive(Clone, Copy, Debug)]
+pub struct Geom {
+    /// Unit normal from A to B.
+    pub n: V3,
+    /// Overlap (> 0).
+    pub delta: f64,
+    /// From A's centre to the contact point (unused for a wall).
+    pub arm_a: V3,
+    /// From B's centre to the contact point.
+    pub arm_b: V3,
+}
+
+pub trait Shape: Send + Sync + 'static {
+    /// Contact of grains i (A) and j (B), or None when they do not touch.
+    fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
+    /// Contact of wall (A) and grain i (B), or None.
+    fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
+}
+
+/// Spherical grains: the contact point is the middle of the overlap along the line of centres.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Spheres;
+
+impl Shape for Spheres {
+    #[inline(always)]
+    fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
+        let d = g.x[j] - g.x[i];
+        let reach = g.r[i] + g.r[j];
+        let d2 = d.norm_squared();
+        if d2 >= reach * reach {
+            return None;
+        }
+        let dist = d2.sqrt();
+        let n = d / dist;
+        let delta = reach - dist;
+        Some(Geom {
+            n,
+            delta,
+            arm_a: n * (g.r[i] - 0.5 * delta),
+            arm_b: n * -(g.r[j] - 0.5 * delta),
+        })
+    }
+
+    #[inline(always)]
+    fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom> {
+        let (d, n) = wall.surface(&g.x[i]);
+        let delta = g.r[i] - d;
+        if delta <= 0.0 {
+            return None;
+        }
+        Some(Geom {
+            n,
+            delta,
+            arm_a: V3::zeros(),
+            arm_b: n * -(g.r[i] - 0.5 * delta),
+        })
+    }
+}
