@@ -515,12 +515,13 @@ impl<R: Rolling> Protocol<R> {
             }
         }
         let (gb, gt, gh) = self.pressures();
-        // consolidate without friction first, so the stress relaxes to the target isotropically
-        // (a frictional sample would keep the radial stress the growth locked in), then again
-        // with the scene's friction
-        let (relax_steps, _) = self.servo_until_converged(obs, 10.0 * self.res.tolerance);
+        // Growth may lock in more stress than the target (a coarse sample jams before it
+        // reaches the target porosity): release it without friction, so that the stress falls
+        // isotropically (a frictional sample would keep the radial stress), then consolidate to
+        // the target with the scene's friction.
+        let relax_steps = self.relax_locked_stress(obs);
         self.set_friction(None);
-        let (servo_steps, converged) = self.servo_until_converged(obs, self.res.tolerance);
+        let (servo_steps, converged) = self.servo_until_converged(obs);
         // one more step to refresh the ledger's stored energies
         self.sys.step(true, None);
         let (pb, pt, ph) = self.pressures();
@@ -542,12 +543,37 @@ impl<R: Rolling> Protocol<R> {
         }
     }
 
+    /// Frictionless servo while the mean plate pressure is above the target (at most the servo
+    /// time limit). Returns the steps taken.
+    fn relax_locked_stress(&mut self, obs: &mut dyn Observer) -> u64 {
+        let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
+        let mut k = 0;
+        while k < max_steps {
+            let (pb, pt, _) = self.pressures();
+            if 0.5 * (pb + pt) <= self.res.pressure {
+                break;
+            }
+            self.servo();
+            self.sys.step(false, None);
+            k += 1;
+            if k % 500 == 0 {
+                obs.progress(&Progress {
+                    phase: Phase::Servo,
+                    step: k,
+                    total: max_steps,
+                    force_kn: 0.0,
+                });
+            }
+        }
+        k
+    }
+
     /// Servo the plates until both pressures stay within half the tolerance for 500 steps, or
     /// the servo time limit passes. Returns the steps taken and whether it converged.
-    fn servo_until_converged(&mut self, obs: &mut dyn Observer, tolerance: f64) -> (u64, bool) {
+    fn servo_until_converged(&mut self, obs: &mut dyn Observer) -> (u64, bool) {
         let max_servo = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
         let window = 500u64;
-        let tol = tolerance / 2.0;
+        let tol = self.res.tolerance / 2.0;
         let target = self.res.pressure;
         let mut window_start = 0;
         for k in 1..=max_servo {
