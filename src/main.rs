@@ -1,6 +1,7 @@
 //! `psd-fit`: the psd command line. It parses arguments, calls the engine and the fitting
 //! layer, and prints; the work itself lives in the `dem` crate.
 
+mod fitcli;
 mod progress;
 mod simulate;
 
@@ -24,6 +25,14 @@ enum Command {
     Simulate(simulate::Args),
     /// Time the engine: prepare a scene, then run a number of loading steps; prints grain-steps/s.
     Bench(simulate::BenchArgs),
+    /// Fit the damper law to DEM runs, digitized loops and published peaks; writes law.json.
+    Calibrate(fitcli::CalibrateArgs),
+    /// Evaluate a law for a sinusoid or a displacement history; writes a loop CSV.
+    Predict(fitcli::PredictArgs),
+    /// Export a law for structural analysis (OpenSees, CSI) with its design table.
+    Export(fitcli::ExportArgs),
+    /// Check a law against runs; exits 1 when a case exceeds a bound.
+    Check(fitcli::CheckArgs),
     /// List the built-in presets, or print one as a scene file to start from.
     Scene {
         /// Preset to print as TOML (all fields, defaults filled in).
@@ -37,6 +46,14 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Command::Simulate(a) => simulate::run(a),
         Command::Bench(a) => simulate::bench(a),
+        Command::Calibrate(a) => fitcli::run_calibrate(a),
+        Command::Predict(a) => fitcli::run_predict(a),
+        Command::Export(a) => fitcli::run_export(a),
+        Command::Check(a) => match fitcli::run_check(a) {
+            Ok(true) => Ok(()),
+            Ok(false) => return ExitCode::from(1),
+            Err(e) => Err(e),
+        },
         Command::Scene { preset } => simulate::print_scene(preset.as_deref()),
     };
     match result {

@@ -1,0 +1,219 @@
+//! The normalized Bouc-Wen hysteretic variable z (|z| <= 1) and its integration.
+//!
+//!     u_y dz/du = A - nu |z|^n (gamma + beta sgn(du z)),   A = 1,  beta + gamma = 1
+//!
+//! so the saturated |z| is nu^(-1/n) <= 1. beta in [0.5, 5] (gamma = 1 - beta in [-4, 0.5])
+//! keeps it well posed (-beta <= gamma <= beta); beta = gamma = 0.5 is the CSI Wen link and
+//! unloads elastically. nu = 1 + dnu eps grows with the normalized dissipated energy eps, so the
+//! strength falls cycle by cycle (OpenSees' deltaNu).
+//!
+//! Integration: implicit sub-steps (trapezoidal where they resolve the dynamics, backward Euler
+//! where they cannot), each solved by a safeguarded Newton iteration. The implicit residual is
+//! strictly increasing in z for either direction of du (shown in `solve_substep`), so the root is
+//! unique and bracketed: stable for any step size, any n and any small u_y.
+
+use serde::{Deserialize, Serialize};
+
+/// Largest sub-step, in units of u_y, while at most `MAX_SUBSTEPS` sub-steps cover an increment.
+pub const H_MAX: f64 = 0.25;
+/// Beyond this many sub-steps an increment is split evenly: backward Euler stays stable for
+/// any sub-step, and a step of hundreds of u_y saturates z anyway.
+pub const MAX_SUBSTEPS: f64 = 64.0;
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BoucWen {
+    /// Yield displacement u_y (m).
+    pub uy: f64,
+    /// Exponent n >= 1 (sharpness of yield).
+    pub n: f64,
+    /// beta of the normalized form; gamma = 1 - beta.
+    pub beta: f64,
+}
+
+impl BoucWen {
+    pub fn gamma(&self) -> f64 {
+        1.0 - self.beta
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.uy.is_finite() && self.uy > 0.0) {
+            return Err(format!("yield displacement = {}: must be > 0", self.uy));
+        }
+        if !(self.n.is_finite() && (1.0..=50.0).contains(&self.n)) {
+            return Err(format!("n = {}: must be in [1, 50]", self.n));
+        }
+        if !(self.beta.is_finite() && (0.5..=5.0).contains(&self.beta)) {
+            return Err(format!(
+                "beta = {}: must be in [0.5, 5] (gamma = 1 - beta must not exceed beta)",
+                self.beta
+            ));
+        }
+        Ok(())
+    }
+
+    /// Upper bound of |d/dz| of the right-hand side for |z| <= 1 (in units of 1/u_y).
+    fn stiffness(&self, nu: f64) -> f64 {
+        nu * self.n * (self.beta + self.gamma().abs())
+    }
+
+    /// Advance z over the displacement increment du with strength factor nu.
+    ///
+    /// Sub-steps are at most `H_MAX` u_y and at most 1 / stiffness, up to `MAX_SUBSTEPS`;
+    /// where that resolves the dynamics the trapezoidal rule (second order) is used, otherwise
+    /// backward Euler (L-stable, for stiff exponents and tiny u_y). Once z is saturated and the
+    /// motion keeps loading, z stays: the fast path of the plateau.
+    #[inline]
+    pub fn step(&self, z: f64, du: f64, nu: f64) -> f64 {
+        if du == 0.0 {
+            return z;
+        }
+        let sat = if nu == 1.0 { 1.0 } else { nu.powf(-1.0 / self.n) };
+        if z * du > 0.0 && (z.abs() - sat).abs() <= 1e-13 {
+            return z;
+        }
+        let h = du / self.uy;
+        let k = self.stiffness(nu);
+        let m = (h.abs() * (1.0 / H_MAX).max(k))
+            .ceil()
+            .clamp(1.0, MAX_SUBSTEPS);
+        let hs = h / m;
+        let theta = if hs.abs() * k <= 1.0 { 0.5 } else { 1.0 };
+        let mut z = z;
+        for _ in 0..m as usize {
+            z = if hs > 0.0 {
+                self.solve_substep(z, hs, nu, theta)
+            } else {
+                -self.solve_substep(-z, -hs, nu, theta)
+            };
+        }
+        // the exact solution never passes saturation; the trapezoidal rule can by round-off
+        z.clamp(-sat, sat)
+    }
+
+    /// Right-hand side f(z) = 1 - nu |z|^n (gamma + beta sgn z) for du > 0, and |z|^(n-1).
+    #[inline]
+    fn rhs(&self, z: f64, nu: f64) -> (f64, f64, f64) {
+        let a = z.abs();
+        let c = if z >= 0.0 { 1.0 } else { self.gamma() - self.beta };
+        let an1 = if self.n == 1.0 {
+            1.0
+        } else if self.n == 2.0 {
+            a
+        } else {
+            a.powf(self.n - 1.0)
+        };
+        (1.0 - nu * an1 * a * c, an1, c)
+    }
+
+    /// One theta-method sub-step for h = du/u_y > 0:
+    /// g(z) = z - z0 - h ((1 - theta) f(z0) + theta f(z)) = 0.
+    /// For z >= 0 the bracket of f is beta + gamma = 1 and for z < 0 it is gamma - beta <= 0,
+    /// so f decreases in z on both sides and g' = 1 - h theta f'(z) >= 1: g increases strictly
+    /// and the root is unique. Newton from the explicit predictor, safeguarded by bisection.
+    #[inline]
+    fn solve_substep(&self, z0: f64, h: f64, nu: f64, theta: f64) -> f64 {
+        let n = self.n;
+        let explicit = z0 + h * (1.0 - theta) * self.rhs(z0, nu).0;
+        let eval = |z: f64| -> (f64, f64) {
+            let (f, an1, c) = self.rhs(z, nu);
+            // d/dz (|z|^n) = n |z|^(n-1) sgn(z)
+            let df = -nu * c * n * an1 * z.signum();
+            (z - explicit - h * theta * f, 1.0 - h * theta * df)
+        };
+        // root bounds: below min(z0, 0) g < 0 and above max(z0, 1) + h g > 0
+        let (mut lo, mut hi) = (z0.min(0.0) - 1e-12, z0.max(1.0) + h * (1.0 - theta) + 1e-12);
+        let mut z = (z0 + h * self.rhs(z0, nu).0).clamp(lo, hi);
+        for _ in 0..100 {
+            let (r, dr) = eval(z);
+            let step = r / dr;
+            if step.abs() <= 1e-15 * (1.0 + z.abs()) {
+                return z - step;
+            }
+            if r > 0.0 {
+                hi = z;
+            } else {
+                lo = z;
+            }
+            let newton = z - step;
+            // Newton inside the bracket, else bisection (rtsafe): converges for any exponent
+            z = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if hi - lo <= 1e-15 * (1.0 + z.abs()) {
+                return z;
+            }
+        }
+        z
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    /// A reference with a tiny step, integrated by classical RK4 on the ODE.
+    fn reference(bw: &BoucWen, us: &[f64]) -> Vec<f64> {
+        let f = |z: f64, du: f64| {
+            let s = if du * z >= 0.0 { 1.0 } else { -1.0 };
+            du / bw.uy * (1.0 - z.abs().powf(bw.n) * (bw.gamma() + bw.beta * s))
+        };
+        let mut z = 0.0;
+        let mut out = vec![0.0];
+        for w in us.windows(2) {
+            let sub = 2000;
+            let du = (w[1] - w[0]) / sub as f64;
+            for _ in 0..sub {
+                let k1 = f(z, du);
+                let k2 = f(z + 0.5 * k1, du);
+                let k3 = f(z + 0.5 * k2, du);
+                let k4 = f(z + k3, du);
+                z += (k1 + 2.0 * k2 + 2.0 * k3 + k4) / 6.0;
+            }
+            out.push(z);
+        }
+        out
+    }
+
+    fn history(steps_per_cycle: usize, amp: f64) -> Vec<f64> {
+        (0..=3 * steps_per_cycle)
+            .map(|k| amp * (2.0 * std::f64::consts::PI * k as f64 / steps_per_cycle as f64).sin())
+            .collect()
+    }
+
+    #[test]
+    fn matches_fine_reference_and_stays_bounded() {
+        for (n, beta, uy) in [(1.0, 0.5, 2e-3), (2.0, 0.8, 1e-3), (20.0, 0.5, 1e-5), (5.0, 2.0, 3e-4)]
+        {
+            let bw = BoucWen { uy, n, beta };
+            let us = history(400, 0.04);
+            let zr = reference(&bw, &us);
+            let mut z = 0.0;
+            let mut err2 = 0.0;
+            for (k, w) in us.windows(2).enumerate() {
+                z = bw.step(z, w[1] - w[0], 1.0);
+                assert!(z.abs() <= 1.0 + 1e-12, "n {n}: |z| = {z}");
+                err2 += (z - zr[k + 1]).powi(2);
+            }
+            let rms = (err2 / us.len() as f64).sqrt();
+            assert!(rms < 5e-3, "n {n} beta {beta} uy {uy}: rms error {rms}");
+        }
+    }
+
+    /// One huge step (100 000 u_y) with a stiff exponent lands on the saturated value.
+    #[test]
+    fn stiff_huge_steps_are_stable() {
+        let bw = BoucWen {
+            uy: 1e-6,
+            n: 20.0,
+            beta: 0.5,
+        };
+        let z = bw.step(0.0, 0.1, 1.0);
+        assert!((z - 1.0).abs() < 1e-6, "{z}");
+        let z = bw.step(z, -0.2, 1.0);
+        assert!((z + 1.0).abs() < 1e-6, "{z}");
+        // with degradation the saturated value is nu^(-1/n)
+        let z = bw.step(0.0, 0.1, 1.5);
+        assert!((z - 1.5f64.powf(-1.0 / 20.0)).abs() < 1e-6);
+    }
+}

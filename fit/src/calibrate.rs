@@ -1,0 +1,542 @@
+//! Calibration: alternate the convex stage (Pi_SD, Phi_u) and the nonlinear stage (Bouc-Wen
+//! shape, degradation), then report metrics, uncertainties, warnings, the validity envelope and
+//! leave-one-case-out validation. The result is a [`LawFile`], the contents of law.json.
+
+use crate::convex::fit_strength;
+use crate::data::{Case, Peak};
+use crate::law::{Conditions, DamperLaw};
+use crate::metrics::{compare, Metrics};
+use crate::nonlinear::{self, fit_shape, SearchOptions};
+use crate::phi::Phi;
+use nalgebra::DMatrix;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+pub const LAW_VERSION: u32 = 1;
+
+#[derive(Clone, Debug)]
+pub struct Options {
+    /// Degree of the Bernstein polynomial Phi_u.
+    pub degree: usize,
+    /// Weight of each published peak against a whole loop (1: a peak counts like a case).
+    pub peak_weight: f64,
+    pub seed: u64,
+    pub particles: usize,
+    pub swarm_iterations: u64,
+    pub polish_iterations: u64,
+    /// Run leave-one-case-out validation.
+    pub leave_one_out: bool,
+}
+
+impl Default for Options {
+    fn default() -> Self {
+        Options {
+            degree: 6,
+            peak_weight: 1.0,
+            seed: 1,
+            particles: 24,
+            swarm_iterations: 30,
+            polish_iterations: 200,
+            leave_one_out: true,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Parameter {
+    pub name: String,
+    pub value: f64,
+    pub unit: String,
+    /// Standard error from the Jacobian (None: held fixed or not identifiable).
+    pub std_error: Option<f64>,
+    pub identified: bool,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Range {
+    pub min: f64,
+    pub max: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Validity {
+    pub pressure_mpa: Range,
+    pub u0_mm: Range,
+    pub radius_mm: Range,
+    pub freq_hz: Option<Range>,
+    pub cycles: Range,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Provenance {
+    pub name: String,
+    pub kind: String,
+    pub source: String,
+    pub pressure_mpa: f64,
+    pub u0_mm: f64,
+    pub radius_mm: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CaseReport {
+    pub name: String,
+    /// "train", "held_out" or "peak" (a published peak force).
+    pub set: String,
+    pub pressure_mpa: f64,
+    pub u0_mm: f64,
+    pub metrics: Metrics,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct Correlations {
+    pub names: Vec<String>,
+    pub matrix: Vec<Vec<f64>>,
+}
+
+/// Everything law.json holds.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct LawFile {
+    pub law_version: u32,
+    pub psd_version: String,
+    pub equations: String,
+    pub law: DamperLaw,
+    pub parameters: Vec<Parameter>,
+    pub correlations: Option<Correlations>,
+    pub validity: Validity,
+    pub provenance: Vec<Provenance>,
+    pub cases: Vec<CaseReport>,
+    pub warnings: Vec<String>,
+}
+
+pub const EQUATIONS: &str = "F = Pi_SD p R^2 Phi_u(|u|/R) z + c v [N]; Phi_u Bernstein in |u|/(R x_max), \
+Phi_u(0) = 1, nondecreasing; u_y dz/du = 1 - nu |z|^n (gamma + beta sgn(du z)), gamma = 1 - beta, \
+u_y = (u_y/R) R; nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du; u, F positive together; SI units";
+
+fn initial_law() -> DamperLaw {
+    DamperLaw {
+        pi_sd: 1.0,
+        phi: Phi::constant(),
+        uy_over_r: 0.02,
+        n: 2.0,
+        beta: 0.5,
+        dnu: 0.0,
+        viscous_c_ns_per_m: 0.0,
+    }
+}
+
+/// z of every sample of a case under a law (Pi_SD and c do not matter).
+fn z_history(law: &DamperLaw, c: &Case) -> Vec<f64> {
+    let mut p = law.predictor(&c.conditions);
+    p.u = c.u.first().copied().unwrap_or(0.0);
+    c.u.iter()
+        .map(|&u| {
+            p.step(u, 0.0);
+            p.z
+        })
+        .collect()
+}
+
+fn range(v: impl Iterator<Item = f64> + Clone) -> Range {
+    Range {
+        min: v.clone().fold(f64::INFINITY, f64::min),
+        max: v.fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+/// Predicted first-cycle peak of a law at a published peak's conditions.
+pub fn predicted_peak(law: &DamperLaw, p: &Peak) -> f64 {
+    let case = Case::sinusoid("peak", p.conditions, p.u0, 1.0, 1, 400);
+    law.simulate(&case.conditions, &case.u, None)
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// Fit the law (no validation, no reports): used for the full fit and, warm-started from it
+/// (`start`, no global search), for each held-out fold.
+pub fn fit_law(
+    cases: &[Case],
+    peaks: &[Peak],
+    opt: &Options,
+    free: &[usize],
+    start: Option<&DamperLaw>,
+) -> Result<DamperLaw, String> {
+    let x_max = cases
+        .iter()
+        .map(|c| c.u0 / c.conditions.radius)
+        .chain(peaks.iter().map(|p| p.u0 / p.conditions.radius))
+        .fold(0.0, f64::max);
+    if !(x_max > 0.0) {
+        return Err("calibrate: the data have no stroke (u0 = 0)".into());
+    }
+    let mut law = start.cloned().unwrap_or_else(initial_law);
+    let search = SearchOptions {
+        seed: opt.seed,
+        particles: opt.particles,
+        swarm_iterations: opt.swarm_iterations,
+        polish_iterations: opt.polish_iterations,
+    };
+    for round in 0..3 {
+        let z: Vec<Vec<f64>> = cases.iter().map(|c| z_history(&law, c)).collect();
+        let s = fit_strength(cases, &z, peaks, 1.0, opt.peak_weight, opt.degree, x_max)?;
+        law.pi_sd = s.pi_sd;
+        law.phi = s.phi;
+        if cases.is_empty() {
+            break;
+        }
+        law = fit_shape(&law, cases, free, &search, round == 0 && start.is_none())?;
+    }
+    Ok(law)
+}
+
+/// Every k-th sample, so that a cycle keeps about 100 samples.
+fn decimate(c: &Case) -> Case {
+    let per_cycle = c.u.len() / c.cycles.max(1) as usize;
+    let k = (per_cycle / 100).max(1);
+    if k == 1 {
+        return c.clone();
+    }
+    let pick = |v: &Vec<f64>| v.iter().step_by(k).cloned().collect::<Vec<f64>>();
+    Case {
+        t: pick(&c.t),
+        u: pick(&c.u),
+        v: pick(&c.v),
+        f: pick(&c.f),
+        cycle: c.cycle.iter().step_by(k).cloned().collect(),
+        ..c.clone()
+    }
+}
+
+/// Residuals per sample (force error over half the case's range) and their Jacobian with
+/// respect to Pi_SD and the free shape parameters, by central differences.
+fn jacobian(law: &DamperLaw, cases: &[Case], free: &[usize]) -> (Vec<f64>, DMatrix<f64>, Vec<String>) {
+    let residuals = |l: &DamperLaw| -> Vec<f64> {
+        cases
+            .iter()
+            .flat_map(|c| {
+                let f = l.simulate(&c.conditions, &c.u, Some(&c.v));
+                let (lo, hi) = c
+                    .f
+                    .iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+                let s = (0.5 * (hi - lo)).max(1e-300);
+                f.into_iter()
+                    .zip(c.f.clone())
+                    .map(move |(m, d)| (m - d) / s)
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    };
+    let r0 = residuals(law);
+    let mut names = vec!["pi_sd".to_string()];
+    names.extend(free.iter().map(|&i| nonlinear::NAMES[i].to_string()));
+    let mut j = DMatrix::zeros(r0.len(), names.len());
+    for col in 0..names.len() {
+        let (mut a, mut b) = (law.clone(), law.clone());
+        let h;
+        if col == 0 {
+            h = 1e-4 * law.pi_sd;
+            a.pi_sd += h;
+            b.pi_sd -= h;
+        } else {
+            let i = free[col - 1];
+            let mut pa = nonlinear::get(law);
+            let mut pb = pa;
+            h = 1e-4 * pa[i].abs().max(1e-2);
+            pa[i] += h;
+            pb[i] -= h;
+            nonlinear::set(&mut a, &pa);
+            nonlinear::set(&mut b, &pb);
+        }
+        let (ra, rb) = (residuals(&a), residuals(&b));
+        for k in 0..r0.len() {
+            j[(k, col)] = (ra[k] - rb[k]) / (2.0 * h);
+        }
+    }
+    (r0, j, names)
+}
+
+/// Which shape parameters the data can identify.
+fn free_parameters(cases: &[Case], warnings: &mut Vec<String>) -> Vec<usize> {
+    if cases.is_empty() {
+        warnings.push(
+            "only peak forces, no loops: the Bouc-Wen shape (u_y/R, n, beta) and the degradation \
+             are not identified and keep their defaults; add DEM runs or digitized loops"
+                .into(),
+        );
+        return vec![];
+    }
+    let mut free = vec![0, 1, 2];
+    if cases.iter().any(|c| c.cycles >= 2) {
+        free.push(3);
+    } else {
+        warnings.push(
+            "every loop has one cycle: the cycle degradation dnu is not identifiable and is held at 0"
+                .into(),
+        );
+    }
+    free
+}
+
+pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFile, String> {
+    if cases.is_empty() && peaks.is_empty() {
+        return Err("calibrate: no data: give RUN_DIRs or loop CSVs, or use the default data".into());
+    }
+    for c in cases {
+        if c.f.iter().any(|f| !f.is_finite()) || c.u.iter().any(|u| !u.is_finite()) {
+            return Err(format!("calibrate: case {} has non-finite samples", c.name));
+        }
+        let (lo, hi) = c
+            .f
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        if hi - lo <= 0.0 {
+            return Err(format!(
+                "calibrate: case {} has a constant force: a loop is needed to fit a hysteretic law",
+                c.name
+            ));
+        }
+    }
+    let mut warnings = Vec::new();
+    let free = free_parameters(cases, &mut warnings);
+    // fit on at most about 100 samples a cycle; metrics use every sample
+    let thin: Vec<Case> = cases.iter().map(decimate).collect();
+    let law = fit_law(&thin, peaks, opt, &free, None)?;
+
+    let mut reports = Vec::new();
+    for c in cases {
+        let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
+        reports.push(CaseReport {
+            name: c.name.clone(),
+            set: "train".into(),
+            pressure_mpa: c.conditions.pressure / 1e6,
+            u0_mm: c.u0 * 1e3,
+            metrics: compare(c, &f),
+        });
+    }
+    for p in peaks {
+        let m = predicted_peak(&law, p);
+        reports.push(CaseReport {
+            name: format!(
+                "published p={} MPa u0={} mm",
+                p.conditions.pressure / 1e6,
+                p.u0 * 1e3
+            ),
+            set: "peak".into(),
+            pressure_mpa: p.conditions.pressure / 1e6,
+            u0_mm: p.u0 * 1e3,
+            metrics: Metrics {
+                peak_error_pos: vec![(m - p.force) / p.force],
+                data_peak_pos_kn: vec![p.force / 1e3],
+                ..Default::default()
+            },
+        });
+    }
+
+    // leave one loop case out
+    if opt.leave_one_out && cases.len() >= 2 {
+        let held: Result<Vec<CaseReport>, String> = (0..cases.len())
+            .into_par_iter()
+            .map(|k| {
+                let train: Vec<Case> = thin
+                    .iter()
+                    .enumerate()
+                    .filter(|(i, _)| *i != k)
+                    .map(|(_, c)| c.clone())
+                    .collect();
+                let mut w = Vec::new();
+                let free = free_parameters(&train, &mut w);
+                let l = fit_law(&train, peaks, opt, &free, Some(&law))?;
+                let c = &cases[k];
+                let f = l.simulate(&c.conditions, &c.u, Some(&c.v));
+                Ok(CaseReport {
+                    name: c.name.clone(),
+                    set: "held_out".into(),
+                    pressure_mpa: c.conditions.pressure / 1e6,
+                    u0_mm: c.u0 * 1e3,
+                    metrics: compare(c, &f),
+                })
+            })
+            .collect();
+        reports.extend(held?);
+    }
+
+    // uncertainties and correlations
+    let mut se = std::collections::BTreeMap::new();
+    let mut correlations = None;
+    if !cases.is_empty() {
+        let (r, j, names) = jacobian(&law, cases, &free);
+        let dof = (r.len() as f64 - names.len() as f64).max(1.0);
+        let s2 = r.iter().map(|x| x * x).sum::<f64>() / dof;
+        let jtj = j.transpose() * &j;
+        match jtj.clone().try_inverse() {
+            Some(inv) if inv.iter().all(|v| v.is_finite()) => {
+                let cov = inv * s2;
+                let n = names.len();
+                let mut m = vec![vec![0.0; n]; n];
+                for a in 0..n {
+                    for b in 0..n {
+                        m[a][b] = cov[(a, b)] / (cov[(a, a)] * cov[(b, b)]).sqrt();
+                    }
+                    se.insert(names[a].clone(), cov[(a, a)].max(0.0).sqrt());
+                }
+                for a in 0..n {
+                    for b in a + 1..n {
+                        if m[a][b].abs() > 0.95 {
+                            warnings.push(format!(
+                                "{} and {} are strongly correlated ({:.3}): the data do not separate them",
+                                names[a], names[b], m[a][b]
+                            ));
+                        }
+                    }
+                }
+                correlations = Some(Correlations { names, matrix: m });
+            }
+            _ => warnings.push(
+                "the Jacobian is singular: some parameters are not identifiable from these data".into(),
+            ),
+        }
+    }
+    let shape = nonlinear::get(&law);
+    let mut parameters = vec![Parameter {
+        name: "pi_sd".into(),
+        value: law.pi_sd,
+        unit: "-".into(),
+        std_error: se.get("pi_sd").copied(),
+        identified: true,
+    }];
+    let units = ["log10(-)", "-", "-", "-"];
+    for i in 0..4 {
+        let fitted = free.contains(&i);
+        let std_error = se.get(nonlinear::NAMES[i]).copied();
+        if let Some(s) = std_error {
+            let rel = s / shape[i].abs().max(1e-12);
+            if rel > 0.5 && i != 0 {
+                warnings.push(format!(
+                    "{} = {:.4} is poorly identified (standard error {:.2} of its value)",
+                    nonlinear::NAMES[i],
+                    shape[i],
+                    rel
+                ));
+            }
+        }
+        parameters.push(Parameter {
+            name: nonlinear::NAMES[i].into(),
+            value: shape[i],
+            unit: units[i].into(),
+            std_error,
+            identified: fitted,
+        });
+    }
+    let all_u0 = cases.iter().map(|c| c.u0).chain(peaks.iter().map(|p| p.u0));
+    let all_p = cases
+        .iter()
+        .map(|c| c.conditions.pressure)
+        .chain(peaks.iter().map(|p| p.conditions.pressure));
+    let distinct = |v: Vec<f64>| {
+        let mut v = v;
+        v.sort_by(f64::total_cmp);
+        v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
+        v.len()
+    };
+    if distinct(cases.iter().map(|c| c.u0 / c.conditions.radius).collect()) == 1 {
+        warnings.push(
+            "the loops have one stroke amplitude only: Phi_u is identified up to that amplitude, \
+             and its shape there is partly confounded with the Bouc-Wen transition"
+                .into(),
+        );
+    }
+    if distinct(all_p.clone().collect()) == 1 {
+        warnings.push(
+            "the data have one pressure only: the proportionality of the force to p is assumed, not checked"
+                .into(),
+        );
+    }
+    warnings.push(
+        "standard errors treat samples as independent; loop samples are correlated, so read them as lower bounds"
+            .into(),
+    );
+    let freqs: Vec<f64> = cases.iter().filter_map(|c| c.freq).collect();
+    let validity = Validity {
+        pressure_mpa: range(all_p.map(|p| p / 1e6)),
+        u0_mm: range(all_u0.map(|u| u * 1e3)),
+        radius_mm: range(
+            cases
+                .iter()
+                .map(|c| c.conditions.radius * 1e3)
+                .chain(peaks.iter().map(|p| p.conditions.radius * 1e3)),
+        ),
+        freq_hz: if freqs.is_empty() {
+            None
+        } else {
+            Some(range(freqs.iter().cloned()))
+        },
+        cycles: range(cases.iter().map(|c| c.cycles as f64).chain(std::iter::once(1.0))),
+    };
+    let provenance = cases
+        .iter()
+        .map(|c| Provenance {
+            name: c.name.clone(),
+            kind: format!("{:?}", c.kind).to_lowercase(),
+            source: c.source.clone(),
+            pressure_mpa: c.conditions.pressure / 1e6,
+            u0_mm: c.u0 * 1e3,
+            radius_mm: c.conditions.radius * 1e3,
+        })
+        .chain(peaks.iter().map(|p| Provenance {
+            name: format!("peak p={} u0={}", p.conditions.pressure / 1e6, p.u0 * 1e3),
+            kind: "published_peak".into(),
+            source: p.source.clone(),
+            pressure_mpa: p.conditions.pressure / 1e6,
+            u0_mm: p.u0 * 1e3,
+            radius_mm: p.conditions.radius * 1e3,
+        }))
+        .collect();
+    Ok(LawFile {
+        law_version: LAW_VERSION,
+        psd_version: env!("CARGO_PKG_VERSION").into(),
+        equations: EQUATIONS.into(),
+        law,
+        parameters,
+        correlations,
+        validity,
+        provenance,
+        cases: reports,
+        warnings,
+    })
+}
+
+impl LawFile {
+    pub fn from_json(text: &str, origin: &str) -> Result<LawFile, String> {
+        let f: LawFile = serde_json::from_str(text).map_err(|e| format!("{origin}: {e}"))?;
+        if f.law_version != LAW_VERSION {
+            return Err(format!(
+                "{origin}: law_version = {}: this psd reads version {LAW_VERSION}",
+                f.law_version
+            ));
+        }
+        f.law.validate().map_err(|e| format!("{origin}: {e}"))?;
+        Ok(f)
+    }
+
+    /// Warnings for conditions outside the data the law was fitted on.
+    pub fn envelope_warnings(&self, c: &Conditions, u0: f64, freq: Option<f64>, cycles: u32) -> Vec<String> {
+        let v = &self.validity;
+        let mut w = Vec::new();
+        let mut check = |name: &str, x: f64, r: &Range| {
+            if x < r.min * (1.0 - 1e-9) || x > r.max * (1.0 + 1e-9) {
+                w.push(format!(
+                    "{name} = {x} is outside the calibrated range [{}, {}]: the law extrapolates",
+                    r.min, r.max
+                ));
+            }
+        };
+        check("pressure_mpa", c.pressure / 1e6, &v.pressure_mpa);
+        check("u0_mm", u0 * 1e3, &v.u0_mm);
+        check("radius_mm", c.radius * 1e3, &v.radius_mm);
+        check("cycles", cycles as f64, &v.cycles);
+        if let (Some(f), Some(r)) = (freq, &v.freq_hz) {
+            check("freq_hz", f, r);
+        }
+        w
+    }
+}

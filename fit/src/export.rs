@@ -1,0 +1,296 @@
+//! Exports for structural design: the design table per amplitude, OpenSees BoucWen cards
+//! (Tcl and Python), the CSI SAP2000/ETABS "Plastic (Wen)" link, JSON and CSV.
+//!
+//! Mapping of the law onto OpenSees `uniaxialMaterial BoucWen` (F = alpha ko u + (1 - alpha) ko
+//! z_os, dz_os = du [A - |z_os|^n (gamma + beta sgn(du z_os)) nu] / eta, nu = 1 + deltaNu e,
+//! e = integral (1 - alpha) ko z_os du), with z_os = u_y z, SI units (N, m):
+//!     alpha = 0, ko = Q_A / u_y, A0 = 1, gamma_os = gamma / u_y^n, beta_os = beta / u_y^n,
+//!     deltaNu = dnu / (Q R), deltaA = deltaEta = 0.
+//! It is exact when Phi_u is constant (Q_A = Q Phi_u). A stroke-dependent Phi_u has no OpenSees
+//! material, so each design amplitude A gets the constant Phi_A that minimizes the squared force
+//! error over the law's own loop at A (Phi_A = sum Phi z^2 / sum z^2), and the card's error
+//! against the full law is stated. The CSI Wen link is Bouc-Wen with beta = gamma = 0.5 and no
+//! degradation: exact only for such a law; otherwise the same equivalent and its stated error.
+
+use crate::boucwen::BoucWen;
+use crate::calibrate::LawFile;
+use crate::data::Case;
+use crate::law::{Conditions, DamperLaw};
+use crate::metrics::{energy_per_cycle, nrmse};
+use crate::phi::Phi;
+use serde::Serialize;
+
+/// Samples per cycle of the design simulations (the displacement step is u0 / 64).
+pub const PER_CYCLE: usize = 400;
+
+#[derive(Clone, Debug, Serialize)]
+pub struct DesignRow {
+    pub amplitude_mm: f64,
+    pub cycles: u32,
+    /// First-cycle positive and negative peak force (kN).
+    pub f_max_pos_kn: f64,
+    pub f_max_neg_kn: f64,
+    /// Characteristic strength: mean |F| at u = 0 (kN).
+    pub q_d_kn: f64,
+    /// Effective stiffness (|F+| + |F-|) / (|D+| + |D-|), mean over cycles (kN/mm).
+    pub k_eff_kn_per_mm: f64,
+    /// Energy dissipated per cycle, mean over cycles (kJ).
+    pub e_d_kj: f64,
+    /// Equivalent viscous damping E_D / (4 pi E_s0), E_s0 = k_eff D^2 / 2.
+    pub zeta_eq: f64,
+    /// Cycle-to-cycle variation (max - min) / mean of k_eff and of E_D.
+    pub k_eff_variation: f64,
+    pub e_d_variation: f64,
+    /// Constant stroke factor of the equivalent cards at this amplitude.
+    pub phi_equivalent: f64,
+    /// Error of the OpenSees card against the full law at this amplitude.
+    pub opensees_nrmse: f64,
+    pub opensees_energy_error: f64,
+    /// Error of the CSI Wen link against the full law at this amplitude.
+    pub csi_nrmse: f64,
+    pub csi_energy_error: f64,
+}
+
+/// The equivalent constant-Phi law of a card: Phi_A, and for CSI also beta = gamma, no degradation.
+fn equivalent(law: &DamperLaw, phi_a: f64, csi: bool) -> DamperLaw {
+    let mut l = law.clone();
+    l.phi = Phi {
+        x_max: 1.0,
+        coefficients: vec![1.0],
+    };
+    l.pi_sd = law.pi_sd * phi_a;
+    if csi {
+        l.beta = 0.5;
+        l.dnu = 0.0;
+    }
+    l
+}
+
+/// Phi_A minimizing sum (Q Phi(u) z - Q Phi_A z)^2 over the law's loop.
+fn phi_equivalent(law: &DamperLaw, c: &Conditions, case: &Case) -> f64 {
+    let mut p = law.predictor(c);
+    let (mut num, mut den) = (0.0, 0.0);
+    for &u in &case.u {
+        p.step(u, 0.0);
+        let phi = law.phi.eval(u / c.radius);
+        num += phi * p.z * p.z;
+        den += p.z * p.z;
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        1.0
+    }
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if b.abs() > 0.0 {
+        (a - b) / b.abs()
+    } else {
+        0.0
+    }
+}
+
+pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) -> DesignRow {
+    let case = Case::sinusoid("design", *c, amplitude, 1.0, cycles, PER_CYCLE);
+    let f = law.simulate(c, &case.u, None);
+    let e = energy_per_cycle(&case, &f);
+    let n = cycles as usize;
+    let (mut hi, mut lo) = (vec![f64::MIN; n], vec![f64::MAX; n]);
+    let mut qd = Vec::new();
+    for k in 0..f.len() {
+        let cyc = case.cycle[k] as usize - 1;
+        hi[cyc] = hi[cyc].max(f[k]);
+        lo[cyc] = lo[cyc].min(f[k]);
+        if k > 0 && (case.u[k - 1] < 0.0) != (case.u[k] < 0.0) {
+            // interpolate |F| at the zero crossing
+            let s = case.u[k - 1] / (case.u[k - 1] - case.u[k]);
+            qd.push((f[k - 1] + s * (f[k] - f[k - 1])).abs());
+        }
+    }
+    let keff: Vec<f64> = (0..n).map(|i| (hi[i] - lo[i]) / (2.0 * amplitude)).collect();
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    let variation = |v: &[f64]| {
+        let m = mean(v);
+        let (a, b) = v
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        if m.abs() > 0.0 {
+            (b - a) / m.abs()
+        } else {
+            0.0
+        }
+    };
+    let k_mean = mean(&keff);
+    let e_mean = mean(&e);
+    let phi_a = phi_equivalent(law, c, &case);
+    let card_error = |csi: bool| {
+        let l = equivalent(law, phi_a, csi);
+        let g = l.simulate(c, &case.u, None);
+        let eg = energy_per_cycle(&case, &g);
+        (nrmse(&g, &f), rel(mean(&eg), e_mean))
+    };
+    let (os_n, os_e) = card_error(false);
+    let (csi_n, csi_e) = card_error(true);
+    DesignRow {
+        amplitude_mm: amplitude * 1e3,
+        cycles,
+        f_max_pos_kn: hi[0] / 1e3,
+        f_max_neg_kn: lo[0] / 1e3,
+        q_d_kn: if qd.is_empty() { 0.0 } else { mean(&qd) / 1e3 },
+        k_eff_kn_per_mm: k_mean / 1e6,
+        e_d_kj: e_mean / 1e3,
+        zeta_eq: e_mean / (2.0 * std::f64::consts::PI * k_mean * amplitude * amplitude),
+        k_eff_variation: variation(&keff),
+        e_d_variation: variation(&e),
+        phi_equivalent: phi_a,
+        opensees_nrmse: os_n,
+        opensees_energy_error: os_e,
+        csi_nrmse: csi_n,
+        csi_energy_error: csi_e,
+    }
+}
+
+/// OpenSees BoucWen arguments (alpha, ko, n, gamma, beta, A0, deltaA, deltaNu, deltaEta).
+pub fn opensees_args(law: &DamperLaw, c: &Conditions, phi_a: f64) -> [f64; 9] {
+    let bw: BoucWen = law.boucwen(c);
+    let q = law.strength(c);
+    let qa = q * phi_a;
+    let un = bw.uy.powf(bw.n);
+    [
+        0.0,
+        qa / bw.uy,
+        bw.n,
+        bw.gamma() / un,
+        bw.beta / un,
+        1.0,
+        0.0,
+        law.dnu / (q * c.radius),
+        0.0,
+    ]
+}
+
+fn fmt_args(a: &[f64]) -> Vec<String> {
+    a.iter().map(|v| format!("{v:.10e}")).collect()
+}
+
+fn header(file: &LawFile, c: &Conditions, comment: &str) -> String {
+    format!(
+        "{comment} psd damper law (law_version {}), exported for p = {} MPa, R = {} mm; units N, m.\n\
+         {comment} {}\n\
+         {comment} OpenSees BoucWen convention: gamma is the constant term, beta multiplies sgn(du z).\n",
+        file.law_version,
+        c.pressure / 1e6,
+        c.radius * 1e3,
+        EXACTNESS
+    )
+}
+
+const EXACTNESS: &str = "Cards are exact for a constant Phi_u; otherwise one card per design \
+amplitude uses the equivalent constant Phi_A, with its error against the full law below.";
+
+pub fn opensees_tcl(file: &LawFile, c: &Conditions, rows: &[DesignRow]) -> String {
+    let mut s = header(file, c, "#");
+    for (k, r) in rows.iter().enumerate() {
+        let a = fmt_args(&opensees_args(&file.law, c, r.phi_equivalent));
+        s += &format!(
+            "# amplitude {} mm: Phi_A = {:.5}, NRMSE {:.4} and energy error {:+.4} against the full law\n\
+             uniaxialMaterial BoucWen {} {}\n",
+            r.amplitude_mm,
+            r.phi_equivalent,
+            r.opensees_nrmse,
+            r.opensees_energy_error,
+            k + 1,
+            a.join(" ")
+        );
+    }
+    s
+}
+
+pub fn opensees_py(file: &LawFile, c: &Conditions, rows: &[DesignRow]) -> String {
+    let mut s = header(file, c, "#");
+    s += "import openseespy.opensees as ops\n\n";
+    s += "def define_materials():\n";
+    s += "    \"\"\"One BoucWen material per design amplitude; returns {amplitude_mm: tag}.\"\"\"\n";
+    s += "    tags = {}\n";
+    for (k, r) in rows.iter().enumerate() {
+        let a = fmt_args(&opensees_args(&file.law, c, r.phi_equivalent));
+        s += &format!(
+            "    # amplitude {} mm: Phi_A = {:.5}, NRMSE {:.4}, energy error {:+.4} against the full law\n\
+             \x20   ops.uniaxialMaterial('BoucWen', {}, {})\n    tags[{}] = {}\n",
+            r.amplitude_mm,
+            r.phi_equivalent,
+            r.opensees_nrmse,
+            r.opensees_energy_error,
+            k + 1,
+            a.join(", "),
+            r.amplitude_mm,
+            k + 1
+        );
+    }
+    s += "    return tags\n";
+    s
+}
+
+pub fn csi_wen(file: &LawFile, c: &Conditions, rows: &[DesignRow]) -> String {
+    let mut s = header(file, c, ";");
+    s += "; CSI Plastic (Wen) link, U1 direction: k (N/m), Yield (N), Ratio, exp.\n";
+    let law = &file.law;
+    let bw = law.boucwen(c);
+    let exact = law.phi.coefficients.iter().all(|v| (v - 1.0).abs() < 1e-12)
+        && (law.beta - 0.5).abs() < 1e-12
+        && law.dnu == 0.0;
+    if !exact {
+        s += &format!(
+            "; The law has beta = {:.4}, dnu = {:.4} and a stroke-dependent Phi_u: the Wen link \
+             (beta = gamma = 0.5, no degradation, no stiffening) is an equivalent, errors below.\n",
+            law.beta, law.dnu
+        );
+    }
+    s += "amplitude_mm,k_n_per_m,yield_n,ratio,exp,nrmse_vs_law,energy_error_vs_law\n";
+    for r in rows {
+        let q = law.strength(c) * r.phi_equivalent;
+        s += &format!(
+            "{},{:.6e},{:.6e},0,{:.6},{:.5},{:+.5}\n",
+            r.amplitude_mm,
+            q / bw.uy,
+            q,
+            bw.n,
+            r.csi_nrmse,
+            r.csi_energy_error
+        );
+    }
+    s
+}
+
+pub fn design_csv(rows: &[DesignRow]) -> Result<String, String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    for r in rows {
+        w.serialize(r).map_err(|e| e.to_string())?;
+    }
+    String::from_utf8(w.into_inner().map_err(|e| e.to_string())?).map_err(|e| e.to_string())
+}
+
+/// A plain-text design table for the terminal.
+pub fn design_table(rows: &[DesignRow]) -> String {
+    let mut s = format!(
+        "{:>8} {:>9} {:>9} {:>8} {:>10} {:>8} {:>7} {:>9} {:>8} {:>9}\n",
+        "A mm", "F+ kN", "F- kN", "Qd kN", "keff kN/mm", "ED kJ", "zeta", "dkeff %", "dED %", "card err"
+    );
+    for r in rows {
+        s += &format!(
+            "{:>8.1} {:>9.2} {:>9.2} {:>8.2} {:>10.3} {:>8.3} {:>7.3} {:>9.1} {:>8.1} {:>9.4}\n",
+            r.amplitude_mm,
+            r.f_max_pos_kn,
+            r.f_max_neg_kn,
+            r.q_d_kn,
+            r.k_eff_kn_per_mm,
+            r.e_d_kj,
+            r.zeta_eq,
+            100.0 * r.k_eff_variation,
+            100.0 * r.e_d_variation,
+            r.opensees_nrmse
+        );
+    }
+    s
+}

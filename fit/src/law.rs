@@ -1,0 +1,207 @@
+//! The damper law and its evaluation for any displacement history.
+//!
+//!     F(t) = Q Phi_u(|u|/R) z(t) + c v(t),   Q = Pi_SD p R^2
+//!
+//! - u: piston displacement from the centre (m), positive in the direction of the force axis;
+//!   v = du/dt (m/s); F: the force the actuator applies to the piston (N), positive along +u,
+//!   so a dissipative loop runs clockwise in the (u, F) plane;
+//! - p: axial sand pressure (Pa); R: sphere radius (m); Pi_SD: dimensionless strength for the
+//!   housing geometry the data came from (D/R = 6.3 in the reference damper);
+//! - Phi_u: nondecreasing in |u|/R with Phi_u(0) = 1 ([`crate::phi::Phi`]);
+//! - z: normalized Bouc-Wen variable, |z| <= 1, with yield displacement u_y = (u_y/R) R, exponent
+//!   n and the beta/gamma split ([`crate::boucwen::BoucWen`]);
+//! - degradation: nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du, the dissipated energy of the
+//!   hysteretic part over Q R, so the first cycle peaks highest;
+//! - c: optional viscous coefficient (N s/m), 0 when the data show no rate effect.
+
+use crate::boucwen::BoucWen;
+use crate::phi::Phi;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DamperLaw {
+    /// Pi_SD (dimensionless).
+    pub pi_sd: f64,
+    pub phi: Phi,
+    /// Yield displacement over the sphere radius, u_y / R.
+    pub uy_over_r: f64,
+    /// Bouc-Wen exponent n.
+    pub n: f64,
+    /// Bouc-Wen beta (gamma = 1 - beta).
+    pub beta: f64,
+    /// Strength degradation per unit normalized dissipated energy.
+    pub dnu: f64,
+    /// Viscous coefficient c (N s/m).
+    pub viscous_c_ns_per_m: f64,
+}
+
+/// The operating point a law is evaluated at.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Conditions {
+    /// Axial pressure p (Pa).
+    pub pressure: f64,
+    /// Sphere radius R (m).
+    pub radius: f64,
+}
+
+impl DamperLaw {
+    pub fn strength(&self, c: &Conditions) -> f64 {
+        self.pi_sd * c.pressure * c.radius * c.radius
+    }
+
+    pub fn boucwen(&self, c: &Conditions) -> BoucWen {
+        BoucWen {
+            uy: self.uy_over_r * c.radius,
+            n: self.n,
+            beta: self.beta,
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.pi_sd.is_finite() && self.pi_sd > 0.0) {
+            return Err(format!("law.pi_sd = {}: must be a finite number > 0", self.pi_sd));
+        }
+        self.phi.validate().map_err(|e| format!("law.{e}"))?;
+        if !(self.uy_over_r.is_finite() && self.uy_over_r > 0.0 && self.uy_over_r < 10.0) {
+            return Err(format!("law.uy_over_r = {}: must be in (0, 10)", self.uy_over_r));
+        }
+        BoucWen {
+            uy: self.uy_over_r,
+            n: self.n,
+            beta: self.beta,
+        }
+        .validate()
+        .map_err(|e| format!("law.{e}"))?;
+        if !(self.dnu.is_finite() && self.dnu >= 0.0) {
+            return Err(format!("law.dnu = {}: must be >= 0", self.dnu));
+        }
+        if !(self.viscous_c_ns_per_m.is_finite() && self.viscous_c_ns_per_m >= 0.0) {
+            return Err(format!(
+                "law.viscous_c_ns_per_m = {}: must be >= 0",
+                self.viscous_c_ns_per_m
+            ));
+        }
+        Ok(())
+    }
+
+    pub fn predictor(&self, c: &Conditions) -> Predictor<'_> {
+        Predictor {
+            law: self,
+            q: self.strength(c),
+            radius: c.radius,
+            bw: self.boucwen(c),
+            u: 0.0,
+            z: 0.0,
+            eps: 0.0,
+            scratch: [0.0; 40],
+        }
+    }
+
+    /// Forces for a displacement history starting from rest at u[0] with z = 0.
+    pub fn simulate(&self, c: &Conditions, u: &[f64], v: Option<&[f64]>) -> Vec<f64> {
+        let mut p = self.predictor(c);
+        p.u = u.first().copied().unwrap_or(0.0);
+        u.iter()
+            .enumerate()
+            .map(|(k, &uk)| p.step(uk, v.map(|v| v[k]).unwrap_or(0.0)))
+            .collect()
+    }
+}
+
+/// Incremental evaluation of a law: one call per displacement sample.
+pub struct Predictor<'a> {
+    law: &'a DamperLaw,
+    q: f64,
+    radius: f64,
+    bw: BoucWen,
+    pub u: f64,
+    pub z: f64,
+    /// Normalized dissipated energy of the hysteretic part.
+    pub eps: f64,
+    scratch: [f64; 40],
+}
+
+impl Predictor<'_> {
+    /// Move to displacement u with velocity v; returns the force.
+    #[inline]
+    pub fn step(&mut self, u: f64, v: f64) -> f64 {
+        let du = u - self.u;
+        let nu = 1.0 + self.law.dnu * self.eps.max(0.0);
+        let z_old = self.z;
+        self.z = self.bw.step(self.z, du, nu);
+        let phi = self
+            .law
+            .phi
+            .eval_with(u / self.radius, &mut self.scratch);
+        self.eps += phi * 0.5 * (z_old + self.z) * du / self.radius;
+        self.u = u;
+        self.q * phi * self.z + self.law.viscous_c_ns_per_m * v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law() -> DamperLaw {
+        DamperLaw {
+            pi_sd: 10.0,
+            phi: Phi {
+                x_max: 2.0,
+                coefficients: vec![1.0, 1.1, 1.5],
+            },
+            uy_over_r: 0.02,
+            n: 2.0,
+            beta: 0.5,
+            dnu: 0.0,
+            viscous_c_ns_per_m: 0.0,
+        }
+    }
+
+    /// Q scales as p R^2: doubling p doubles F, doubling R (and the stroke) quadruples it.
+    #[test]
+    fn strength_scales_with_pressure_and_radius_squared() {
+        let l = law();
+        let us: Vec<f64> = (0..400).map(|k| 0.04 * (k as f64 * 0.05).sin()).collect();
+        let c1 = Conditions {
+            pressure: 1e6,
+            radius: 0.03,
+        };
+        let f1 = l.simulate(&c1, &us, None);
+        let f2 = l.simulate(&Conditions { pressure: 2e6, ..c1 }, &us, None);
+        let us2: Vec<f64> = us.iter().map(|u| 2.0 * u).collect();
+        let f3 = l.simulate(
+            &Conditions {
+                pressure: 1e6,
+                radius: 0.06,
+            },
+            &us2,
+            None,
+        );
+        for k in 0..us.len() {
+            assert!((f2[k] - 2.0 * f1[k]).abs() < 1e-6 * f1[k].abs().max(1.0));
+            assert!((f3[k] - 4.0 * f1[k]).abs() < 1e-6 * f1[k].abs().max(1.0));
+        }
+        // saturated force at u = 0 on the way up is Q = Pi p R^2
+        let q = l.strength(&c1);
+        assert!((q - 9000.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn degradation_lowers_later_cycles() {
+        let mut l = law();
+        l.dnu = 0.5;
+        let c = Conditions {
+            pressure: 1e6,
+            radius: 0.03,
+        };
+        let us: Vec<f64> = (0..=600)
+            .map(|k| 0.04 * (2.0 * std::f64::consts::PI * k as f64 / 200.0).sin())
+            .collect();
+        let f = l.simulate(&c, &us, None);
+        let peak = |a: usize, b: usize| f[a..b].iter().cloned().fold(f64::MIN, f64::max);
+        let (p1, p2, p3) = (peak(0, 200), peak(200, 400), peak(400, 601));
+        assert!(p1 > p2 && p2 > p3, "{p1} {p2} {p3}");
+    }
+}

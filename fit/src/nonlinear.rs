@@ -1,0 +1,189 @@
+//! Nonlinear stage: the Bouc-Wen shape (u_y/R, n, beta) and the degradation dnu on the full
+//! loops, with Pi_SD and Phi_u held at the convex stage's values.
+//!
+//! A seeded particle swarm searches the bounded box (argmin's ParticleSwarm takes bounds
+//! natively); Nelder-Mead then polishes in unbounded coordinates theta = lo + (hi - lo)
+//! sigmoid(w), the smooth reparameterization that keeps every trial inside the bounds.
+//! Parameters the data cannot identify are held fixed (`free`). The search also scales Pi_SD
+//! by a factor in [1/2, 2] (`SCALE`): Pi_SD and the degradation both set the force level, and
+//! searching them together keeps the shape from compensating a scale the convex stage got from
+//! a provisional z.
+
+use crate::data::Case;
+use crate::law::DamperLaw;
+use argmin::core::{CostFunction, Error, Executor, State};
+use argmin::solver::neldermead::NelderMead;
+use argmin::solver::particleswarm::ParticleSwarm;
+use rand_xoshiro::rand_core::SeedableRng;
+
+/// Names, units and bounds of the shape parameters, in the order of [`get`] / [`set`].
+pub const NAMES: [&str; 4] = ["log10_uy_over_r", "n", "beta", "dnu"];
+pub const LOWER: [f64; 4] = [-3.5, 1.0, 0.5, 0.0];
+pub const UPPER: [f64; 4] = [-0.5, 8.0, 3.0, 3.0];
+
+pub fn get(l: &DamperLaw) -> [f64; 4] {
+    [l.uy_over_r.log10(), l.n, l.beta, l.dnu]
+}
+
+/// Bounds of log10 of the Pi_SD scale factor searched with the shape.
+pub const SCALE: (f64, f64) = (-0.301, 0.301);
+
+pub fn set(l: &mut DamperLaw, p: &[f64; 4]) {
+    l.uy_over_r = 10f64.powf(p[0]);
+    l.n = p[1];
+    l.beta = p[2];
+    l.dnu = p[3];
+}
+
+/// Weighted squared force error: each case weighs 1, its samples scaled by half the case's
+/// peak-to-peak force.
+pub fn case_cost(law: &DamperLaw, cases: &[Case]) -> f64 {
+    cases
+        .iter()
+        .map(|c| {
+            let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
+            let (lo, hi) = c
+                .f
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let s = (0.5 * (hi - lo)).max(1e-300);
+            f.iter()
+                .zip(&c.f)
+                .map(|(m, d)| ((m - d) / s).powi(2))
+                .sum::<f64>()
+                / c.f.len().max(1) as f64
+        })
+        .sum()
+}
+
+struct Problem<'a> {
+    base: DamperLaw,
+    cases: &'a [Case],
+    free: Vec<usize>,
+    /// Nelder-Mead works on sigmoid coordinates, the swarm on the bounded values.
+    transformed: bool,
+}
+
+fn sigmoid(w: f64) -> f64 {
+    1.0 / (1.0 + (-w).exp())
+}
+
+fn logit(s: f64) -> f64 {
+    let s = s.clamp(1e-9, 1.0 - 1e-9);
+    (s / (1.0 - s)).ln()
+}
+
+impl Problem<'_> {
+    /// Bounds of search coordinate k: the free shape parameters, then the Pi_SD scale.
+    fn bounds(&self, k: usize) -> (f64, f64) {
+        match self.free.get(k) {
+            Some(&i) => (LOWER[i], UPPER[i]),
+            None => SCALE,
+        }
+    }
+
+    fn value(&self, x: &[f64], k: usize) -> f64 {
+        let (lo, hi) = self.bounds(k);
+        if self.transformed {
+            lo + (hi - lo) * sigmoid(x[k])
+        } else {
+            x[k].clamp(lo, hi)
+        }
+    }
+
+    fn law(&self, x: &[f64]) -> DamperLaw {
+        let mut p = get(&self.base);
+        for (k, &i) in self.free.iter().enumerate() {
+            p[i] = self.value(x, k);
+        }
+        let mut l = self.base.clone();
+        set(&mut l, &p);
+        l.pi_sd = self.base.pi_sd * 10f64.powf(self.value(x, self.free.len()));
+        l
+    }
+}
+
+impl CostFunction for Problem<'_> {
+    type Param = Vec<f64>;
+    type Output = f64;
+    fn cost(&self, x: &Vec<f64>) -> Result<f64, Error> {
+        let c = case_cost(&self.law(x), self.cases);
+        Ok(if c.is_finite() { c } else { f64::MAX })
+    }
+}
+
+pub struct SearchOptions {
+    pub seed: u64,
+    pub particles: usize,
+    pub swarm_iterations: u64,
+    pub polish_iterations: u64,
+}
+
+/// Fit the free shape parameters of `law` to `cases`; returns the law with them set.
+pub fn fit_shape(
+    law: &DamperLaw,
+    cases: &[Case],
+    free: &[usize],
+    opt: &SearchOptions,
+    global: bool,
+) -> Result<DamperLaw, String> {
+    if cases.is_empty() {
+        return Ok(law.clone());
+    }
+    let err = |e: Error| format!("calibrate: shape search failed: {e}");
+    let problem = |transformed: bool| Problem {
+        base: law.clone(),
+        cases,
+        free: free.to_vec(),
+        transformed,
+    };
+    let bounded = problem(false);
+    let dims = free.len() + 1;
+    // start: the present law (scale factor 1)
+    let mut start: Vec<f64> = free.iter().map(|&i| get(law)[i]).collect();
+    start.push(0.0);
+    if global {
+        let lo: Vec<f64> = (0..dims).map(|k| bounded.bounds(k).0).collect();
+        let hi: Vec<f64> = (0..dims).map(|k| bounded.bounds(k).1).collect();
+        let pso = ParticleSwarm::new((lo, hi), opt.particles)
+            .with_rng_generator(rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(opt.seed));
+        let res = Executor::new(problem(false), pso)
+            .configure(|s| s.max_iters(opt.swarm_iterations))
+            .run()
+            .map_err(err)?;
+        let best = res
+            .state
+            .get_best_param()
+            .map(|p| p.position.clone())
+            .ok_or("calibrate: the swarm found no finite cost")?;
+        // keep the starting point if the swarm did not beat it
+        if bounded.cost(&best).map_err(err)? < bounded.cost(&start).map_err(err)? {
+            start = best;
+        }
+    }
+    let w0: Vec<f64> = (0..dims)
+        .map(|k| {
+            let (lo, hi) = bounded.bounds(k);
+            logit((start[k] - lo) / (hi - lo))
+        })
+        .collect();
+    let mut simplex = vec![w0.clone()];
+    for k in 0..dims {
+        let mut p = w0.clone();
+        p[k] += 0.5;
+        simplex.push(p);
+    }
+    let nm = NelderMead::new(simplex)
+        .with_sd_tolerance(1e-12)
+        .map_err(err)?;
+    let res = Executor::new(problem(true), nm)
+        .configure(|s| s.max_iters(opt.polish_iterations))
+        .run()
+        .map_err(err)?;
+    let best = res
+        .state
+        .get_best_param()
+        .cloned()
+        .ok_or("calibrate: the polish found no finite cost")?;
+    Ok(problem(true).law(&best))
+}

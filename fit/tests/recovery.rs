@@ -1,0 +1,84 @@
+//! Identification against a known law: synthetic loops with 5 % noise give back the
+//! parameters within 5 %, and the QP's constraints hold.
+
+use fit::calibrate::{calibrate, Options};
+use fit::law::DamperLaw;
+use fit::phi::Phi;
+
+fn truth() -> DamperLaw {
+    DamperLaw {
+        pi_sd: 12.0,
+        phi: Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 1.05, 1.3, 1.6, 2.2],
+        },
+        uy_over_r: 0.03,
+        n: 2.5,
+        beta: 0.6,
+        dnu: 0.02,
+        viscous_c_ns_per_m: 0.0,
+    }
+}
+
+#[test]
+fn synthetic_loops_with_noise_recover_the_law() {
+    let t = truth();
+    let cases = fit::synth::loops(
+        &t,
+        0.03,
+        &[1e6, 2e6, 4e6],
+        &[0.04, 0.06],
+        20.0,
+        3,
+        200,
+        0.05,
+        7,
+    );
+    let opt = Options {
+        degree: 4,
+        leave_one_out: false,
+        ..Options::default()
+    };
+    let f = calibrate(&cases, &[], &opt).unwrap();
+    let l = &f.law;
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    assert!(rel(l.pi_sd, t.pi_sd) < 0.05, "pi_sd {} vs {}", l.pi_sd, t.pi_sd);
+    assert!(rel(l.uy_over_r, t.uy_over_r) < 0.05, "uy/R {} vs {}", l.uy_over_r, t.uy_over_r);
+    assert!(rel(l.n, t.n) < 0.05, "n {} vs {}", l.n, t.n);
+    assert!(rel(l.beta, t.beta) < 0.05, "beta {} vs {}", l.beta, t.beta);
+    assert!(rel(l.dnu, t.dnu) < 0.05, "dnu {} vs {}", l.dnu, t.dnu);
+    for x in [0.25, 0.75, 1.25, 1.75, 2.0] {
+        let (a, b) = (l.phi.eval(x), t.phi.eval(x));
+        assert!(rel(a, b) < 0.05, "Phi({x}) {a} vs {b}");
+    }
+    // QP constraints: Pi_SD > 0, Phi_u(0) = 1, coefficients nondecreasing
+    assert!(l.pi_sd > 0.0);
+    assert_eq!(l.phi.coefficients[0], 1.0);
+    assert!(l.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
+    // the fit reaches the noise floor: NRMSE about the noise over the range
+    for c in f.cases.iter().filter(|c| c.set == "train") {
+        assert!(c.metrics.nrmse < 0.04, "{}: nrmse {}", c.name, c.metrics.nrmse);
+    }
+    assert!(f.parameters.iter().all(|p| p.value.is_finite()));
+}
+
+#[test]
+fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
+    // data whose force falls with stroke: the monotone constraint must hold anyway
+    let mut t = truth();
+    t.dnu = 0.0;
+    let mut cases = fit::synth::loops(&t, 0.03, &[1e6], &[0.06], 20.0, 1, 300, 0.0, 1);
+    for c in &mut cases {
+        for (f, u) in c.f.iter_mut().zip(&c.u) {
+            *f *= 1.0 / (1.0 + 10.0 * u.abs());
+        }
+    }
+    let z: Vec<Vec<f64>> = cases
+        .iter()
+        .map(|c| c.v.iter().map(|v| v.signum()).collect())
+        .collect();
+    let s = fit::convex::fit_strength(&cases, &z, &[], 1.0, 1.0, 6, 2.0).unwrap();
+    assert!(s.pi_sd > 0.0);
+    assert!(s.constraint_violation < 1e-6, "violation {}", s.constraint_violation);
+    assert!(s.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
+}

@@ -1,0 +1,442 @@
+//! The fitting commands: `calibrate`, `predict`, `export`, `check`. Each parses its arguments,
+//! calls the `fit` crate and prints; file outputs are written atomically.
+
+use dem::output::write_atomic;
+use fit::calibrate::{calibrate, LawFile, Options};
+use fit::data::{parse_peaks, read_loop_csv, read_run_dir, Case, Peak, PUBLISHED_PEAKS};
+use fit::export::{self, DesignRow};
+use fit::law::Conditions;
+use std::path::{Path, PathBuf};
+
+/// Where the committed reference data live: ./data when run from the repository, else the
+/// repository this binary was built from.
+fn data_dir() -> PathBuf {
+    let local = PathBuf::from("data");
+    if local.join("published").is_dir() {
+        local
+    } else {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("data")
+    }
+}
+
+/// The default calibration data: every finished run under data/dem (any depth up to two).
+fn default_runs() -> Vec<PathBuf> {
+    let mut runs = Vec::new();
+    let root = data_dir().join("dem");
+    let mut stack = vec![(root, 0)];
+    while let Some((d, depth)) = stack.pop() {
+        if d.join("run.json").is_file() {
+            runs.push(d);
+            continue;
+        }
+        if depth < 3 {
+            if let Ok(rd) = std::fs::read_dir(&d) {
+                for e in rd.flatten() {
+                    if e.path().is_dir() {
+                        stack.push((e.path(), depth + 1));
+                    }
+                }
+            }
+        }
+    }
+    runs.sort();
+    runs
+}
+
+pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
+    inputs
+        .iter()
+        .map(|p| {
+            if p.is_dir() {
+                read_run_dir(p)
+            } else if p.extension().map(|e| e == "csv").unwrap_or(false) {
+                read_loop_csv(p)
+            } else {
+                Err(format!(
+                    "{}: give a simulate output directory (with run.json) or a loop .csv",
+                    p.display()
+                ))
+            }
+        })
+        .collect()
+}
+
+#[derive(clap::Args)]
+pub struct CalibrateArgs {
+    /// simulate output directories and digitized loop CSVs; none: the committed reference runs
+    /// in data/dem and the published peaks.
+    inputs: Vec<PathBuf>,
+    /// Where to write the law.
+    #[arg(long)]
+    out: PathBuf,
+    /// Published peak forces to fit as well (CSV); default: the four of the reference.
+    #[arg(long)]
+    peaks: Option<PathBuf>,
+    /// Leave the published peaks out.
+    #[arg(long)]
+    no_peaks: bool,
+    /// Degree of the Bernstein polynomial Phi_u.
+    #[arg(long, default_value_t = 6)]
+    degree: usize,
+    /// Weight of each published peak against a whole loop.
+    #[arg(long, default_value_t = 1.0)]
+    peak_weight: f64,
+    /// Seed of the global search.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Skip the leave-one-case-out validation.
+    #[arg(long)]
+    no_loo: bool,
+    /// Design amplitudes of the printed table (mm).
+    #[arg(long, default_value = "20,40,60", value_delimiter = ',')]
+    amplitudes_mm: Vec<f64>,
+}
+
+fn fit_table(f: &LawFile) -> String {
+    let mut s = format!(
+        "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9}\n",
+        "case", "set", "p MPa", "u0 mm", "NRMSE", "F+1 err", "F-1 err", "ED err"
+    );
+    for c in &f.cases {
+        let m = &c.metrics;
+        let pct = |v: Option<&f64>| v.map(|x| format!("{:+.1}%", 100.0 * x)).unwrap_or("-".into());
+        s += &format!(
+            "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9}\n",
+            c.name.chars().take(34).collect::<String>(),
+            c.set,
+            c.pressure_mpa,
+            c.u0_mm,
+            if c.set == "peak" { "-".into() } else { format!("{:.4}", m.nrmse) },
+            pct(m.peak_error_pos.first()),
+            pct(m.peak_error_neg.first()),
+            if m.energy_error.is_empty() {
+                "-".into()
+            } else {
+                format!("{:.1}%", 100.0 * m.max_abs_energy_error())
+            }
+        );
+    }
+    s
+}
+
+fn check_amplitudes(a: &[f64]) -> Result<Vec<f64>, String> {
+    if a.is_empty() || a.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err("--amplitudes-mm: give positive amplitudes in mm, e.g. 20,40,60".into());
+    }
+    Ok(a.iter().map(|v| v * 1e-3).collect())
+}
+
+/// The design point: the given pressure and radius, or the data's smallest pressure and radius.
+fn design_conditions(f: &LawFile, p_mpa: Option<f64>, r_mm: Option<f64>) -> Result<Conditions, String> {
+    let p = p_mpa.unwrap_or(f.validity.pressure_mpa.min);
+    let r = r_mm.unwrap_or(f.validity.radius_mm.min);
+    if !(p.is_finite() && p > 0.0) {
+        return Err(format!("--p-mpa {p}: must be > 0 (MPa)"));
+    }
+    if !(r.is_finite() && r > 0.0) {
+        return Err(format!("--radius-mm {r}: must be > 0 (mm)"));
+    }
+    Ok(Conditions {
+        pressure: p * 1e6,
+        radius: r * 1e-3,
+    })
+}
+
+fn rows(f: &LawFile, c: &Conditions, amps: &[f64], cycles: u32) -> Vec<DesignRow> {
+    amps.iter()
+        .map(|&a| export::design_row(&f.law, c, a, cycles))
+        .collect()
+}
+
+pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
+    let amps = check_amplitudes(&a.amplitudes_mm)?;
+    if a.degree > 20 {
+        return Err(format!("--degree {}: at most 20", a.degree));
+    }
+    if !(a.peak_weight.is_finite() && a.peak_weight >= 0.0) {
+        return Err(format!("--peak-weight {}: must be >= 0", a.peak_weight));
+    }
+    let inputs = if a.inputs.is_empty() {
+        default_runs()
+    } else {
+        a.inputs.clone()
+    };
+    let cases = load_inputs(&inputs)?;
+    let peaks: Vec<Peak> = if a.no_peaks {
+        vec![]
+    } else if let Some(p) = &a.peaks {
+        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
+        parse_peaks(&text, &p.display().to_string())?
+    } else {
+        parse_peaks(PUBLISHED_PEAKS, "data/published/peaks.csv")?
+    };
+    let opt = Options {
+        degree: a.degree,
+        peak_weight: a.peak_weight,
+        seed: a.seed,
+        leave_one_out: !a.no_loo,
+        ..Options::default()
+    };
+    let start = std::time::Instant::now();
+    let file = calibrate(&cases, &peaks, &opt)?;
+    let elapsed = start.elapsed().as_secs_f64();
+    let json = serde_json::to_vec_pretty(&file).map_err(|e| e.to_string())?;
+    write_atomic(&a.out, &json)?;
+    println!(
+        "calibrated on {} loops and {} published peaks in {:.2} s -> {}",
+        cases.len(),
+        peaks.len(),
+        elapsed,
+        a.out.display()
+    );
+    let l = &file.law;
+    println!(
+        "Pi_SD = {:.4}, Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}",
+        l.pi_sd,
+        l.phi.coefficients.iter().map(|c| (c * 1e4).round() / 1e4).collect::<Vec<_>>(),
+        l.phi.x_max,
+        l.uy_over_r,
+        l.n,
+        l.beta,
+        l.dnu
+    );
+    print!("\n{}", fit_table(&file));
+    for w in &file.warnings {
+        println!("warning: {w}");
+    }
+    let c = design_conditions(&file, None, None)?;
+    let cycles = (file.validity.cycles.max as u32).max(1);
+    println!(
+        "\ndesign table at p = {} MPa, R = {} mm, {} cycles:",
+        c.pressure / 1e6,
+        c.radius * 1e3,
+        cycles
+    );
+    print!("{}", export::design_table(&rows(&file, &c, &amps, cycles)));
+    Ok(())
+}
+
+pub fn read_law(path: &Path) -> Result<LawFile, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{}: {e}", path.display()))?;
+    LawFile::from_json(&text, &path.display().to_string())
+}
+
+#[derive(clap::Args)]
+pub struct PredictArgs {
+    law: PathBuf,
+    #[arg(long)]
+    p_mpa: f64,
+    #[arg(long)]
+    u0_mm: Option<f64>,
+    #[arg(long)]
+    freq_hz: Option<f64>,
+    #[arg(long)]
+    cycles: Option<u32>,
+    /// Sphere radius (default: the radius of the calibration data).
+    #[arg(long)]
+    radius_mm: Option<f64>,
+    /// Displacement history (CSV with t_s, u_mm) instead of a sinusoid.
+    #[arg(long)]
+    history: Option<PathBuf>,
+    /// Samples per cycle of the sinusoid.
+    #[arg(long, default_value_t = 400)]
+    per_cycle: usize,
+    #[arg(long)]
+    out: PathBuf,
+}
+
+fn read_history(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+    let mut rd = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let h = rd.headers().map_err(|e| format!("{p}: {e}"))?.clone();
+    let col = |n: &str| {
+        h.iter()
+            .position(|x| x.trim() == n)
+            .ok_or_else(|| format!("{p}: missing column {n}"))
+    };
+    let (ct, cu) = (col("t_s")?, col("u_mm")?);
+    let (mut t, mut u) = (Vec::new(), Vec::new());
+    for (k, r) in rd.records().enumerate() {
+        let r = r.map_err(|e| format!("{p}: row {}: {e}", k + 1))?;
+        let num = |c: usize, n: &str| -> Result<f64, String> {
+            let v: f64 = r[c]
+                .trim()
+                .parse()
+                .map_err(|_| format!("{p}: row {} {n} = \"{}\": not a number", k + 1, &r[c]))?;
+            if !v.is_finite() {
+                return Err(format!("{p}: row {} {n}: must be finite", k + 1));
+            }
+            Ok(v)
+        };
+        let tv = num(ct, "t_s")?;
+        if t.last().map(|&l| tv <= l).unwrap_or(false) {
+            return Err(format!("{p}: row {} t_s = {tv}: time must increase", k + 1));
+        }
+        t.push(tv);
+        u.push(num(cu, "u_mm")? * 1e-3);
+    }
+    if t.len() < 2 {
+        return Err(format!("{p}: the history needs at least 2 rows"));
+    }
+    Ok((t, u))
+}
+
+pub fn run_predict(a: PredictArgs) -> Result<(), String> {
+    let file = read_law(&a.law)?;
+    let c = design_conditions(&file, Some(a.p_mpa), a.radius_mm)?;
+    let (t, u) = match &a.history {
+        Some(h) => read_history(h)?,
+        None => {
+            let u0 = a.u0_mm.ok_or("--u0-mm: give the amplitude (mm) or --history")?;
+            let f = a.freq_hz.ok_or("--freq-hz: give the frequency (Hz) or --history")?;
+            let n = a.cycles.ok_or("--cycles: give the number of cycles or --history")?;
+            if !(u0.is_finite() && u0 > 0.0) || !(f.is_finite() && f > 0.0) || n == 0 {
+                return Err("--u0-mm, --freq-hz and --cycles must be > 0".into());
+            }
+            if a.per_cycle < 8 {
+                return Err("--per-cycle: at least 8 samples per cycle".into());
+            }
+            let case = Case::sinusoid("predict", c, u0 * 1e-3, f, n, a.per_cycle);
+            (case.t, case.u)
+        }
+    };
+    let u0 = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let cycles = a.cycles.unwrap_or(1);
+    for w in file.envelope_warnings(&c, u0, a.freq_hz, cycles) {
+        eprintln!("warning: {w}");
+    }
+    let v: Vec<f64> = (0..u.len())
+        .map(|k| {
+            let (i, j) = (k.saturating_sub(1), (k + 1).min(u.len() - 1));
+            if t[j] > t[i] {
+                (u[j] - u[i]) / (t[j] - t[i])
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let mut p = file.law.predictor(&c);
+    p.u = u[0];
+    let mut w = csv::Writer::from_writer(Vec::new());
+    w.write_record(["t_s", "u_mm", "v_m_s", "force_kn", "z"])
+        .map_err(|e| e.to_string())?;
+    for k in 0..u.len() {
+        let f = p.step(u[k], v[k]);
+        w.write_record([t[k], u[k] * 1e3, v[k], f / 1e3, p.z].map(|x| x.to_string()))
+            .map_err(|e| e.to_string())?;
+    }
+    write_atomic(&a.out, &w.into_inner().map_err(|e| e.to_string())?)
+}
+
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    law: PathBuf,
+    /// opensees-tcl, opensees-py, csi-wen, json or csv.
+    #[arg(long)]
+    format: String,
+    #[arg(long, default_value = "20,40,60", value_delimiter = ',')]
+    amplitudes_mm: Vec<f64>,
+    /// Design pressure (default: the smallest pressure of the calibration data).
+    #[arg(long)]
+    p_mpa: Option<f64>,
+    #[arg(long)]
+    radius_mm: Option<f64>,
+    /// Cycles of the design simulations (default: the most in the calibration data).
+    #[arg(long)]
+    cycles: Option<u32>,
+    /// Write here instead of standard output.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn run_export(a: ExportArgs) -> Result<(), String> {
+    let file = read_law(&a.law)?;
+    let amps = check_amplitudes(&a.amplitudes_mm)?;
+    let c = design_conditions(&file, a.p_mpa, a.radius_mm)?;
+    let cycles = a.cycles.unwrap_or((file.validity.cycles.max as u32).max(1));
+    if cycles == 0 {
+        return Err("--cycles 0: at least 1".into());
+    }
+    for &amp in &amps {
+        for w in file.envelope_warnings(&c, amp, None, cycles) {
+            eprintln!("warning: {w}");
+        }
+    }
+    let rows = rows(&file, &c, &amps, cycles);
+    let text = match a.format.as_str() {
+        "opensees-tcl" => export::opensees_tcl(&file, &c, &rows),
+        "opensees-py" => export::opensees_py(&file, &c, &rows),
+        "csi-wen" => export::csi_wen(&file, &c, &rows),
+        "csv" => export::design_csv(&rows)?,
+        "json" => serde_json::to_string_pretty(&serde_json::json!({
+            "law": &file,
+            "design_pressure_mpa": c.pressure / 1e6,
+            "design_radius_mm": c.radius * 1e3,
+            "design": &rows,
+        }))
+        .map_err(|e| e.to_string())?,
+        other => {
+            return Err(format!(
+                "--format {other}: use opensees-tcl, opensees-py, csi-wen, json or csv"
+            ))
+        }
+    };
+    match &a.out {
+        Some(p) => write_atomic(p, text.as_bytes()),
+        None => {
+            print!("{text}");
+            Ok(())
+        }
+    }
+}
+
+#[derive(clap::Args)]
+pub struct CheckArgs {
+    law: PathBuf,
+    /// simulate output directories (or loop CSVs) to check the law against.
+    #[arg(required = true)]
+    runs: Vec<PathBuf>,
+    #[arg(long)]
+    max_nrmse: f64,
+    /// Largest relative error of the energy per cycle.
+    #[arg(long)]
+    max_energy_err: f64,
+}
+
+/// Returns Ok(true) when every case is within the bounds.
+pub fn run_check(a: CheckArgs) -> Result<bool, String> {
+    for (name, v) in [("--max-nrmse", a.max_nrmse), ("--max-energy-err", a.max_energy_err)] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(format!("{name} {v}: must be > 0 (a fraction, e.g. 0.15)"));
+        }
+    }
+    let file = read_law(&a.law)?;
+    let cases = load_inputs(&a.runs)?;
+    let mut ok = true;
+    println!(
+        "{:<40} {:>6} {:>6} {:>8} {:>9} {:>6}",
+        "case", "p MPa", "u0 mm", "NRMSE", "ED err", "pass"
+    );
+    for c in &cases {
+        for w in file.envelope_warnings(&c.conditions, c.u0, c.freq, c.cycles) {
+            eprintln!("warning: {}: {w}", c.name);
+        }
+        let f = file.law.simulate(&c.conditions, &c.u, Some(&c.v));
+        let m = fit::metrics::compare(c, &f);
+        let pass = m.nrmse <= a.max_nrmse && m.max_abs_energy_error() <= a.max_energy_err;
+        ok &= pass;
+        println!(
+            "{:<40} {:>6} {:>6} {:>8.4} {:>8.1}% {:>6}",
+            c.name,
+            c.conditions.pressure / 1e6,
+            c.u0 * 1e3,
+            m.nrmse,
+            100.0 * m.max_abs_energy_error(),
+            if pass { "ok" } else { "FAIL" }
+        );
+    }
+    Ok(ok)
+}
