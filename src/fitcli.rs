@@ -19,10 +19,14 @@ fn data_dir() -> PathBuf {
     }
 }
 
-/// The default calibration data: every finished run under data/dem (any depth up to two).
+/// The reference DEM set `calibrate` uses by default: one resolution (data/dem/README.md says
+/// why this one), every finished run in it.
+pub const DEFAULT_RUNS: &str = "dem/coarse-3";
+
+/// The default calibration data: every finished run under data/dem/coarse-3.
 fn default_runs() -> Vec<PathBuf> {
     let mut runs = Vec::new();
-    let root = data_dir().join("dem");
+    let root = data_dir().join(DEFAULT_RUNS);
     let mut stack = vec![(root, 0)];
     while let Some((d, depth)) = stack.pop() {
         if d.join("run.json").is_file() {
@@ -64,7 +68,7 @@ pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
 #[derive(clap::Args)]
 pub struct CalibrateArgs {
     /// simulate output directories and digitized loop CSVs; none: the committed reference runs
-    /// in data/dem and the published peaks.
+    /// in data/dem/coarse-3 and the published peaks.
     inputs: Vec<PathBuf>,
     /// Where to write the law.
     #[arg(long)]
@@ -99,14 +103,21 @@ fn fit_table(f: &LawFile) -> String {
     );
     for c in &f.cases {
         let m = &c.metrics;
-        let pct = |v: Option<&f64>| v.map(|x| format!("{:+.1}%", 100.0 * x)).unwrap_or("-".into());
+        let pct = |v: Option<&f64>| {
+            v.map(|x| format!("{:+.1}%", 100.0 * x))
+                .unwrap_or("-".into())
+        };
         s += &format!(
             "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9}\n",
             c.name.chars().take(34).collect::<String>(),
             c.set,
             c.pressure_mpa,
             c.u0_mm,
-            if c.set == "peak" { "-".into() } else { format!("{:.4}", m.nrmse) },
+            if c.set == "peak" {
+                "-".into()
+            } else {
+                format!("{:.4}", m.nrmse)
+            },
             pct(m.peak_error_pos.first()),
             pct(m.peak_error_neg.first()),
             if m.energy_error.is_empty() {
@@ -127,7 +138,11 @@ fn check_amplitudes(a: &[f64]) -> Result<Vec<f64>, String> {
 }
 
 /// The design point: the given pressure and radius, or the data's smallest pressure and radius.
-fn design_conditions(f: &LawFile, p_mpa: Option<f64>, r_mm: Option<f64>) -> Result<Conditions, String> {
+fn design_conditions(
+    f: &LawFile,
+    p_mpa: Option<f64>,
+    r_mm: Option<f64>,
+) -> Result<Conditions, String> {
     let p = p_mpa.unwrap_or(f.validity.pressure_mpa.min);
     let r = r_mm.unwrap_or(f.validity.radius_mm.min);
     if !(p.is_finite() && p > 0.0) {
@@ -290,10 +305,17 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
     let (t, u) = match &a.history {
         Some(h) => read_history(h)?,
         None => {
-            let u0 = a.u0_mm.ok_or("--u0-mm: give the amplitude (mm) or --history")?;
-            let f = a.freq_hz.ok_or("--freq-hz: give the frequency (Hz) or --history")?;
-            let n = a.cycles.ok_or("--cycles: give the number of cycles or --history")?;
-            if !(u0.is_finite() && u0 > 0.0) || !(f.is_finite() && f > 0.0) || n == 0 {
+            let u0 = a
+                .u0_mm
+                .ok_or("--u0-mm: give the amplitude (mm) or --history")?;
+            let f = a
+                .freq_hz
+                .ok_or("--freq-hz: give the frequency (Hz) or --history")?;
+            let n = a
+                .cycles
+                .ok_or("--cycles: give the number of cycles or --history")?;
+            let positive = |x: f64| x.is_finite() && x > 0.0;
+            if !positive(u0) || !positive(f) || n == 0 {
                 return Err("--u0-mm, --freq-hz and --cycles must be > 0".into());
             }
             if a.per_cycle < 8 {
@@ -408,7 +430,10 @@ pub struct CheckArgs {
 
 /// Returns Ok(true) when every case is within the bounds.
 pub fn run_check(a: CheckArgs) -> Result<bool, String> {
-    for (name, v) in [("--max-nrmse", a.max_nrmse), ("--max-energy-err", a.max_energy_err)] {
+    for (name, v) in [
+        ("--max-nrmse", a.max_nrmse),
+        ("--max-energy-err", a.max_energy_err),
+    ] {
         if !(v.is_finite() && v > 0.0) {
             return Err(format!("{name} {v}: must be > 0 (a fraction, e.g. 0.15)"));
         }

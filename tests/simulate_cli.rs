@@ -86,7 +86,10 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
     let dissipated = ja["dissipated_j"].as_f64().unwrap();
     let work = ja["input_work_j"].as_f64().unwrap();
     // most of the work is dissipated (the rest changes the stored energy of the sample)
-    assert!(dissipated > 0.5 * work, "dissipated {dissipated} J of {work} J");
+    assert!(
+        dissipated > 0.5 * work,
+        "dissipated {dissipated} J of {work} J"
+    );
     let trace = std::fs::read_to_string(a.join("trace.csv")).unwrap();
     // the reference: slip is by far the main dissipation, the dashpots are orders smaller
     let cols: Vec<&str> = trace.lines().next().unwrap().split(',').collect();

@@ -67,7 +67,11 @@ impl BoucWen {
         if du == 0.0 {
             return z;
         }
-        let sat = if nu == 1.0 { 1.0 } else { nu.powf(-1.0 / self.n) };
+        let sat = if nu == 1.0 {
+            1.0
+        } else {
+            nu.powf(-1.0 / self.n)
+        };
         if z * du > 0.0 && (z.abs() - sat).abs() <= 1e-13 {
             return z;
         }
@@ -94,7 +98,11 @@ impl BoucWen {
     #[inline]
     fn rhs(&self, z: f64, nu: f64) -> (f64, f64, f64) {
         let a = z.abs();
-        let c = if z >= 0.0 { 1.0 } else { self.gamma() - self.beta };
+        let c = if z >= 0.0 {
+            1.0
+        } else {
+            self.gamma() - self.beta
+        };
         let an1 = if self.n == 1.0 {
             1.0
         } else if self.n == 2.0 {
@@ -183,8 +191,12 @@ mod tests {
 
     #[test]
     fn matches_fine_reference_and_stays_bounded() {
-        for (n, beta, uy) in [(1.0, 0.5, 2e-3), (2.0, 0.8, 1e-3), (20.0, 0.5, 1e-5), (5.0, 2.0, 3e-4)]
-        {
+        for (n, beta, uy) in [
+            (1.0, 0.5, 2e-3),
+            (2.0, 0.8, 1e-3),
+            (20.0, 0.5, 1e-5),
+            (5.0, 2.0, 3e-4),
+        ] {
             let bw = BoucWen { uy, n, beta };
             let us = history(400, 0.04);
             let zr = reference(&bw, &us);

@@ -165,7 +165,7 @@ pub fn fit_law(
         .map(|c| c.u0 / c.conditions.radius)
         .chain(peaks.iter().map(|p| p.u0 / p.conditions.radius))
         .fold(0.0, f64::max);
-    if !(x_max > 0.0) {
+    if x_max.is_nan() || x_max <= 0.0 {
         return Err("calibrate: the data have no stroke (u0 = 0)".into());
     }
     let mut law = start.cloned().unwrap_or_else(initial_law);
@@ -208,16 +208,21 @@ fn decimate(c: &Case) -> Case {
 
 /// Residuals per sample (force error over half the case's range) and their Jacobian with
 /// respect to Pi_SD and the free shape parameters, by central differences.
-fn jacobian(law: &DamperLaw, cases: &[Case], free: &[usize]) -> (Vec<f64>, DMatrix<f64>, Vec<String>) {
+fn jacobian(
+    law: &DamperLaw,
+    cases: &[Case],
+    free: &[usize],
+) -> (Vec<f64>, DMatrix<f64>, Vec<String>) {
     let residuals = |l: &DamperLaw| -> Vec<f64> {
         cases
             .iter()
             .flat_map(|c| {
                 let f = l.simulate(&c.conditions, &c.u, Some(&c.v));
-                let (lo, hi) = c
-                    .f
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+                let (lo, hi) =
+                    c.f.iter()
+                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                            (a.min(x), b.max(x))
+                        });
                 let s = (0.5 * (hi - lo)).max(1e-300);
                 f.into_iter()
                     .zip(c.f.clone())
@@ -279,16 +284,19 @@ fn free_parameters(cases: &[Case], warnings: &mut Vec<String>) -> Vec<usize> {
 
 pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFile, String> {
     if cases.is_empty() && peaks.is_empty() {
-        return Err("calibrate: no data: give RUN_DIRs or loop CSVs, or use the default data".into());
+        return Err(
+            "calibrate: no data: give RUN_DIRs or loop CSVs, or use the default data".into(),
+        );
     }
     for c in cases {
         if c.f.iter().any(|f| !f.is_finite()) || c.u.iter().any(|u| !u.is_finite()) {
             return Err(format!("calibrate: case {} has non-finite samples", c.name));
         }
-        let (lo, hi) = c
-            .f
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) =
+            c.f.iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
         if hi - lo <= 0.0 {
             return Err(format!(
                 "calibrate: case {} has a constant force: a loop is needed to fit a hysteretic law",
@@ -392,7 +400,8 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
                 correlations = Some(Correlations { names, matrix: m });
             }
             _ => warnings.push(
-                "the Jacobian is singular: some parameters are not identifiable from these data".into(),
+                "the Jacobian is singular: some parameters are not identifiable from these data"
+                    .into(),
             ),
         }
     }
@@ -470,7 +479,12 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         } else {
             Some(range(freqs.iter().cloned()))
         },
-        cycles: range(cases.iter().map(|c| c.cycles as f64).chain(std::iter::once(1.0))),
+        cycles: range(
+            cases
+                .iter()
+                .map(|c| c.cycles as f64)
+                .chain(std::iter::once(1.0)),
+        ),
     };
     let provenance = cases
         .iter()
@@ -519,7 +533,13 @@ impl LawFile {
     }
 
     /// Warnings for conditions outside the data the law was fitted on.
-    pub fn envelope_warnings(&self, c: &Conditions, u0: f64, freq: Option<f64>, cycles: u32) -> Vec<String> {
+    pub fn envelope_warnings(
+        &self,
+        c: &Conditions,
+        u0: f64,
+        freq: Option<f64>,
+        cycles: u32,
+    ) -> Vec<String> {
         let v = &self.validity;
         let mut w = Vec::new();
         let mut check = |name: &str, x: f64, r: &Range| {

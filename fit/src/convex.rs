@@ -51,10 +51,10 @@ pub fn fit_strength(
     for (c, zc) in cases.iter().zip(z) {
         let scale = c.conditions.pressure * c.conditions.radius.powi(2);
         let w = 1.0 / c.u.len().max(1) as f64;
-        for k in 0..c.u.len() {
-            let b = bernstein_basis(degree, c.u[k].abs() / c.conditions.radius / x_max);
-            let row: Vec<f64> = b.iter().map(|v| v * zc[k]).collect();
-            add(&row, c.f[k] / scale, w);
+        for ((u, f), zk) in c.u.iter().zip(&c.f).zip(zc) {
+            let b = bernstein_basis(degree, u.abs() / c.conditions.radius / x_max);
+            let row: Vec<f64> = b.iter().map(|v| v * zk).collect();
+            add(&row, f / scale, w);
             rows += 1;
         }
     }

@@ -51,7 +51,7 @@ pub struct Peak {
 /// The four published peaks (reference section 4), embedded so calibrate always has them.
 pub const PUBLISHED_PEAKS: &str = include_str!("../../data/published/peaks.csv");
 
-fn field<'a>(headers: &'a csv::StringRecord, name: &str) -> Option<usize> {
+fn field(headers: &csv::StringRecord, name: &str) -> Option<usize> {
     headers.iter().position(|h| h.trim() == name)
 }
 
@@ -163,9 +163,15 @@ pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
         .comment(Some(b'#'))
         .from_reader(text.as_bytes());
     let h = rd.headers().map_err(|e| format!("{p}: {e}"))?.clone();
-    for (bad, good) in [("force_n", "force_kn"), ("u_m", "u_mm"), ("force_mn", "force_kn")] {
+    for (bad, good) in [
+        ("force_n", "force_kn"),
+        ("u_m", "u_mm"),
+        ("force_mn", "force_kn"),
+    ] {
         if field(&h, bad).is_some() {
-            return Err(format!("{p}: column {bad}: give the force in kN as `{good}`"));
+            return Err(format!(
+                "{p}: column {bad}: give the force in kN as `{good}`"
+            ));
         }
     }
     let cu = field(&h, "u_mm").ok_or_else(|| format!("{p}: missing column u_mm (mm)"))?;
@@ -180,7 +186,10 @@ pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
         if let Some(c) = cc {
             let v = row(c, "cycle")?;
             if v < 1.0 || v.fract() != 0.0 {
-                return Err(format!("{p}: row {} cycle = {v}: cycles count from 1", k + 1));
+                return Err(format!(
+                    "{p}: row {} cycle = {v}: cycles count from 1",
+                    k + 1
+                ));
             }
             cyc.push(v as u32);
         }
@@ -195,7 +204,10 @@ pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
         }
     }
     if u.len() < 10 {
-        return Err(format!("{p}: {} rows: a loop needs at least 10 samples", u.len()));
+        return Err(format!(
+            "{p}: {} rows: a loop needs at least 10 samples",
+            u.len()
+        ));
     }
     if cyc.is_empty() {
         cyc = cycles_from_crossings(&u);
@@ -258,7 +270,10 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
     let text = std::fs::read_to_string(dir.join("trace.csv"))
         .map_err(|e| format!("{d}/trace.csv: {e}"))?;
     let mut rd = csv::Reader::from_reader(text.as_bytes());
-    let h = rd.headers().map_err(|e| format!("{d}/trace.csv: {e}"))?.clone();
+    let h = rd
+        .headers()
+        .map_err(|e| format!("{d}/trace.csv: {e}"))?
+        .clone();
     let col = |n: &str| field(&h, n).ok_or_else(|| format!("{d}/trace.csv: missing column {n}"));
     let (ct, cu, cv, cf) = (col("t_s")?, col("u_mm")?, col("v_m_s")?, col("force_kn")?);
     let (mut t, mut u, mut v, mut f) = (vec![], vec![], vec![], vec![]);
@@ -315,7 +330,9 @@ impl Case {
     ) -> Case {
         let n = cycles as usize * per_cycle;
         let w = 2.0 * std::f64::consts::PI * freq;
-        let t: Vec<f64> = (0..=n).map(|k| k as f64 / (freq * per_cycle as f64)).collect();
+        let t: Vec<f64> = (0..=n)
+            .map(|k| k as f64 / (freq * per_cycle as f64))
+            .collect();
         let u = t.iter().map(|&x| u0 * (w * x).sin()).collect();
         let v = t.iter().map(|&x| u0 * w * (w * x).cos()).collect();
         let cycle = (0..=n)
@@ -351,7 +368,9 @@ mod tests {
 
     #[test]
     fn crossings_count_cycles() {
-        let u: Vec<f64> = (0..=300).map(|k| (k as f64 * 0.0314159 * 2.0).sin()).collect();
+        let u: Vec<f64> = (0..=300)
+            .map(|k| (k as f64 * 0.0314159 * 2.0).sin())
+            .collect();
         let c = cycles_from_crossings(&u);
         assert_eq!(c[0], 1);
         assert_eq!(*c.last().unwrap(), 3);

@@ -108,13 +108,17 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
             qd.push((f[k - 1] + s * (f[k] - f[k - 1])).abs());
         }
     }
-    let keff: Vec<f64> = (0..n).map(|i| (hi[i] - lo[i]) / (2.0 * amplitude)).collect();
+    let keff: Vec<f64> = (0..n)
+        .map(|i| (hi[i] - lo[i]) / (2.0 * amplitude))
+        .collect();
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
     let variation = |v: &[f64]| {
         let m = mean(v);
         let (a, b) = v
             .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
         if m.abs() > 0.0 {
             (b - a) / m.abs()
         } else {
@@ -211,7 +215,8 @@ pub fn opensees_py(file: &LawFile, c: &Conditions, rows: &[DesignRow]) -> String
     let mut s = header(file, c, "#");
     s += "import openseespy.opensees as ops\n\n";
     s += "def define_materials():\n";
-    s += "    \"\"\"One BoucWen material per design amplitude; returns {amplitude_mm: tag}.\"\"\"\n";
+    s +=
+        "    \"\"\"One BoucWen material per design amplitude; returns {amplitude_mm: tag}.\"\"\"\n";
     s += "    tags = {}\n";
     for (k, r) in rows.iter().enumerate() {
         let a = fmt_args(&opensees_args(&file.law, c, r.phi_equivalent));
@@ -275,7 +280,16 @@ pub fn design_csv(rows: &[DesignRow]) -> Result<String, String> {
 pub fn design_table(rows: &[DesignRow]) -> String {
     let mut s = format!(
         "{:>8} {:>9} {:>9} {:>8} {:>10} {:>8} {:>7} {:>9} {:>8} {:>9}\n",
-        "A mm", "F+ kN", "F- kN", "Qd kN", "keff kN/mm", "ED kJ", "zeta", "dkeff %", "dED %", "card err"
+        "A mm",
+        "F+ kN",
+        "F- kN",
+        "Qd kN",
+        "keff kN/mm",
+        "ED kJ",
+        "zeta",
+        "dkeff %",
+        "dED %",
+        "card err"
     );
     for r in rows {
         s += &format!(

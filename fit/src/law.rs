@@ -60,11 +60,17 @@ impl DamperLaw {
 
     pub fn validate(&self) -> Result<(), String> {
         if !(self.pi_sd.is_finite() && self.pi_sd > 0.0) {
-            return Err(format!("law.pi_sd = {}: must be a finite number > 0", self.pi_sd));
+            return Err(format!(
+                "law.pi_sd = {}: must be a finite number > 0",
+                self.pi_sd
+            ));
         }
         self.phi.validate().map_err(|e| format!("law.{e}"))?;
         if !(self.uy_over_r.is_finite() && self.uy_over_r > 0.0 && self.uy_over_r < 10.0) {
-            return Err(format!("law.uy_over_r = {}: must be in (0, 10)", self.uy_over_r));
+            return Err(format!(
+                "law.uy_over_r = {}: must be in (0, 10)",
+                self.uy_over_r
+            ));
         }
         BoucWen {
             uy: self.uy_over_r,
@@ -130,10 +136,7 @@ impl Predictor<'_> {
         let nu = 1.0 + self.law.dnu * self.eps.max(0.0);
         let z_old = self.z;
         self.z = self.bw.step(self.z, du, nu);
-        let phi = self
-            .law
-            .phi
-            .eval_with(u / self.radius, &mut self.scratch);
+        let phi = self.law.phi.eval_with(u / self.radius, &mut self.scratch);
         self.eps += phi * 0.5 * (z_old + self.z) * du / self.radius;
         self.u = u;
         self.q * phi * self.z + self.law.viscous_c_ns_per_m * v
@@ -169,7 +172,14 @@ mod tests {
             radius: 0.03,
         };
         let f1 = l.simulate(&c1, &us, None);
-        let f2 = l.simulate(&Conditions { pressure: 2e6, ..c1 }, &us, None);
+        let f2 = l.simulate(
+            &Conditions {
+                pressure: 2e6,
+                ..c1
+            },
+            &us,
+            None,
+        );
         let us2: Vec<f64> = us.iter().map(|u| 2.0 * u).collect();
         let f3 = l.simulate(
             &Conditions {

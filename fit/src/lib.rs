@@ -6,12 +6,12 @@
 //! [`law::DamperLaw`] (law.json) -> predict, export, check.
 
 pub mod boucwen;
-pub mod law;
-pub mod phi;
 pub mod calibrate;
 pub mod convex;
 pub mod data;
+pub mod export;
+pub mod law;
 pub mod metrics;
 pub mod nonlinear;
+pub mod phi;
 pub mod synth;
-pub mod export;

@@ -46,7 +46,9 @@ pub fn nrmse(model: &[f64], data: &[f64]) -> f64 {
         .sqrt();
     let (lo, hi) = data
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
     let range = hi - lo;
     if range > 0.0 {
         rms / range

@@ -42,10 +42,11 @@ pub fn case_cost(law: &DamperLaw, cases: &[Case]) -> f64 {
         .iter()
         .map(|c| {
             let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
-            let (lo, hi) = c
-                .f
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let (lo, hi) =
+                c.f.iter()
+                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                        (a.min(x), b.max(x))
+                    });
             let s = (0.5 * (hi - lo)).max(1e-300);
             f.iter()
                 .zip(&c.f)

@@ -77,7 +77,10 @@ impl Phi {
     /// Checks a law file's Phi: finite, c_0 = 1, nondecreasing, x_max > 0.
     pub fn validate(&self) -> Result<(), String> {
         if !(self.x_max.is_finite() && self.x_max > 0.0) {
-            return Err(format!("phi.x_max = {}: must be a finite number > 0", self.x_max));
+            return Err(format!(
+                "phi.x_max = {}: must be a finite number > 0",
+                self.x_max
+            ));
         }
         if self.coefficients.is_empty() || self.coefficients.len() > 40 {
             return Err("phi.coefficients: give 1 to 40 coefficients".into());

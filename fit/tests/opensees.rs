@@ -3,7 +3,7 @@
 //! exact (constant Phi_u) the NRMSE must be <= 1 %. When pip cannot reach the registry the test
 //! says so loudly and is skipped, never silently green.
 
-use fit::calibrate::{LawFile, Validity, Range, EQUATIONS, LAW_VERSION};
+use fit::calibrate::{LawFile, Range, Validity, EQUATIONS, LAW_VERSION};
 use fit::law::{Conditions, DamperLaw};
 use fit::phi::Phi;
 use std::path::PathBuf;
@@ -20,12 +20,14 @@ fn venv() -> Option<PathBuf> {
             .map(|s| s.success())
             .unwrap_or(false);
         if !ok {
-            eprintln!("SKIPPED (loudly): python3 -m venv failed; the OpenSees client test did not run");
+            eprintln!(
+                "SKIPPED (loudly): python3 -m venv failed; the OpenSees client test did not run"
+            );
             return None;
         }
     }
     let have = Command::new(&py)
-        .args(["-c", "import openseespylinux"])
+        .args(["-c", "import importlib.util, sys; sys.exit(importlib.util.find_spec('openseespylinux') is None)"])
         .status()
         .map(|s| s.success())
         .unwrap_or(false);
@@ -48,9 +50,9 @@ fn venv() -> Option<PathBuf> {
 
 /// The replay script: preload the wheel's libblas, define the card, drive it by strain.
 const REPLAY: &str = r#"
-import ctypes, glob, os, sys, json
-import openseespylinux
-lib = os.path.join(os.path.dirname(openseespylinux.__file__), 'lib')
+import ctypes, glob, os, sys, json, importlib.util
+spec = importlib.util.find_spec('openseespylinux')
+lib = os.path.join(spec.submodule_search_locations[0], 'lib')
 for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
     try:
         ctypes.CDLL(so, mode=ctypes.RTLD_GLOBAL)
@@ -118,14 +120,25 @@ fn exported_card_replays_in_opensees() {
             .map(|k| 0.04 * (2.0 * std::f64::consts::PI * k as f64 / 2000.0).sin())
             .collect();
         let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("opensees-history.txt");
-        std::fs::write(&hist, us.iter().map(|u| u.to_string()).collect::<Vec<_>>().join("\n")).unwrap();
+        std::fs::write(
+            &hist,
+            us.iter()
+                .map(|u| u.to_string())
+                .collect::<Vec<_>>()
+                .join("\n"),
+        )
+        .unwrap();
         let o = Command::new(&py)
             .args(["-c", REPLAY])
             .arg(serde_json::to_string(&args.to_vec()).unwrap())
             .arg(&hist)
             .output()
             .unwrap();
-        assert!(o.status.success(), "openseespy failed: {}", String::from_utf8_lossy(&o.stderr));
+        assert!(
+            o.status.success(),
+            "openseespy failed: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
         let theirs: Vec<f64> = String::from_utf8_lossy(&o.stdout)
             .split_whitespace()
             .map(|x| x.parse().unwrap())

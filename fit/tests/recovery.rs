@@ -42,8 +42,18 @@ fn synthetic_loops_with_noise_recover_the_law() {
     let f = calibrate(&cases, &[], &opt).unwrap();
     let l = &f.law;
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
-    assert!(rel(l.pi_sd, t.pi_sd) < 0.05, "pi_sd {} vs {}", l.pi_sd, t.pi_sd);
-    assert!(rel(l.uy_over_r, t.uy_over_r) < 0.05, "uy/R {} vs {}", l.uy_over_r, t.uy_over_r);
+    assert!(
+        rel(l.pi_sd, t.pi_sd) < 0.05,
+        "pi_sd {} vs {}",
+        l.pi_sd,
+        t.pi_sd
+    );
+    assert!(
+        rel(l.uy_over_r, t.uy_over_r) < 0.05,
+        "uy/R {} vs {}",
+        l.uy_over_r,
+        t.uy_over_r
+    );
     assert!(rel(l.n, t.n) < 0.05, "n {} vs {}", l.n, t.n);
     assert!(rel(l.beta, t.beta) < 0.05, "beta {} vs {}", l.beta, t.beta);
     assert!(rel(l.dnu, t.dnu) < 0.05, "dnu {} vs {}", l.dnu, t.dnu);
@@ -57,7 +67,12 @@ fn synthetic_loops_with_noise_recover_the_law() {
     assert!(l.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
     // the fit reaches the noise floor: NRMSE about the noise over the range
     for c in f.cases.iter().filter(|c| c.set == "train") {
-        assert!(c.metrics.nrmse < 0.04, "{}: nrmse {}", c.name, c.metrics.nrmse);
+        assert!(
+            c.metrics.nrmse < 0.04,
+            "{}: nrmse {}",
+            c.name,
+            c.metrics.nrmse
+        );
     }
     assert!(f.parameters.iter().all(|p| p.value.is_finite()));
 }
@@ -79,6 +94,10 @@ fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
         .collect();
     let s = fit::convex::fit_strength(&cases, &z, &[], 1.0, 1.0, 6, 2.0).unwrap();
     assert!(s.pi_sd > 0.0);
-    assert!(s.constraint_violation < 1e-6, "violation {}", s.constraint_violation);
+    assert!(
+        s.constraint_violation < 1e-6,
+        "violation {}",
+        s.constraint_violation
+    );
     assert!(s.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
 }

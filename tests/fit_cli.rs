@@ -1,0 +1,304 @@
+//! The fitting commands end to end on synthetic loops: calibrate, predict, export, check, and
+//! clear refusals of malformed law files and loop CSVs.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("psd-fit-test-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().unwrap()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).to_string()
+}
+
+fn truth() -> fit::law::DamperLaw {
+    fit::law::DamperLaw {
+        pi_sd: 20.0,
+        phi: fit::phi::Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 1.1, 1.4, 2.0],
+        },
+        uy_over_r: 0.02,
+        n: 2.0,
+        beta: 0.55,
+        dnu: 0.02,
+        viscous_c_ns_per_m: 0.0,
+    }
+}
+
+/// Write synthetic loops as digitized-loop CSVs.
+fn write_loops(dir: &Path) -> Vec<String> {
+    let cases = fit::synth::loops(
+        &truth(),
+        0.03,
+        &[1e6, 2e6],
+        &[0.04, 0.06],
+        1.0,
+        2,
+        100,
+        0.02,
+        3,
+    );
+    cases
+        .iter()
+        .map(|c| {
+            let path = dir.join(format!("{}.csv", c.name));
+            let mut s = format!(
+                "# pressure_mpa = {}\n# radius_mm = 30\n# source = synthetic test loop\nu_mm,force_kn,cycle,t_s\n",
+                c.conditions.pressure / 1e6
+            );
+            for k in 0..c.u.len() {
+                s += &format!("{},{},{},{}\n", c.u[k] * 1e3, c.f[k] / 1e3, c.cycle[k], c.t[k]);
+            }
+            std::fs::write(&path, s).unwrap();
+            path.display().to_string()
+        })
+        .collect()
+}
+
+#[test]
+fn calibrate_predict_export_check() {
+    let dir = tmp("flow");
+    let loops = write_loops(&dir);
+    let law = dir.join("law.json").display().to_string();
+    let mut args = vec!["calibrate"];
+    args.extend(loops.iter().map(|s| s.as_str()));
+    args.extend(["--no-peaks", "--degree", "3", "--out", &law]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("held_out"),
+        "fit table with held-out rows: {out}"
+    );
+    assert!(out.contains("design table"), "{out}");
+    let j: serde_json::Value = serde_json::from_slice(&std::fs::read(&law).unwrap()).unwrap();
+    for k in [
+        "law_version",
+        "law",
+        "parameters",
+        "validity",
+        "provenance",
+        "cases",
+        "warnings",
+    ] {
+        assert!(!j[k].is_null(), "law.json lacks {k}");
+    }
+    let pi = j["law"]["pi_sd"].as_f64().unwrap();
+    assert!((pi - 20.0).abs() / 20.0 < 0.05, "pi_sd {pi}");
+    let p0 = &j["parameters"][0];
+    assert_eq!(p0["name"], "pi_sd");
+    assert!(p0["std_error"].as_f64().unwrap() > 0.0);
+    assert_eq!(j["validity"]["pressure_mpa"]["max"], 2.0);
+
+    // predict inside and outside the envelope
+    let pred = dir.join("pred.csv").display().to_string();
+    let o = run(&[
+        "predict",
+        &law,
+        "--p-mpa",
+        "1.5",
+        "--u0-mm",
+        "50",
+        "--freq-hz",
+        "1",
+        "--cycles",
+        "2",
+        "--out",
+        &pred,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stderr(&o).contains("warning"));
+    let text = std::fs::read_to_string(&pred).unwrap();
+    assert!(text.starts_with("t_s,u_mm,v_m_s,force_kn,z"));
+    assert_eq!(text.lines().count(), 2 * 400 + 2);
+    let o = run(&[
+        "predict",
+        &law,
+        "--p-mpa",
+        "8",
+        "--u0-mm",
+        "50",
+        "--freq-hz",
+        "1",
+        "--cycles",
+        "2",
+        "--out",
+        &pred,
+    ]);
+    assert!(o.status.success());
+    assert!(
+        stderr(&o).contains("pressure_mpa = 8 is outside"),
+        "{}",
+        stderr(&o)
+    );
+
+    // exports
+    for (fmt, needle) in [
+        ("opensees-tcl", "uniaxialMaterial BoucWen 1 "),
+        ("opensees-py", "ops.uniaxialMaterial('BoucWen', 1,"),
+        ("csi-wen", "amplitude_mm,k_n_per_m,yield_n"),
+        ("csv", "amplitude_mm,cycles,f_max_pos_kn"),
+        ("json", "\"design\""),
+    ] {
+        let o = run(&["export", &law, "--format", fmt, "--amplitudes-mm", "40,60"]);
+        assert!(o.status.success(), "{fmt}: {}", stderr(&o));
+        let s = String::from_utf8_lossy(&o.stdout);
+        assert!(s.contains(needle), "{fmt}: {s}");
+    }
+
+    // check: a loose bound passes, a tight one fails with exit 1
+    let mut a = vec!["check", law.as_str()];
+    a.extend(loops.iter().map(|s| s.as_str()));
+    let mut ok = a.clone();
+    ok.extend(["--max-nrmse", "0.2", "--max-energy-err", "0.5"]);
+    assert_eq!(run(&ok).status.code(), Some(0));
+    let mut bad = a.clone();
+    bad.extend(["--max-nrmse", "0.0001", "--max-energy-err", "0.5"]);
+    let o = run(&bad);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("FAIL"));
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn malformed_inputs_are_refused_with_the_field_named() {
+    let dir = tmp("bad");
+    let good = serde_json::json!({
+        "law_version": 1, "psd_version": "t", "equations": "",
+        "law": {"pi_sd": 10.0, "phi": {"x_max": 2.0, "coefficients": [1.0, 1.2]},
+                "uy_over_r": 0.02, "n": 2.0, "beta": 0.5, "dnu": 0.0, "viscous_c_ns_per_m": 0.0},
+        "parameters": [], "correlations": null,
+        "validity": {"pressure_mpa": {"min": 1.0, "max": 1.0}, "u0_mm": {"min": 40.0, "max": 40.0},
+                     "radius_mm": {"min": 30.0, "max": 30.0}, "freq_hz": null, "cycles": {"min": 1.0, "max": 3.0}},
+        "provenance": [], "cases": [], "warnings": []
+    });
+    let law_cases: Vec<(&str, serde_json::Value, &str)> = vec![
+        (
+            "negative-pi",
+            {
+                let mut v = good.clone();
+                v["law"]["pi_sd"] = (-1.0).into();
+                v
+            },
+            "pi_sd",
+        ),
+        (
+            "missing-n",
+            {
+                let mut v = good.clone();
+                v["law"].as_object_mut().unwrap().remove("n");
+                v
+            },
+            "`n`",
+        ),
+        (
+            "string-beta",
+            {
+                let mut v = good.clone();
+                v["law"]["beta"] = "NaN".into();
+                v
+            },
+            "beta",
+        ),
+        (
+            "decreasing-phi",
+            {
+                let mut v = good.clone();
+                v["law"]["phi"]["coefficients"] = serde_json::json!([1.0, 0.5]);
+                v
+            },
+            "phi.coefficients",
+        ),
+        (
+            "version",
+            {
+                let mut v = good.clone();
+                v["law_version"] = 7.into();
+                v
+            },
+            "law_version",
+        ),
+    ];
+    for (name, v, field) in law_cases {
+        let p = dir.join(format!("{name}.json"));
+        std::fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+        let out = dir.join(format!("{name}.csv"));
+        let o = run(&[
+            "predict",
+            p.to_str().unwrap(),
+            "--p-mpa",
+            "1",
+            "--u0-mm",
+            "40",
+            "--freq-hz",
+            "1",
+            "--cycles",
+            "1",
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(field), "{name}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"));
+        assert!(!out.exists(), "{name}: no output on error");
+    }
+    let p = dir.join("truncated.json");
+    std::fs::write(&p, &serde_json::to_vec(&good).unwrap()[..40]).unwrap();
+    let o = run(&["export", p.to_str().unwrap(), "--format", "json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("truncated.json"));
+
+    let head = "# pressure_mpa = 1\n";
+    let rows: String = (0..20)
+        .map(|k| format!("{},{},{}\n", k as f64, 1.0 + k as f64, 0.01 * k as f64))
+        .collect();
+    let csv_cases: Vec<(&str, String, &str)> = vec![
+        ("no-force", format!("{head}u_mm,t_s\n1,0\n"), "force_kn"),
+        (
+            "nan",
+            format!("{head}u_mm,force_kn,t_s\n{rows}1,NaN,9\n"),
+            "force_kn",
+        ),
+        (
+            "time",
+            format!("{head}u_mm,force_kn,t_s\n{rows}1,2,0.05\n"),
+            "t_s",
+        ),
+        ("units", format!("{head}u_mm,force_n\n1,2\n"), "force_n"),
+        (
+            "no-pressure",
+            format!("u_mm,force_kn,t_s\n{rows}"),
+            "pressure_mpa",
+        ),
+        ("empty", String::new(), "pressure_mpa"),
+    ];
+    for (name, text, field) in csv_cases {
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, text).unwrap();
+        let law = dir.join(format!("{name}-law.json"));
+        let o = run(&[
+            "calibrate",
+            p.to_str().unwrap(),
+            "--no-peaks",
+            "--out",
+            law.to_str().unwrap(),
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{name}: {}", stderr(&o));
+        assert!(stderr(&o).contains(field), "{name}: {}", stderr(&o));
+        assert!(!law.exists());
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
