@@ -8,7 +8,9 @@ use std::io::IsTerminal;
 pub struct Bar {
     bar: ProgressBar,
     phase: Option<Phase>,
+    pub quiet: bool,
     pub snapshots: Option<crate::simulate::VtkWriter>,
+    pub checkpoints: Option<crate::simulate::Checkpoints>,
 }
 
 impl Bar {
@@ -26,7 +28,9 @@ impl Bar {
         Bar {
             bar,
             phase: None,
+            quiet,
             snapshots: None,
+            checkpoints: None,
         }
     }
 
@@ -36,6 +40,23 @@ impl Bar {
 }
 
 impl Observer for Bar {
+    fn checkpoint_due(&mut self) -> bool {
+        self.checkpoints.as_mut().map(|c| c.due()).unwrap_or(false)
+    }
+
+    fn interrupted(&self) -> bool {
+        self.checkpoints
+            .as_ref()
+            .map(|c| c.stop.load(std::sync::atomic::Ordering::SeqCst))
+            .unwrap_or(false)
+    }
+
+    fn checkpoint(&mut self, bytes: &[u8]) {
+        if let Some(c) = self.checkpoints.as_mut() {
+            c.write(bytes);
+        }
+    }
+
     fn progress(&mut self, p: &Progress) {
         if self.phase != Some(p.phase) {
             self.phase = Some(p.phase);

@@ -3,19 +3,28 @@
 use crate::progress::Bar;
 use dem::damper::Snapshot;
 use dem::scene::{Scene, PRESETS};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::Instant;
 
 #[derive(clap::Args)]
 pub struct Args {
     /// Scene file (TOML); see `psd-fit scene --preset base` for every field.
-    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    #[arg(required_unless_present_any = ["preset", "resume"], conflicts_with_all = ["preset", "resume"])]
     scene: Option<PathBuf>,
     /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     preset: Option<String>,
     /// Output directory.
-    #[arg(long)]
-    out: PathBuf,
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the interrupted run in DIR from its checkpoint.bin.
+    #[arg(long, value_name = "DIR")]
+    resume: Option<PathBuf>,
+    /// Minutes between checkpoints during loading (also written on SIGINT/SIGTERM).
+    #[arg(long, default_value_t = 10.0)]
+    checkpoint_every_min: f64,
     /// Override the number of loading cycles.
     #[arg(long)]
     cycles: Option<u32>,
@@ -43,16 +52,39 @@ pub fn load_scene(path: Option<&PathBuf>, preset: Option<&str>) -> Result<Scene,
 }
 
 pub fn run(a: Args) -> Result<(), String> {
+    if let Some(dir) = &a.resume {
+        return resume(dir, &a);
+    }
+    let out = a.out.clone().expect("clap requires --out without --resume");
     let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
     if a.cycles == Some(0) {
         return Err("--cycles 0: give at least 1 cycle".into());
     }
-    if a.vtk_every == Some(0) {
-        return Err("--vtk-every 0: give a step interval >= 1".into());
-    }
     // validate before any output is touched
     dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
-    let threads = match a.threads {
+    let (threads, pool) = thread_pool(a.threads)?;
+    std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    // a stale run.json or checkpoint would make an interrupted run look complete or resumable
+    for stale in [out.join("run.json"), out.join(CHECKPOINT)] {
+        if stale.exists() {
+            std::fs::remove_file(&stale)
+                .map_err(|e| format!("removing {}: {e}", stale.display()))?;
+        }
+    }
+    let mut bar = observer(&a, &out)?;
+    let limits = dem::damper::RunLimits {
+        cycles: a.cycles,
+        loading_steps: None,
+    };
+    let result = pool.install(|| dem::damper::run(&scene, limits, &mut bar));
+    finish(bar, result, &out, threads)
+}
+
+/// The checkpoint file in a run directory.
+pub const CHECKPOINT: &str = "checkpoint.bin";
+
+fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), String> {
+    let threads = match threads {
         Some(0) => return Err("--threads 0: give at least 1 thread".into()),
         Some(n) => n,
         None => std::thread::available_parallelism()
@@ -63,29 +95,67 @@ pub fn run(a: Args) -> Result<(), String> {
         .num_threads(threads)
         .build()
         .map_err(|e| format!("thread pool: {e}"))?;
-    std::fs::create_dir_all(&a.out).map_err(|e| format!("creating {}: {e}", a.out.display()))?;
-    // a stale run.json would make an interrupted run look complete
-    let stale = a.out.join("run.json");
-    if stale.exists() {
-        std::fs::remove_file(&stale).map_err(|e| format!("removing {}: {e}", stale.display()))?;
+    Ok((threads, pool))
+}
+
+fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
+    if !(a.checkpoint_every_min.is_finite() && a.checkpoint_every_min > 0.0) {
+        return Err(format!(
+            "--checkpoint-every-min {}: give a positive number of minutes",
+            a.checkpoint_every_min
+        ));
+    }
+    if a.vtk_every == Some(0) {
+        return Err("--vtk-every 0: give a step interval >= 1".into());
     }
     let mut bar = Bar::new(a.quiet);
+    bar.checkpoints = Some(Checkpoints::new(
+        out.join(CHECKPOINT),
+        a.checkpoint_every_min,
+    ));
     if let Some(every) = a.vtk_every {
-        bar.snapshots = Some(VtkWriter::new(a.out.join("vtk"), every)?);
+        bar.snapshots = Some(VtkWriter::new(out.join("vtk"), every)?);
     }
-    let limits = dem::damper::RunLimits {
-        cycles: a.cycles,
-        loading_steps: None,
-    };
-    let result = pool.install(|| dem::damper::run(&scene, limits, &mut bar));
+    Ok(bar)
+}
+
+fn resume(dir: &Path, a: &Args) -> Result<(), String> {
+    let path = dir.join(CHECKPOINT);
+    let bytes = std::fs::read(&path).map_err(|e| {
+        format!(
+            "{}: {e} (nothing to resume: a run checkpoints only in its loading stage)",
+            path.display()
+        )
+    })?;
+    let (threads, pool) = thread_pool(a.threads)?;
+    let mut bar = observer(a, dir)?;
+    let result = pool.install(|| dem::damper::resume(&bytes, &mut bar));
+    finish(bar, result, dir, threads)
+}
+
+/// Write the outputs of a finished run (or report an interruption) and drop its checkpoint.
+fn finish(
+    mut bar: Bar,
+    result: Result<dem::damper::RunResult, dem::scene::SceneError>,
+    out: &Path,
+    threads: usize,
+) -> Result<(), String> {
     bar.finish();
-    let result = result.map_err(|e| e.to_string())?;
+    if let Some(e) = bar.checkpoints.as_ref().and_then(|c| c.error.clone()) {
+        return Err(e);
+    }
+    let result = result.map_err(|e| e.to_string().replace("DIR", &out.display().to_string()))?;
     if let Some(v) = bar.snapshots.take() {
         v.finish()?;
     }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    dem::output::write_run(&a.out, &scene, &result, command, threads)?;
-    if !a.quiet {
+    let scene = dem::scene::Scene::from_toml(&result.scene_toml).map_err(|e| e.to_string())?;
+    dem::output::write_run(out, &scene, &result, command, threads)?;
+    let ck = out.join(CHECKPOINT);
+    if ck.exists() {
+        std::fs::remove_file(&ck).map_err(|e| format!("removing {}: {e}", ck.display()))?;
+    }
+    if !bar.quiet {
         let p = &result.preparation;
         eprintln!(
             "{} grains, porosity {:.3} -> {:.3}, plates {:.3}/{:.3} MPa, housing {:.3} MPa",
@@ -108,7 +178,7 @@ pub fn run(a: Args) -> Result<(), String> {
             result.energy_closure,
             result.wall_s,
             result.grain_steps / result.wall_s.max(1e-9),
-            a.out.display()
+            out.display()
         );
     }
     Ok(())
@@ -186,6 +256,42 @@ pub fn print_scene(preset: Option<&str>) -> Result<(), String> {
             let s = Scene::preset(p).map_err(|e| e.to_string())?;
             print!("{}", s.to_toml());
             Ok(())
+        }
+    }
+}
+
+/// Checkpoint timing and the SIGINT/SIGTERM flag.
+pub struct Checkpoints {
+    path: PathBuf,
+    every_s: f64,
+    last: Instant,
+    pub stop: Arc<AtomicBool>,
+    pub error: Option<String>,
+}
+
+impl Checkpoints {
+    fn new(path: PathBuf, minutes: f64) -> Checkpoints {
+        let stop = Arc::new(AtomicBool::new(false));
+        let flag = stop.clone();
+        // one handler per process; a second registration (tests) keeps the first
+        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        Checkpoints {
+            path,
+            every_s: minutes * 60.0,
+            last: Instant::now(),
+            stop,
+            error: None,
+        }
+    }
+
+    pub fn due(&mut self) -> bool {
+        self.last.elapsed().as_secs_f64() >= self.every_s
+    }
+
+    pub fn write(&mut self, bytes: &[u8]) {
+        self.last = Instant::now();
+        if let Err(e) = dem::output::write_atomic(&self.path, bytes) {
+            self.error = Some(e);
         }
     }
 }

@@ -2,6 +2,7 @@
 //! servo to pressure), then drive the piston u(t) = u0 sin(2 pi f t) and record the trace, the
 //! zone energies and the measurement spheres.
 
+use crate::checkpoint::{Reader, Writer};
 use crate::contact::rolling::{NoRolling, Rolling, RollingSpring};
 use crate::grains::Grains;
 use crate::ledger::ZoneEnergy;
@@ -12,9 +13,12 @@ use crate::scene::{PlateMode, Scene, SceneError};
 use crate::shape::Spheres;
 use crate::system::{Diagnostics, System};
 use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 use std::time::Instant;
+
+/// How the error of an interrupted run begins (the CLI exits 130 on it).
+pub const INTERRUPTED: &str = "interrupted";
 
 /// Largest sample the engine accepts (about 2 kB of state per grain).
 pub const MAX_GRAINS: f64 = 2.0e7;
@@ -46,8 +50,18 @@ pub struct Snapshot<'a> {
     pub housing_length: (f64, f64),
 }
 
-/// Callbacks of a run: progress reports and grain snapshots (both optional).
+/// Callbacks of a run: progress reports, grain snapshots and checkpoints (all optional).
 pub trait Observer {
+    /// Asked every 100 loading steps: write a checkpoint now?
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// Asked every 100 loading steps: stop now (after a checkpoint)?
+    fn interrupted(&self) -> bool {
+        false
+    }
+    /// Receives the checkpoint bytes (store them; [`resume`] continues from them).
+    fn checkpoint(&mut self, _bytes: &[u8]) {}
     fn progress(&mut self, _p: &Progress) {}
     /// Steps between snapshots during loading; None: no snapshots.
     fn snapshot_every(&self) -> Option<u64> {
@@ -60,7 +74,7 @@ pub trait Observer {
 pub struct Silent;
 impl Observer for Silent {}
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TraceRow {
     pub t_s: f64,
     pub u_mm: f64,
@@ -84,26 +98,26 @@ pub struct TraceRow {
     pub closure: f64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ZoneRow {
     pub t_s: f64,
     pub energy: ZoneEnergy,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct MeasureRow {
     pub t_s: f64,
     pub samples: Vec<ProbeSample>,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct CyclePeak {
     pub cycle: u32,
     pub max_kn: f64,
     pub min_kn: f64,
 }
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PrepReport {
     pub grains: usize,
     pub porosity_filled: f64,
@@ -126,6 +140,8 @@ pub struct PrepReport {
 
 #[derive(Clone, Debug, Serialize)]
 pub struct RunResult {
+    /// The scene as run (cycles override applied), as TOML.
+    pub scene_toml: String,
     pub resolved: Resolved,
     pub preparation: PrepReport,
     pub trace: Vec<TraceRow>,
@@ -177,7 +193,50 @@ pub fn run(
             n * 2e3 / 1e9
         )));
     }
-    let rolling = [
+    if uses_rolling(&res) {
+        Protocol::<RollingSpring>::new(&scene, res)?.run(obs, limits.loading_steps)
+    } else {
+        Protocol::<NoRolling>::new(&scene, res)?.run(obs, limits.loading_steps)
+    }
+}
+
+/// What the loading loop has produced so far (saved in checkpoints).
+#[derive(Serialize, Deserialize)]
+struct LoadingState {
+    /// Next loading step.
+    k: u64,
+    trace: Vec<TraceRow>,
+    zones: Vec<ZoneRow>,
+    measure: Vec<MeasureRow>,
+    peaks: Vec<CyclePeak>,
+    preparation: PrepReport,
+    prep_steps: u64,
+    /// Wall time spent so far, all of it and in loading.
+    elapsed_s: f64,
+    loading_elapsed_s: f64,
+}
+
+/// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]).
+pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+    let bad = |e: String| SceneError(format!("checkpoint: {e}"));
+    let mut r = Reader::new(bytes).map_err(bad)?;
+    let scene = Scene::from_toml(&r.str().map_err(bad)?)?;
+    let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
+        .map_err(|e| bad(format!("loading state: {e}")))?;
+    let res = Resolved::new(&scene)?;
+    if uses_rolling(&res) {
+        Protocol::<RollingSpring>::restore(&scene, res, &mut r)
+            .map_err(bad)?
+            .load(state, 0.0, obs, None)
+    } else {
+        Protocol::<NoRolling>::restore(&scene, res, &mut r)
+            .map_err(bad)?
+            .load(state, 0.0, obs, None)
+    }
+}
+
+fn uses_rolling(res: &Resolved) -> bool {
+    [
         res.grain_grain,
         res.grain_housing,
         res.grain_plate,
@@ -185,15 +244,11 @@ pub fn run(
     ]
     .iter()
     .chain(res.bodies.iter().map(|b| &b.params))
-    .any(|p| p.rolling_friction > 0.0);
-    if rolling {
-        Protocol::<RollingSpring>::new(&scene, res)?.run(obs, limits.loading_steps)
-    } else {
-        Protocol::<NoRolling>::new(&scene, res)?.run(obs, limits.loading_steps)
-    }
+    .any(|p| p.rolling_friction > 0.0)
 }
 
 struct Protocol<R: Rolling> {
+    scene: Scene,
     res: Resolved,
     sys: System<Spheres, R>,
     seed_grains: usize,
@@ -377,8 +432,34 @@ impl<R: Rolling> Protocol<R> {
             res.skin,
         );
         sys.set_radius_scale(prep.insertion_scale);
+        Ok(Protocol::assemble(scene, res, sys, seed_grains))
+    }
+
+    /// A protocol around a system restored from a checkpoint (no sample preparation).
+    fn restore(scene: &Scene, res: Resolved, r: &mut Reader) -> Result<Self, String> {
+        let walls = damper_walls(&res);
+        let mut sys = System::new(
+            Spheres,
+            Grains::default(),
+            walls,
+            res.grain_grain,
+            res.zones,
+            res.dt,
+            res.skin,
+        );
+        sys.restore(r)?;
+        if !r.finished() {
+            return Err("trailing bytes after the system state".into());
+        }
+        let n = sys.grains.len();
+        Ok(Protocol::assemble(scene, res, sys, n))
+    }
+
+    fn assemble(scene: &Scene, res: Resolved, sys: System<Spheres, R>, seed_grains: usize) -> Self {
+        let prep = scene.preparation.clone();
         let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
-        Ok(Protocol {
+        Protocol {
+            scene: scene.clone(),
             growth_friction: prep.growth_friction,
             prep,
             res,
@@ -388,7 +469,7 @@ impl<R: Rolling> Protocol<R> {
             bottom: 1,
             top: 2,
             housing: 0,
-        })
+        }
     }
 
     fn plate_gap(&self) -> f64 {
@@ -623,31 +704,71 @@ impl<R: Rolling> Protocol<R> {
         let prep_steps = self.sys.steps;
         self.sys.local_damping = 0.0;
         self.sys.ledger.reset();
+        let dt = self.sys.dt;
+        let u0 = self.piston_position(0.0);
+        self.sys
+            .place_group(Group::Piston, u0, (u0 - self.piston_position(-dt)) / dt);
+        let state = LoadingState {
+            k: 0,
+            trace: Vec::new(),
+            zones: Vec::new(),
+            measure: Vec::new(),
+            peaks: (0..self.res.cycles)
+                .map(|c| CyclePeak {
+                    cycle: c + 1,
+                    max_kn: f64::NEG_INFINITY,
+                    min_kn: f64::INFINITY,
+                })
+                .collect(),
+            preparation,
+            prep_steps,
+            elapsed_s: 0.0,
+            loading_elapsed_s: 0.0,
+        };
+        let prep_s = start.elapsed().as_secs_f64();
+        self.load(state, prep_s, obs, stop)
+    }
 
+    fn piston_position(&self, t: f64) -> f64 {
+        self.res.amplitude * (2.0 * PI * self.res.frequency * t).sin()
+    }
+
+    /// The loading loop from `state.k` on; checkpoints and interruption go through `obs`.
+    fn load(
+        mut self,
+        mut state: LoadingState,
+        prep_s: f64,
+        obs: &mut dyn Observer,
+        stop: Option<u64>,
+    ) -> Result<RunResult, SceneError> {
         let res = self.res.clone();
         let dt = self.sys.dt;
         let omega = 2.0 * PI * res.frequency;
-        let u = |t: f64| res.amplitude * (omega * t).sin();
         let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
         let n_steps = stop.map(|s| s.min(full)).unwrap_or(full);
         let loading_start = Instant::now();
+        let (elapsed0, loading0) = (state.elapsed_s + prep_s, state.loading_elapsed_s);
         let sample_every = ((res.sample_interval / dt).round() as u64).max(1);
         let snap_every = obs.snapshot_every();
-        self.sys
-            .place_group(Group::Piston, u(0.0), (u(0.0) - u(-dt)) / dt);
-        let mut peaks: Vec<CyclePeak> = (0..res.cycles)
-            .map(|c| CyclePeak {
-                cycle: c + 1,
-                max_kn: f64::NEG_INFINITY,
-                min_kn: f64::INFINITY,
-            })
-            .collect();
-        let mut trace = Vec::new();
-        let mut zones = Vec::new();
-        let mut measure = Vec::new();
-        for k in 0..n_steps {
+        while state.k < n_steps {
+            let k = state.k;
+            if k.is_multiple_of(100) && k > 0 {
+                let stop_now = obs.interrupted();
+                if stop_now || obs.checkpoint_due() {
+                    let spent = loading_start.elapsed().as_secs_f64();
+                    state.elapsed_s = elapsed0 + spent;
+                    state.loading_elapsed_s = loading0 + spent;
+                    obs.checkpoint(&self.checkpoint(&state));
+                    if stop_now {
+                        return Err(SceneError(format!(
+                            "{INTERRUPTED} at loading step {k} of {n_steps}; the checkpoint \
+                             holds the run: continue it with `psd-fit simulate --resume DIR`"
+                        )));
+                    }
+                }
+            }
             let t = k as f64 * dt;
-            let sample = k % sample_every == 0 || k + 1 == n_steps;
+            let sample = k.is_multiple_of(sample_every) || k + 1 == n_steps;
             let mut probes: Option<Vec<ProbeSample>> = None;
             if sample && !res.probes.is_empty() {
                 let mut take = |s: &System<Spheres, R>| {
@@ -664,18 +785,19 @@ impl<R: Rolling> Protocol<R> {
                 )));
             }
             let force_kn = self.piston_force() / 1e3;
+            let peaks = &mut state.peaks;
             let cycle = ((t * res.frequency) as usize).min(peaks.len() - 1);
             peaks[cycle].max_kn = peaks[cycle].max_kn.max(force_kn);
             peaks[cycle].min_kn = peaks[cycle].min_kn.min(force_kn);
             if let Some(p) = probes {
-                measure.push(MeasureRow { t_s: t, samples: p });
+                state.measure.push(MeasureRow { t_s: t, samples: p });
             }
             if sample {
                 let (pb, pt, ph) = self.pressures();
                 let l = &self.sys.ledger;
-                trace.push(TraceRow {
+                state.trace.push(TraceRow {
                     t_s: t,
-                    u_mm: u(t) * 1e3,
+                    u_mm: self.piston_position(t) * 1e3,
                     v_m_s: omega * res.amplitude * (omega * t).cos(),
                     force_kn,
                     z_plate_bottom_mm: self.sys.walls[self.bottom].z * 1e3,
@@ -695,17 +817,17 @@ impl<R: Rolling> Protocol<R> {
                     residual_j: l.residual(),
                     closure: l.closure(),
                 });
-                zones.push(ZoneRow {
+                state.zones.push(ZoneRow {
                     t_s: t,
                     energy: l.zones,
                 });
             }
             if let Some(every) = snap_every {
-                if k % every == 0 {
+                if k.is_multiple_of(every) {
                     obs.snapshot(&self.snapshot(t));
                 }
             }
-            if k % 200 == 0 {
+            if k.is_multiple_of(200) {
                 obs.progress(&Progress {
                     phase: Phase::Loading,
                     step: k,
@@ -713,36 +835,47 @@ impl<R: Rolling> Protocol<R> {
                     force_kn,
                 });
             }
-            self.sys.set_group_position(Group::Piston, u(t + dt));
+            let next = self.piston_position(t + dt);
+            self.sys.set_group_position(Group::Piston, next);
             if res.plates == PlateMode::Servo {
                 self.servo_mean();
             }
+            state.k += 1;
         }
-        let wall_s = start.elapsed().as_secs_f64();
-        let loading_wall_s = loading_start.elapsed().as_secs_f64();
+        let spent = loading_start.elapsed().as_secs_f64();
         let n = self.sys.grains.len() as f64;
         let contacts = self.sys.touching_pairs().count() as f64;
         let l = &self.sys.ledger;
         Ok(RunResult {
-            preparation,
-            trace,
-            zones,
-            measure,
-            peaks,
-            prep_steps,
+            scene_toml: self.scene.to_toml(),
+            preparation: state.preparation,
+            trace: state.trace,
+            zones: state.zones,
+            measure: state.measure,
+            peaks: state.peaks,
+            prep_steps: state.prep_steps,
             loading_steps: n_steps,
-            grain_steps: self.sys.grains.len() as f64 * self.sys.steps as f64,
+            grain_steps: n * self.sys.steps as f64,
             dissipated_j: l.dissipated(),
             energy_closure: l.closure(),
             diagnostics: self.sys.diag.clone(),
-            wall_s,
-            loading_wall_s,
+            wall_s: elapsed0 + spent,
+            loading_wall_s: loading0 + spent,
             loading_grain_steps: n * n_steps as f64,
             pairs_per_grain: self.sys.n_pairs() as f64 / n,
             contacts_per_grain: contacts / n,
             rolling: R::ENABLED,
             resolved: self.res,
         })
+    }
+
+    /// Checkpoint bytes: the scene, the loading state, the system.
+    fn checkpoint(&self, state: &LoadingState) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.str(&self.scene.to_toml());
+        w.str(&serde_json::to_string(state).expect("the loading state serializes"));
+        self.sys.save(&mut w);
+        w.bytes
     }
 
     fn snapshot(&self, t: f64) -> Snapshot<'_> {

@@ -10,7 +10,7 @@
 
 use crate::math::V3;
 use crate::walls::N_CLASSES;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub const N_ZONES: usize = 9;
 
@@ -44,7 +44,7 @@ impl Zones {
 }
 
 /// Energy by contact class and zone (J).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ZoneEnergy {
     pub slip: [[f64; N_ZONES]; N_CLASSES],
     pub dashpot: [[f64; N_ZONES]; N_CLASSES],

@@ -4,6 +4,7 @@
 //! (grains, analytic walls, contact law, ledger), prepared to the target pressure, then driven
 //! by the piston protocol; the run returns a trace, zone energies and probe samples.
 
+pub mod checkpoint;
 pub mod contact;
 pub mod damper;
 pub mod grains;

@@ -13,9 +13,9 @@ use crate::math::{sphere_overlap_volume, V3};
 use crate::shape::Shape;
 use crate::system::System;
 use nalgebra::Matrix3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ProbeSample {
     pub porosity: f64,
     /// Stress tensor (xx, yy, zz, xy, yz, xz), Pa, compression positive.

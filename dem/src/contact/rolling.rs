@@ -20,6 +20,9 @@ pub trait Rolling: Copy + Default + Send + Sync + 'static {
     fn update(&mut self, n: &V3, dtheta: &V3, k_r: f64, m_max: f64) -> (V3, f64, f64);
     /// Energy released when the contact opens.
     fn release(&self, k_r: f64) -> f64;
+    /// The history as a vector, and back (checkpoints).
+    fn to_v3(&self) -> V3;
+    fn from_v3(v: V3) -> Self;
 }
 
 /// No rolling resistance: zero-sized, every method compiles away.
@@ -39,6 +42,12 @@ impl Rolling for NoRolling {
     #[inline(always)]
     fn release(&self, _: f64) -> f64 {
         0.0
+    }
+    fn to_v3(&self) -> V3 {
+        V3::zeros()
+    }
+    fn from_v3(_: V3) -> Self {
+        NoRolling
     }
 }
 
@@ -72,6 +81,12 @@ impl Rolling for RollingSpring {
     }
     fn release(&self, k_r: f64) -> f64 {
         0.5 * self.0.norm_squared() / k_r
+    }
+    fn to_v3(&self) -> V3 {
+        self.0
+    }
+    fn from_v3(v: V3) -> Self {
+        RollingSpring(v)
     }
 }
 

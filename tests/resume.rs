@@ -1,0 +1,153 @@
+//! Checkpoint and restart: a run interrupted by SIGINT (clean stop with a checkpoint) and then
+//! killed with SIGKILL while resuming, resumed again, ends with the same trace, zones and
+//! measurement files, byte for byte, as an uninterrupted run.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("psd-resume-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Wait until the child has written a checkpoint newer than `after` (or has exited).
+fn wait_for_checkpoint(child: &mut Child, dir: &Path, after: Option<std::time::SystemTime>) {
+    let start = Instant::now();
+    loop {
+        if let Ok(m) = std::fs::metadata(dir.join("checkpoint.bin")) {
+            let t = m.modified().unwrap();
+            if after.map(|a| t > a).unwrap_or(true) {
+                return;
+            }
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before a checkpoint"
+        );
+        assert!(
+            start.elapsed() < Duration::from_secs(120),
+            "no checkpoint within 2 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+fn spawn(args: &[&str]) -> Child {
+    bin()
+        .args(args)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+#[test]
+fn interrupted_and_killed_run_resumes_bit_for_bit() {
+    let (a, b) = (tmp("straight"), tmp("broken"));
+    let st = bin()
+        .args([
+            "simulate",
+            "--preset",
+            "ci",
+            "--quiet",
+            "--threads",
+            "2",
+            "--out",
+        ])
+        .arg(&a)
+        .status()
+        .unwrap();
+    assert!(st.success());
+
+    let bs = b.to_str().unwrap();
+    let every = "0.005"; // minutes: a checkpoint every 0.3 s
+    let mut child = spawn(&[
+        "simulate",
+        "--preset",
+        "ci",
+        "--quiet",
+        "--threads",
+        "2",
+        "--checkpoint-every-min",
+        every,
+        "--out",
+        bs,
+    ]);
+    wait_for_checkpoint(&mut child, &b, None);
+    // SIGINT: the run writes a checkpoint and stops with exit code 130
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("--resume"), "{err}");
+    assert!(b.join("checkpoint.bin").exists());
+    assert!(
+        !b.join("run.json").exists(),
+        "an interrupted run must not look complete"
+    );
+
+    // resume on one thread, and SIGKILL it after its next checkpoint
+    let first = std::fs::metadata(b.join("checkpoint.bin"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    let mut child = spawn(&[
+        "simulate",
+        "--resume",
+        bs,
+        "--quiet",
+        "--threads",
+        "1",
+        "--checkpoint-every-min",
+        every,
+    ]);
+    wait_for_checkpoint(&mut child, &b, Some(first));
+    child.kill().unwrap(); // SIGKILL
+    child.wait().unwrap();
+    assert!(!b.join("run.json").exists());
+
+    // resume to the end
+    let st = bin()
+        .args(["simulate", "--resume", bs, "--quiet", "--threads", "2"])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    assert!(
+        !b.join("checkpoint.bin").exists(),
+        "a finished run drops its checkpoint"
+    );
+    for f in ["trace.csv", "zones.csv", "measure.csv"] {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{f} differs after interruption and resume");
+    }
+    let ja: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
+    let jb: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
+    for k in [
+        "energy_closure",
+        "dissipated_j",
+        "peak_force_kn",
+        "steps",
+        "seed",
+        "grains",
+    ] {
+        assert_eq!(ja[k], jb[k], "run.json {k}");
+    }
+    let _ = std::fs::remove_dir_all(a);
+    let _ = std::fs::remove_dir_all(b);
+}
