@@ -1,5 +1,5 @@
-//! `psd-fit simulate` end to end: the ci scene's ledger and servo, determinism across thread
-//! counts, and clear refusals of bad scenes.
+//! `psd-fit simulate` end to end: the ci scene's ledger and servo, and determinism across
+//! thread counts (bad scenes: tests/bad_input.rs).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -119,60 +119,4 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
     for d in [a, b] {
         let _ = std::fs::remove_dir_all(d);
     }
-}
-
-/// Each bad scene exits non-zero with a message naming the field, without a panic or a run.json.
-#[test]
-fn bad_scenes_are_refused_with_the_field_named() {
-    let cases: &[(&str, &str, &str)] = &[
-        (
-            "unknown",
-            "[grains]\nradius_mim_mm = 2.0\n",
-            "radius_mim_mm",
-        ),
-        (
-            "negative",
-            "[grains]\nradius_min_mm = -2.0\n",
-            "grains.radius_min_mm",
-        ),
-        (
-            "swapped",
-            "[grains]\nradius_min_mm = 5.0\nradius_max_mm = 4.0\n",
-            "grains.radius_min_mm",
-        ),
-        (
-            "big-sphere",
-            "[piston]\nbodies = [{ kind = \"sphere\", radius_mm = 100.0 }]\n",
-            "piston.bodies[0]",
-        ),
-        ("dt", "[numerics]\ndt_s = 1e-4\n", "numerics.dt_s"),
-        ("type", "[loading]\ncycles = \"three\"\n", "cycles"),
-        (
-            "nan",
-            "[pressure]\npressure_mpa = nan\n",
-            "pressure.pressure_mpa",
-        ),
-        ("top-level", "colour = 3\n", "colour"),
-    ];
-    let dir = tmp("bad");
-    for (name, text, field) in cases {
-        let path = dir.join(format!("{name}.toml"));
-        std::fs::write(&path, text).unwrap();
-        let out = dir.join(format!("{name}-out"));
-        let o = bin()
-            .args(["simulate", "--quiet", "--out"])
-            .arg(&out)
-            .arg(&path)
-            .output()
-            .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{name}: {err}");
-        assert!(
-            err.contains(field),
-            "{name}: message does not name {field}: {err}"
-        );
-        assert!(!err.contains("panicked"), "{name}: {err}");
-        assert!(!out.join("run.json").exists());
-    }
-    let _ = std::fs::remove_dir_all(dir);
 }

@@ -416,6 +416,18 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
     let units = ["log10(-)", "-", "-", "-"];
     for i in 0..4 {
         let fitted = free.contains(&i);
+        let (lo, hi) = (nonlinear::LOWER[i], nonlinear::UPPER[i]);
+        if fitted
+            && i != 3
+            && (shape[i] - lo < 1e-3 * (hi - lo) || hi - shape[i] < 1e-3 * (hi - lo))
+        {
+            warnings.push(format!(
+                "{} = {:.4} sits at its bound [{lo}, {hi}]: the data ask for a loop shape the law \
+                 cannot make; read the fit metrics before using the law",
+                nonlinear::NAMES[i],
+                shape[i]
+            ));
+        }
         let std_error = se.get(nonlinear::NAMES[i]).copied();
         if let Some(s) = std_error {
             let rel = s / shape[i].abs().max(1e-12);

@@ -1,0 +1,412 @@
+//! The bad-input catalog: malformed scenes, law files, loop CSVs and command lines. Each one
+//! exits with code 2 and one message that names the field, never panics, and leaves no output
+//! file behind.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("psd-bad-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Run psd-fit; assert exit 2, the message names `field`, no panic, and `out` was not written.
+fn refused(args: &[&str], field: &str, out: &Path, case: &str) {
+    let o = Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+        .args(args)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        o.status.code(),
+        Some(2),
+        "{case}: exit {:?}: {err}",
+        o.status.code()
+    );
+    assert!(
+        err.contains(field),
+        "{case}: the message does not name `{field}`: {err}"
+    );
+    assert!(!err.contains("panicked"), "{case}: {err}");
+    assert!(
+        !out.exists()
+            || std::fs::read_dir(out)
+                .map(|mut d| d.next().is_none())
+                .unwrap_or(false),
+        "{case}: output left behind at {}",
+        out.display()
+    );
+}
+
+const SCENES: &[(&str, &str, &str)] = &[
+    (
+        "unknown-field",
+        "[grains]\nradius_mim_mm = 2.0\n",
+        "radius_mim_mm",
+    ),
+    ("unknown-top-level", "colour = 3\n", "colour"),
+    (
+        "negative-radius",
+        "[grains]\nradius_min_mm = -2.0\n",
+        "grains.radius_min_mm",
+    ),
+    (
+        "swapped-radii",
+        "[grains]\nradius_min_mm = 5.0\nradius_max_mm = 4.0\n",
+        "grains.radius_min_mm",
+    ),
+    (
+        "sphere-too-big",
+        "[piston]\nbodies = [{ kind = \"sphere\", radius_mm = 100.0 }]\n",
+        "piston.bodies[0]",
+    ),
+    (
+        "dt-above-critical",
+        "[numerics]\ndt_s = 1e-4\n",
+        "numerics.dt_s",
+    ),
+    ("wrong-type", "[loading]\ncycles = \"three\"\n", "cycles"),
+    (
+        "nan-pressure",
+        "[pressure]\npressure_mpa = nan\n",
+        "pressure.pressure_mpa",
+    ),
+    (
+        "inf-amplitude",
+        "[loading]\namplitude_mm = inf\n",
+        "loading.amplitude_mm",
+    ),
+    (
+        "zero-density",
+        "[grains]\ndensity_kg_m3 = 0.0\n",
+        "grains.density_kg_m3",
+    ),
+    (
+        "porosity-range",
+        "[grains]\nporosity = 1.5\n",
+        "grains.porosity",
+    ),
+    (
+        "negative-friction",
+        "[contact.grain_grain]\nfriction = -0.1\n",
+        "contact.grain_grain.friction",
+    ),
+    (
+        "damping-range",
+        "[contact.grain_housing]\ndamping_ratio = 1.5\n",
+        "contact.grain_housing.damping_ratio",
+    ),
+    ("zero-cycles", "[loading]\ncycles = 0\n", "loading.cycles"),
+    (
+        "negative-frequency",
+        "[loading]\nfrequency_hz = -20.0\n",
+        "loading.frequency_hz",
+    ),
+    (
+        "bad-plate-mode",
+        "[pressure]\nplates = \"floating\"\n",
+        "plates",
+    ),
+    (
+        "bad-body-kind",
+        "[piston]\nbodies = [{ kind = \"cone\", radius_mm = 30.0 }]\n",
+        "cone",
+    ),
+    ("truncated", "[grains\nradius_min", "scene"),
+    (
+        "memory",
+        "[grains]\nradius_min_mm = 0.05\nradius_max_mm = 0.1\n",
+        "grains",
+    ),
+];
+
+#[test]
+fn bad_scenes() {
+    let dir = tmp("scenes");
+    for (name, text, field) in SCENES {
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, text).unwrap();
+        let out = dir.join(format!("{name}-out"));
+        refused(
+            &[
+                "simulate",
+                "--quiet",
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            field,
+            &out.join("run.json"),
+            name,
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+fn good_law() -> serde_json::Value {
+    serde_json::json!({
+        "law_version": 1, "psd_version": "t", "equations": "",
+        "law": {"pi_sd": 10.0, "phi": {"x_max": 2.0, "coefficients": [1.0, 1.2]},
+                "uy_over_r": 0.02, "n": 2.0, "beta": 0.5, "dnu": 0.0, "viscous_c_ns_per_m": 0.0},
+        "parameters": [], "correlations": null,
+        "validity": {"pressure_mpa": {"min": 1.0, "max": 1.0}, "u0_mm": {"min": 40.0, "max": 40.0},
+                     "radius_mm": {"min": 30.0, "max": 30.0}, "freq_hz": null, "cycles": {"min": 1.0, "max": 3.0}},
+        "provenance": [], "cases": [], "warnings": []
+    })
+}
+
+#[test]
+fn bad_law_files() {
+    let dir = tmp("laws");
+    let edit = |f: &dyn Fn(&mut serde_json::Value)| {
+        let mut v = good_law();
+        f(&mut v);
+        serde_json::to_string(&v).unwrap()
+    };
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "negative-pi",
+            edit(&|v| v["law"]["pi_sd"] = (-1.0).into()),
+            "pi_sd",
+        ),
+        (
+            "missing-n",
+            edit(&|v| {
+                v["law"].as_object_mut().unwrap().remove("n");
+            }),
+            "`n`",
+        ),
+        (
+            "string-beta",
+            edit(&|v| v["law"]["beta"] = "NaN".into()),
+            "beta",
+        ),
+        (
+            "beta-range",
+            edit(&|v| v["law"]["beta"] = 0.2.into()),
+            "beta",
+        ),
+        (
+            "decreasing-phi",
+            edit(&|v| v["law"]["phi"]["coefficients"] = serde_json::json!([1.0, 0.5])),
+            "phi.coefficients",
+        ),
+        (
+            "wrong-version",
+            edit(&|v| v["law_version"] = 7.into()),
+            "law_version",
+        ),
+        (
+            "truncated",
+            good_law().to_string()[..40].to_string(),
+            "truncated.json",
+        ),
+        ("empty", String::new(), "empty.json"),
+    ];
+    for (name, text, field) in cases {
+        let p = dir.join(format!("{name}.json"));
+        std::fs::write(&p, text).unwrap();
+        let out = dir.join(format!("{name}-loop.csv"));
+        refused(
+            &[
+                "predict",
+                p.to_str().unwrap(),
+                "--p-mpa",
+                "1",
+                "--u0-mm",
+                "40",
+                "--freq-hz",
+                "1",
+                "--cycles",
+                "1",
+                "--out",
+                out.to_str().unwrap(),
+            ],
+            field,
+            &out,
+            name,
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bad_loop_csvs() {
+    let dir = tmp("csvs");
+    let head = "# pressure_mpa = 1\n";
+    let rows: String = (0..20)
+        .map(|k| format!("{},{},{}\n", k as f64, 1.0 + k as f64, 0.01 * k as f64))
+        .collect();
+    let cases: Vec<(&str, String, &str)> = vec![
+        (
+            "missing-force",
+            format!("{head}u_mm,t_s\n1,0\n"),
+            "force_kn",
+        ),
+        (
+            "nan-force",
+            format!("{head}u_mm,force_kn,t_s\n{rows}1,NaN,9\n"),
+            "force_kn",
+        ),
+        (
+            "time-backwards",
+            format!("{head}u_mm,force_kn,t_s\n{rows}1,2,0.05\n"),
+            "t_s",
+        ),
+        (
+            "force-in-newtons",
+            format!("{head}u_mm,force_n\n1,2\n"),
+            "force_n",
+        ),
+        (
+            "no-pressure",
+            format!("u_mm,force_kn,t_s\n{rows}"),
+            "pressure_mpa",
+        ),
+        (
+            "negative-pressure",
+            format!("# pressure_mpa = -1\nu_mm,force_kn,t_s\n{rows}"),
+            "pressure_mpa",
+        ),
+        (
+            "too-short",
+            format!("{head}u_mm,force_kn\n1,2\n2,3\n"),
+            "at least 10",
+        ),
+        (
+            "constant-force",
+            format!(
+                "{head}u_mm,force_kn\n{}",
+                (0..20)
+                    .map(|k| format!("{},5\n", (k as f64 * 0.6).sin()))
+                    .collect::<String>()
+            ),
+            "constant force",
+        ),
+        ("empty", String::new(), "pressure_mpa"),
+    ];
+    for (name, text, field) in cases {
+        let p = dir.join(format!("{name}.csv"));
+        std::fs::write(&p, text).unwrap();
+        let law = dir.join(format!("{name}-law.json"));
+        refused(
+            &[
+                "calibrate",
+                p.to_str().unwrap(),
+                "--no-peaks",
+                "--no-loo",
+                "--out",
+                law.to_str().unwrap(),
+            ],
+            field,
+            &law,
+            name,
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn bad_command_lines() {
+    let dir = tmp("cli");
+    let law = dir.join("law.json");
+    std::fs::write(&law, good_law().to_string()).unwrap();
+    let l = law.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let cases: Vec<(&str, Vec<&str>, &str)> = vec![
+        (
+            "zero-threads",
+            vec!["simulate", "--preset", "ci", "--threads", "0", "--out", o],
+            "--threads",
+        ),
+        (
+            "zero-cycles",
+            vec!["simulate", "--preset", "ci", "--cycles", "0", "--out", o],
+            "--cycles",
+        ),
+        (
+            "unknown-preset",
+            vec!["simulate", "--preset", "fine", "--out", o],
+            "fine",
+        ),
+        (
+            "threads-not-a-number",
+            vec!["simulate", "--preset", "ci", "--threads", "two", "--out", o],
+            "--threads",
+        ),
+        (
+            "checkpoint-interval",
+            vec![
+                "simulate",
+                "--preset",
+                "ci",
+                "--checkpoint-every-min=-1",
+                "--out",
+                o,
+            ],
+            "--checkpoint-every-min",
+        ),
+        (
+            "resume-nothing",
+            vec!["simulate", "--resume", o],
+            "checkpoint.bin",
+        ),
+        (
+            "negative-pressure",
+            vec![
+                "predict",
+                l,
+                "--p-mpa=-1",
+                "--u0-mm",
+                "40",
+                "--freq-hz",
+                "1",
+                "--cycles",
+                "1",
+                "--out",
+                o,
+            ],
+            "--p-mpa",
+        ),
+        (
+            "bad-format",
+            vec!["export", l, "--format", "sap", "--out", o],
+            "--format",
+        ),
+        (
+            "negative-amplitude",
+            vec![
+                "export",
+                l,
+                "--format",
+                "csv",
+                "--amplitudes-mm=-5",
+                "--out",
+                o,
+            ],
+            "--amplitudes-mm",
+        ),
+        (
+            "zero-bound",
+            vec!["check", l, o, "--max-nrmse", "0", "--max-energy-err", "0.1"],
+            "--max-nrmse",
+        ),
+        (
+            "missing-input",
+            vec!["calibrate", "/nonexistent/run", "--out", o],
+            "/nonexistent/run",
+        ),
+        (
+            "huge-degree",
+            vec!["calibrate", "--degree", "99", "--out", o],
+            "--degree",
+        ),
+    ];
+    for (name, args, field) in cases {
+        refused(&args, field, &out, name);
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
