@@ -729,6 +729,44 @@ impl<R: Rolling> Protocol<R> {
         self.load(state, prep_s, obs, stop)
     }
 
+    /// Stop a run that has gone unphysical, with a message that says what to change: a
+    /// non-finite position, a grain outside the housing or beyond a plate, or an overlap of more
+    /// than half the smaller radius (the spring law has lost its meaning).
+    fn blow_up_check(&self, t: f64) -> Result<(), SceneError> {
+        let g = &self.sys.grains;
+        let fix = "lower numerics.dt_safety, or raise the contact stiffness for this pressure";
+        if self.sys.diag.nonfinite > 0 {
+            return Err(SceneError(format!(
+                "the run blew up at t = {t:.6} s (non-finite grain positions): {fix}"
+            )));
+        }
+        let (zb, zt) = (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z);
+        let rh = self.res.housing_radius;
+        for i in 0..g.len() {
+            let p = &g.x[i];
+            let rho = (p.x * p.x + p.y * p.y).sqrt();
+            if rho > rh + g.r[i] || p.z < zb - g.r[i] || p.z > zt + g.r[i] {
+                return Err(SceneError(format!(
+                    "the run blew up at t = {t:.6} s: grain {} left the housing at ({:.1}, {:.1}, \
+                     {:.1}) mm: {fix}",
+                    g.id[i],
+                    p.x * 1e3,
+                    p.y * 1e3,
+                    p.z * 1e3
+                )));
+            }
+        }
+        let worst = self.max_overlap_ratio();
+        if worst > 0.5 {
+            return Err(SceneError(format!(
+                "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of the smaller \
+                 radius: {fix}",
+                100.0 * worst
+            )));
+        }
+        Ok(())
+    }
+
     fn piston_position(&self, t: f64) -> f64 {
         self.res.amplitude * (2.0 * PI * self.res.frequency * t).sin()
     }
@@ -778,11 +816,8 @@ impl<R: Rolling> Protocol<R> {
             } else {
                 self.sys.step(sample, None);
             }
-            if self.sys.diag.nonfinite > 0 {
-                return Err(SceneError(format!(
-                    "the run became unstable at t = {t:.6} s (non-finite grain positions): lower \
-                     numerics.dt_safety"
-                )));
+            if k.is_multiple_of(100) || self.sys.diag.nonfinite > 0 {
+                self.blow_up_check(t)?;
             }
             let force_kn = self.piston_force() / 1e3;
             let peaks = &mut state.peaks;

@@ -101,3 +101,61 @@ fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
     );
     assert!(s.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
 }
+
+fn finite(f: &fit::calibrate::LawFile) -> bool {
+    let l = &f.law;
+    [l.pi_sd, l.uy_over_r, l.n, l.beta, l.dnu]
+        .iter()
+        .all(|v| v.is_finite())
+        && l.phi.coefficients.iter().all(|c| c.is_finite())
+        && f.parameters.iter().all(|p| p.value.is_finite())
+}
+
+/// Poor data give a law with warnings, or a clear refusal; never NaN parameters.
+#[test]
+fn poor_data_warn_or_refuse() {
+    let t = truth();
+    let quick = Options {
+        degree: 3,
+        leave_one_out: false,
+        swarm_iterations: 10,
+        polish_iterations: 60,
+        ..Options::default()
+    };
+    // one amplitude, one pressure, one cycle
+    let one = fit::synth::loops(&t, 0.03, &[1e6], &[0.04], 20.0, 1, 200, 0.02, 3);
+    let f = calibrate(&one, &[], &quick).unwrap();
+    assert!(finite(&f));
+    let w = f.warnings.join("\n");
+    for needle in ["one stroke amplitude", "one pressure", "one cycle"] {
+        assert!(w.contains(needle), "missing warning `{needle}` in {w}");
+    }
+    // heavy noise
+    let noisy = fit::synth::loops(&t, 0.03, &[1e6, 2e6], &[0.04], 20.0, 2, 100, 0.3, 4);
+    assert!(finite(&calibrate(&noisy, &[], &quick).unwrap()));
+    // a short record: twelve samples of a quarter cycle
+    let mut short = one[0].clone();
+    for v in [&mut short.t, &mut short.u, &mut short.v, &mut short.f] {
+        v.truncate(12);
+    }
+    short.cycle.truncate(12);
+    match calibrate(&[short], &[], &quick) {
+        Ok(f) => assert!(finite(&f)),
+        Err(e) => assert!(!e.is_empty()),
+    }
+    // a constant force is refused
+    let mut flat = one[0].clone();
+    flat.f.iter_mut().for_each(|f| *f = 1e4);
+    let e = calibrate(&[flat], &[], &quick).unwrap_err();
+    assert!(e.contains("constant force"), "{e}");
+    // peaks only: Pi_SD and Phi_u from the peaks, the shape not identified
+    let peaks = fit::data::parse_peaks(fit::data::PUBLISHED_PEAKS, "peaks").unwrap();
+    let f = calibrate(&[], &peaks, &quick).unwrap();
+    assert!(finite(&f));
+    assert!(f.warnings.join(" ").contains("only peak forces"));
+    assert!(f
+        .parameters
+        .iter()
+        .filter(|p| p.name != "pi_sd")
+        .all(|p| !p.identified));
+}
