@@ -1,0 +1,81 @@
+//! Stability on stiff and extreme cases (the small sweep; `reports/stability.md` has the larger
+//! one): each variant of the coarse ci damper, loaded for one cycle of 10 mm at 50 Hz, ends without a
+//! non-finite value or an escaped grain (the blow-up detector would stop it), with the ledger
+//! closed to 1 %, and with a time step that followed the stiffness.
+
+use std::process::Command;
+
+const VARIANTS: &[(&str, &str)] = &[
+    ("soft", "[contact.grain_grain]\nkn_n_per_m = 1e6\nks_n_per_m = 1e6\n[contact.grain_housing]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[contact.grain_plate]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[contact.grain_piston]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[pressure]\npressure_mpa = 0.1\n"),
+    ("stiff", "[contact.grain_grain]\nkn_n_per_m = 1e9\nks_n_per_m = 1e9\n[contact.grain_housing]\nkn_n_per_m = 1e9\nks_n_per_m = 1e9\n[contact.grain_plate]\nkn_n_per_m = 1e9\nks_n_per_m = 1e9\n[contact.grain_piston]\nkn_n_per_m = 1e9\nks_n_per_m = 1e9\n"),
+    ("wall-ratio-100", "[contact.grain_grain]\nkn_n_per_m = 1e6\nks_n_per_m = 1e6\n[pressure]\npressure_mpa = 0.1\n"),
+    ("low-pressure", "[pressure]\npressure_mpa = 0.01\n"),
+    ("high-pressure", "[contact.grain_grain]\nkn_n_per_m = 1e8\nks_n_per_m = 1e8\n[pressure]\npressure_mpa = 50.0\n"),
+    ("frictionless", "[contact.grain_grain]\nfriction = 0.0\n[contact.grain_housing]\nfriction = 0.0\n[contact.grain_plate]\nfriction = 0.0\n[contact.grain_piston]\nfriction = 0.0\n"),
+    ("friction-1", "[contact.grain_grain]\nfriction = 1.0\n[contact.grain_piston]\nfriction = 1.0\n"),
+    ("undamped", "[contact.grain_grain]\ndamping_ratio = 0.0\n[contact.grain_housing]\ndamping_ratio = 0.0\n[contact.grain_plate]\ndamping_ratio = 0.0\n[contact.grain_piston]\ndamping_ratio = 0.0\n"),
+    ("damping-0.9", "[contact.grain_grain]\ndamping_ratio = 0.9\n[contact.grain_piston]\ndamping_ratio = 0.9\n"),
+    ("big-grains", "[grains]\nradius_min_mm = 10.0\nradius_max_mm = 18.0\n"),
+];
+
+#[test]
+fn extreme_variants_stay_stable() {
+    let dir = std::env::temp_dir().join(format!("psd-stability-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let mut dts = Vec::new();
+    for (name, extra) in VARIANTS {
+        // the ci damper (grains 8-16 mm) unless the variant sets grains
+        let grains = if extra.contains("[grains]") {
+            ""
+        } else {
+            "[grains]\nradius_min_mm = 8.0\nradius_max_mm = 16.0\n"
+        };
+        let scene = format!(
+            "{grains}[loading]\ncycles = 1\nfrequency_hz = 50.0\namplitude_mm = 10.0\n{extra}"
+        );
+        let path = dir.join(format!("{name}.toml"));
+        std::fs::write(&path, scene).unwrap();
+        let out = dir.join(name);
+        let o = Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+            .args([
+                "simulate",
+                "--quiet",
+                "--threads",
+                "2",
+                path.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "{name}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        let closure = j["energy_closure"].as_f64().unwrap();
+        assert!(
+            closure.is_finite() && closure < 0.01,
+            "{name}: closure {closure}"
+        );
+        assert_eq!(j["diagnostics"]["nonfinite"], 0, "{name}");
+        let peak = j["peak_force_kn"][0]["max_kn"].as_f64().unwrap();
+        assert!(peak.is_finite() && peak > 0.0, "{name}: peak {peak}");
+        let (dt, crit) = (
+            j["dt_s"].as_f64().unwrap(),
+            j["dt_critical_s"].as_f64().unwrap(),
+        );
+        assert!(
+            dt <= crit * 0.2 * (1.0 + 1e-12),
+            "{name}: dt {dt} vs critical {crit}"
+        );
+        dts.push((name.to_string(), dt));
+        println!("{name}: closure {closure:.2e}, peak {peak:.2} kN, dt {dt:.3e} s");
+    }
+    // the automatic step follows the stiffness: 1e9 N/m springs get a step sqrt(10) below 1e8
+    let dt = |n: &str| dts.iter().find(|d| d.0 == n).unwrap().1;
+    assert!((dt("low-pressure") / dt("stiff") - 10f64.sqrt()).abs() < 1e-6);
+    let _ = std::fs::remove_dir_all(dir);
+}
