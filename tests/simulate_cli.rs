@@ -15,7 +15,7 @@ fn tmp(name: &str) -> PathBuf {
     d
 }
 
-fn simulate_ci(out: &Path, threads: &str) -> serde_json::Value {
+fn simulate_ci(out: &Path, threads: &str, extra: &[&str]) -> serde_json::Value {
     let st = bin()
         .args([
             "simulate",
@@ -24,8 +24,9 @@ fn simulate_ci(out: &Path, threads: &str) -> serde_json::Value {
             "--quiet",
             "--threads",
             threads,
-            "--out",
         ])
+        .args(extra)
+        .arg("--out")
         .arg(out)
         .status()
         .unwrap();
@@ -36,8 +37,19 @@ fn simulate_ci(out: &Path, threads: &str) -> serde_json::Value {
 #[test]
 fn ci_scene_closes_ledger_and_is_thread_independent() {
     let (a, b) = (tmp("t1"), tmp("t2"));
-    let ja = simulate_ci(&a, "1");
-    let jb = simulate_ci(&b, "2");
+    let ja = simulate_ci(&a, "1", &[]);
+    // the second run also writes VTK snapshots: they must not change the results
+    let jb = simulate_ci(&b, "2", &["--vtk-every", "10000"]);
+    let pvd = std::fs::read_to_string(b.join("vtk/grains.pvd")).unwrap();
+    let frames = pvd.matches("<DataSet ").count();
+    assert!(frames >= 3, "{frames} frames in grains.pvd");
+    let first = std::fs::read_to_string(b.join("vtk/grains_00000.vtp")).unwrap();
+    assert!(
+        first.contains("<VTKFile type=\"PolyData\"") && first.contains("Name=\"contact_force\"")
+    );
+    assert!(std::fs::read_to_string(b.join("vtk/walls_00000.vtp"))
+        .unwrap()
+        .contains("NumberOfPolys"));
     for f in ["trace.csv", "zones.csv", "measure.csv"] {
         let (x, y) = (
             std::fs::read(a.join(f)).unwrap(),

@@ -229,3 +229,48 @@ mod tests {
         assert!((z - 1.5f64.powf(-1.0 / 20.0)).abs() < 1e-6);
     }
 }
+
+#[cfg(test)]
+mod extreme {
+    use super::*;
+
+    /// Extreme shapes and random histories with steps from 1e-6 to 1e4 u_y: z stays finite and
+    /// within its saturation bound, and a tiny-step run and a coarse run end in agreement where
+    /// both saturate.
+    #[test]
+    fn extreme_parameters_and_steps_stay_bounded() {
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for &(n, beta, uy) in &[
+            (1.0, 0.5, 1e-8),
+            (50.0, 0.5, 1e-3),
+            (50.0, 5.0, 1e-7),
+            (1.0, 5.0, 10.0),
+            (3.7, 0.5, 1e-5),
+        ] {
+            let bw = BoucWen { uy, n, beta };
+            for nu in [1.0f64, 3.0, 100.0] {
+                let sat = nu.powf(-1.0 / n);
+                let mut z = 0.0;
+                for _ in 0..3000 {
+                    let scale = 10f64.powf(-6.0 + 10.0 * rnd());
+                    let du = (rnd() - 0.5) * scale * uy;
+                    z = bw.step(z, du, nu);
+                    assert!(z.is_finite(), "n {n} beta {beta} uy {uy}: z {z}");
+                    assert!(z.abs() <= sat * (1.0 + 1e-12), "n {n}: |z| {z} > {sat}");
+                }
+                // a long monotone push saturates whatever the step
+                let z1 = bw.step(z, 1e4 * uy, nu);
+                assert!(
+                    (z1 - sat).abs() < 1e-6 * sat.max(1e-300) + 1e-9,
+                    "n {n} nu {nu}: {z1} vs {sat}"
+                );
+            }
+        }
+    }
+}
