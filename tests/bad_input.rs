@@ -2,22 +2,14 @@
 //! exits with code 2 and one message that names the field, never panics, and leaves no output
 //! file behind.
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{bin, tmp};
 
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("psd-bad-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 /// Run psd-fit; assert exit 2, the message names `field`, no panic, and `out` was not written.
 fn refused(args: &[&str], field: &str, out: &Path, case: &str) {
-    let o = Command::new(env!("CARGO_BIN_EXE_psd-fit"))
-        .args(args)
-        .output()
-        .unwrap();
+    let o = bin().args(args).output().unwrap();
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(
         o.status.code(),

@@ -1,19 +1,11 @@
 //! The fitting commands end to end on synthetic loops: calibrate, predict, export, check
 //! (malformed inputs: tests/bad_input.rs).
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
+use common::{bin, tmp};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("psd-fit-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
+use std::process::Output;
 
 fn run(args: &[&str]) -> Output {
     bin().args(args).output().unwrap()

@@ -2,20 +2,12 @@
 //! killed with SIGKILL while resuming, resumed again, ends with the same trace, zones and
 //! measurement files, byte for byte, as an uninterrupted run.
 
-use std::path::{Path, PathBuf};
+mod common;
+use common::{bin, tmp};
+
+use std::path::Path;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
-
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("psd-resume-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Wait until the child has written a checkpoint newer than `after` (or has exited).
 fn wait_for_checkpoint(child: &mut Child, dir: &Path, after: Option<std::time::SystemTime>) {

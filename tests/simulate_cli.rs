@@ -1,19 +1,10 @@
 //! `psd-fit simulate` end to end: the ci scene's ledger and servo, and determinism across
 //! thread counts (bad scenes: tests/bad_input.rs).
 
-use std::path::{Path, PathBuf};
-use std::process::Command;
+mod common;
+use common::{bin, tmp};
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_psd-fit"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("psd-test-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use std::path::Path;
 
 fn simulate_ci(out: &Path, threads: &str, extra: &[&str]) -> serde_json::Value {
     let st = bin()

@@ -3,7 +3,7 @@
 //! non-finite value or an escaped grain (the blow-up detector would stop it), with the ledger
 //! closed to 1 %, and with a time step that followed the stiffness.
 
-use std::process::Command;
+mod common;
 
 const VARIANTS: &[(&str, &str)] = &[
     ("soft", "[contact.grain_grain]\nkn_n_per_m = 1e6\nks_n_per_m = 1e6\n[contact.grain_housing]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[contact.grain_plate]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[contact.grain_piston]\nkn_n_per_m = 1e7\nks_n_per_m = 1e7\n[pressure]\npressure_mpa = 0.1\n"),
@@ -14,7 +14,9 @@ const VARIANTS: &[(&str, &str)] = &[
     ("frictionless", "[contact.grain_grain]\nfriction = 0.0\n[contact.grain_housing]\nfriction = 0.0\n[contact.grain_plate]\nfriction = 0.0\n[contact.grain_piston]\nfriction = 0.0\n"),
     ("friction-1", "[contact.grain_grain]\nfriction = 1.0\n[contact.grain_piston]\nfriction = 1.0\n"),
     ("undamped", "[contact.grain_grain]\ndamping_ratio = 0.0\n[contact.grain_housing]\ndamping_ratio = 0.0\n[contact.grain_plate]\ndamping_ratio = 0.0\n[contact.grain_piston]\ndamping_ratio = 0.0\n"),
-    ("damping-0.9", "[contact.grain_grain]\ndamping_ratio = 0.9\n[contact.grain_piston]\ndamping_ratio = 0.9\n"),
+    ("damping-0.9",
+        "[contact.grain_grain]\ndamping_ratio = 0.9\n[contact.grain_housing]\ndamping_ratio = 0.9\n[contact.grain_plate]\ndamping_ratio = 0.9\n[contact.grain_piston]\ndamping_ratio = 0.9\n",
+    ),
     ("big-grains", "[grains]\nradius_min_mm = 10.0\nradius_max_mm = 18.0\n"),
 ];
 
@@ -36,7 +38,7 @@ fn extreme_variants_stay_stable() {
         let path = dir.join(format!("{name}.toml"));
         std::fs::write(&path, scene).unwrap();
         let out = dir.join(name);
-        let o = Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+        let o = common::bin()
             .args([
                 "simulate",
                 "--quiet",

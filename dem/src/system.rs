@@ -123,7 +123,9 @@ pub struct System<S: Shape, R: Rolling> {
     pub time: f64,
     pub steps: u64,
     pub diag: Diagnostics,
-    /// Total force of each wall on the grains at the last step, its normal part and contact count.
+    /// Total force of each wall on the grains at the last step, the sum of its contacts' normal
+    /// spring forces (the static pressure the servo and the read-outs use: the dashpot part
+    /// follows the plate's own velocity and would close an unstable loop), and its contact count.
     pub wall_force: Vec<V3>,
     pub wall_normal: Vec<f64>,
     pub wall_contacts: Vec<u32>,
@@ -919,7 +921,7 @@ fn wall_contact<R: Rolling>(
         e.strain += st;
     }
     acc.wall_force[wi] += law.force;
-    acc.wall_normal[wi] += law.force.dot(&n);
+    acc.wall_normal[wi] += law.normal_spring;
     acc.wall_contacts[wi] += 1;
     acc.energy
         .book(wall.class as usize, zones.index(&(x + arm)), &e, sample);

@@ -183,15 +183,16 @@ pub fn fit_law(
         if cases.is_empty() {
             break;
         }
-        law = fit_shape(&law, cases, free, &search, round == 0 && start.is_none())?;
+        let full = start.is_none();
+        law = fit_shape(&law, cases, free, &search, round == 0 && full, full)?;
     }
     Ok(law)
 }
 
-/// Every k-th sample, so that a cycle keeps about 100 samples.
+/// Every k-th sample, so that a cycle keeps about 200 samples (the default DEM trace density).
 fn decimate(c: &Case) -> Case {
     let per_cycle = c.u.len() / c.cycles.max(1) as usize;
-    let k = (per_cycle / 100).max(1);
+    let k = (per_cycle / 200).max(1);
     if k == 1 {
         return c.clone();
     }
@@ -216,19 +217,7 @@ fn jacobian(
     let residuals = |l: &DamperLaw| -> Vec<f64> {
         cases
             .iter()
-            .flat_map(|c| {
-                let f = l.simulate(&c.conditions, &c.u, Some(&c.v));
-                let (lo, hi) =
-                    c.f.iter()
-                        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                            (a.min(x), b.max(x))
-                        });
-                let s = (0.5 * (hi - lo)).max(1e-300);
-                f.into_iter()
-                    .zip(c.f.clone())
-                    .map(move |(m, d)| (m - d) / s)
-                    .collect::<Vec<_>>()
-            })
+            .flat_map(|c| nonlinear::case_residuals(l, c))
             .collect()
     };
     let r0 = residuals(law);
@@ -306,7 +295,7 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
     }
     let mut warnings = Vec::new();
     let free = free_parameters(cases, &mut warnings);
-    // fit on at most about 100 samples a cycle; metrics use every sample
+    // fit on at most about 200 samples a cycle; metrics use every sample
     let thin: Vec<Case> = cases.iter().map(decimate).collect();
     let law = fit_law(&thin, peaks, opt, &free, None)?;
 

@@ -35,24 +35,25 @@ pub fn set(l: &mut DamperLaw, p: &[f64; 4]) {
     l.dnu = p[3];
 }
 
-/// Weighted squared force error: each case weighs 1, its samples scaled by half the case's
-/// peak-to-peak force.
+/// Force errors of one case, each over half the case's peak-to-peak measured force.
+pub fn case_residuals(law: &DamperLaw, c: &Case) -> Vec<f64> {
+    let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
+    let (lo, hi) =
+        c.f.iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+    let s = (0.5 * (hi - lo)).max(1e-300);
+    f.iter().zip(&c.f).map(|(m, d)| (m - d) / s).collect()
+}
+
+/// Weighted squared force error: each case weighs 1 (its mean squared scaled residual).
 pub fn case_cost(law: &DamperLaw, cases: &[Case]) -> f64 {
     cases
         .iter()
         .map(|c| {
-            let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
-            let (lo, hi) =
-                c.f.iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                        (a.min(x), b.max(x))
-                    });
-            let s = (0.5 * (hi - lo)).max(1e-300);
-            f.iter()
-                .zip(&c.f)
-                .map(|(m, d)| ((m - d) / s).powi(2))
-                .sum::<f64>()
-                / c.f.len().max(1) as f64
+            let r = case_residuals(law, c);
+            r.iter().map(|x| x * x).sum::<f64>() / r.len().max(1) as f64
         })
         .sum()
 }
@@ -120,13 +121,16 @@ pub struct SearchOptions {
     pub polish_iterations: u64,
 }
 
-/// Fit the free shape parameters of `law` to `cases`; returns the law with them set.
+/// Fit the free shape parameters of `law` to `cases`; returns the law with them set. `global`
+/// adds the swarm's best to the starts of the polish, `explore` adds starts with other
+/// exponents n (the fit can otherwise settle in a wrong basin of n).
 pub fn fit_shape(
     law: &DamperLaw,
     cases: &[Case],
     free: &[usize],
     opt: &SearchOptions,
     global: bool,
+    explore: bool,
 ) -> Result<DamperLaw, String> {
     if cases.is_empty() {
         return Ok(law.clone());
@@ -140,9 +144,11 @@ pub fn fit_shape(
     };
     let bounded = problem(false);
     let dims = free.len() + 1;
-    // start: the present law (scale factor 1)
-    let mut start: Vec<f64> = free.iter().map(|&i| get(law)[i]).collect();
-    start.push(0.0);
+    // starts: the present law (scale factor 1), and in a global search the swarm's best and
+    // the present law with other exponents (the swarm can settle in a wrong basin of n)
+    let mut here: Vec<f64> = free.iter().map(|&i| get(law)[i]).collect();
+    here.push(0.0);
+    let mut starts = vec![here.clone()];
     if global {
         let lo: Vec<f64> = (0..dims).map(|k| bounded.bounds(k).0).collect();
         let hi: Vec<f64> = (0..dims).map(|k| bounded.bounds(k).1).collect();
@@ -157,11 +163,48 @@ pub fn fit_shape(
             .get_best_param()
             .map(|p| p.position.clone())
             .ok_or("calibrate: the swarm found no finite cost")?;
-        // keep the starting point if the swarm did not beat it
-        if bounded.cost(&best).map_err(err)? < bounded.cost(&start).map_err(err)? {
-            start = best;
+        starts.push(best);
+    }
+    if explore {
+        if let Some(k) = free.iter().position(|&i| i == 1) {
+            for n in [1.5, 3.0, 5.0] {
+                let mut s = here.clone();
+                s[k] = n;
+                starts.push(s);
+            }
         }
     }
+    let iterations = if starts.len() > 1 {
+        opt.polish_iterations / 2
+    } else {
+        opt.polish_iterations
+    };
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    for start in &starts {
+        let w = polish(&problem(true), &bounded, start, iterations).map_err(err)?;
+        let c = problem(true).cost(&w).map_err(err)?;
+        if best.as_ref().map(|b| c < b.0).unwrap_or(true) {
+            best = Some((c, w));
+        }
+    }
+    let (_, mut w) = best.ok_or("calibrate: the polish found no finite cost")?;
+    if starts.len() > 1 {
+        // finish the winner with the full iteration budget
+        let p = problem(true);
+        let start: Vec<f64> = (0..dims).map(|k| p.value(&w, k)).collect();
+        w = polish(&p, &bounded, &start, opt.polish_iterations).map_err(err)?;
+    }
+    Ok(problem(true).law(&w))
+}
+
+/// Nelder-Mead from `start` (bounded values) in sigmoid coordinates; returns the coordinates.
+fn polish(
+    problem: &Problem,
+    bounded: &Problem,
+    start: &[f64],
+    iterations: u64,
+) -> Result<Vec<f64>, Error> {
+    let dims = start.len();
     let w0: Vec<f64> = (0..dims)
         .map(|k| {
             let (lo, hi) = bounded.bounds(k);
@@ -174,17 +217,17 @@ pub fn fit_shape(
         p[k] += 0.5;
         simplex.push(p);
     }
-    let nm = NelderMead::new(simplex)
-        .with_sd_tolerance(1e-12)
-        .map_err(err)?;
-    let res = Executor::new(problem(true), nm)
-        .configure(|s| s.max_iters(opt.polish_iterations))
-        .run()
-        .map_err(err)?;
-    let best = res
-        .state
-        .get_best_param()
-        .cloned()
-        .ok_or("calibrate: the polish found no finite cost")?;
-    Ok(problem(true).law(&best))
+    let nm = NelderMead::new(simplex).with_sd_tolerance(1e-12)?;
+    let res = Executor::new(
+        Problem {
+            base: problem.base.clone(),
+            cases: problem.cases,
+            free: problem.free.clone(),
+            transformed: true,
+        },
+        nm,
+    )
+    .configure(|s| s.max_iters(iterations))
+    .run()?;
+    Ok(res.state.get_best_param().cloned().unwrap_or(w0))
 }
