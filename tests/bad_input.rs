@@ -32,6 +32,24 @@ fn refused(args: &[&str], field: &str, out: &Path, case: &str) {
     );
 }
 
+/// Write each case's text to `NAME.ext` in `dir`, run the command `args(input, output)` builds,
+/// and check the refusal (the output path must stay unwritten).
+fn refuse_each(
+    dir: &Path,
+    ext: &str,
+    cases: &[(&str, String, &str)],
+    args: impl Fn(&str, &str) -> Vec<String>,
+) {
+    for (name, text, field) in cases {
+        let input = dir.join(format!("{name}.{ext}"));
+        std::fs::write(&input, text).unwrap();
+        let out = dir.join(format!("{name}-out"));
+        let a = args(input.to_str().unwrap(), out.to_str().unwrap());
+        let a: Vec<&str> = a.iter().map(|s| s.as_str()).collect();
+        refused(&a, field, &out, name);
+    }
+}
+
 const SCENES: &[(&str, &str, &str)] = &[
     (
         "unknown-field",
@@ -117,23 +135,15 @@ const SCENES: &[(&str, &str, &str)] = &[
 #[test]
 fn bad_scenes() {
     let dir = tmp("scenes");
-    for (name, text, field) in SCENES {
-        let path = dir.join(format!("{name}.toml"));
-        std::fs::write(&path, text).unwrap();
-        let out = dir.join(format!("{name}-out"));
-        refused(
-            &[
-                "simulate",
-                "--quiet",
-                path.to_str().unwrap(),
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            field,
-            &out.join("run.json"),
-            name,
-        );
-    }
+    let cases: Vec<(&str, String, &str)> = SCENES
+        .iter()
+        .map(|(n, t, f)| (*n, t.to_string(), *f))
+        .collect();
+    refuse_each(&dir, "toml", &cases, |input, out| {
+        ["simulate", "--quiet", input, "--out", out]
+            .map(String::from)
+            .to_vec()
+    });
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -197,30 +207,24 @@ fn bad_law_files() {
         ),
         ("empty", String::new(), "empty.json"),
     ];
-    for (name, text, field) in cases {
-        let p = dir.join(format!("{name}.json"));
-        std::fs::write(&p, text).unwrap();
-        let out = dir.join(format!("{name}-loop.csv"));
-        refused(
-            &[
-                "predict",
-                p.to_str().unwrap(),
-                "--p-mpa",
-                "1",
-                "--u0-mm",
-                "40",
-                "--freq-hz",
-                "1",
-                "--cycles",
-                "1",
-                "--out",
-                out.to_str().unwrap(),
-            ],
-            field,
-            &out,
-            name,
-        );
-    }
+    refuse_each(&dir, "json", &cases, |input, out| {
+        [
+            "predict",
+            input,
+            "--p-mpa",
+            "1",
+            "--u0-mm",
+            "40",
+            "--freq-hz",
+            "1",
+            "--cycles",
+            "1",
+            "--out",
+            out,
+        ]
+        .map(String::from)
+        .to_vec()
+    });
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -279,24 +283,11 @@ fn bad_loop_csvs() {
         ),
         ("empty", String::new(), "pressure_mpa"),
     ];
-    for (name, text, field) in cases {
-        let p = dir.join(format!("{name}.csv"));
-        std::fs::write(&p, text).unwrap();
-        let law = dir.join(format!("{name}-law.json"));
-        refused(
-            &[
-                "calibrate",
-                p.to_str().unwrap(),
-                "--no-peaks",
-                "--no-loo",
-                "--out",
-                law.to_str().unwrap(),
-            ],
-            field,
-            &law,
-            name,
-        );
-    }
+    refuse_each(&dir, "csv", &cases, |input, out| {
+        ["calibrate", input, "--no-peaks", "--no-loo", "--out", out]
+            .map(String::from)
+            .to_vec()
+    });
     let _ = std::fs::remove_dir_all(dir);
 }
 

@@ -20,9 +20,6 @@ use std::time::Instant;
 /// How the error of an interrupted run begins (the CLI exits 130 on it).
 pub const INTERRUPTED: &str = "interrupted";
 
-/// Largest sample the engine accepts (about 2 kB of state per grain).
-pub const MAX_GRAINS: f64 = 2.0e7;
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Phase {
     Growth,
@@ -185,14 +182,6 @@ pub fn run(
         scene.loading.cycles = c;
     }
     let res = Resolved::new(&scene)?;
-    let n = res.expected_grains();
-    if n > MAX_GRAINS {
-        return Err(SceneError(format!(
-            "the scene needs about {n:.3e} grains (about {:.0} GB): at most {MAX_GRAINS:.0e}; \
-             raise grains.radius_min_mm / radius_max_mm",
-            n * 2e3 / 1e9
-        )));
-    }
     if uses_rolling(&res) {
         Protocol::<RollingSpring>::new(&scene, res)?.run(obs, limits.loading_steps)
     } else {

@@ -11,6 +11,9 @@ use crate::walls::WallShape;
 use serde::Serialize;
 use std::f64::consts::PI;
 
+/// Largest sample the engine accepts (about 2 kB of state per grain).
+pub const MAX_GRAINS: f64 = 2.0e7;
+
 pub const CONFIGURATIONS: [&str; 9] = [
     "base",
     "two-spheres",
@@ -455,7 +458,7 @@ impl Resolved {
             None => infer_configuration(s, piston.friction).to_string(),
         };
 
-        Ok(Resolved {
+        let r = Resolved {
             configuration,
             housing_radius: rh,
             length,
@@ -486,7 +489,16 @@ impl Resolved {
             probe_radius,
             probes,
             free_volume,
-        })
+        };
+        let n = r.expected_grains();
+        if n > MAX_GRAINS {
+            return Err(SceneError(format!(
+                "grains: the scene needs about {n:.3e} grains (about {:.0} GB): at most \
+                 {MAX_GRAINS:.0e}; raise grains.radius_min_mm and grains.radius_max_mm",
+                n * 2e3 / 1e9
+            )));
+        }
+        Ok(r)
     }
 
     /// Expected number of grains: solid volume over the mean grain volume, E[r^3] of a uniform
