@@ -1,6 +1,8 @@
 //! The normalized Bouc-Wen hysteretic variable z (|z| <= 1) and its integration.
 //!
-//!     u_y dz/du = A - nu |z|^n (gamma + beta sgn(du z)),   A = 1,  beta + gamma = 1
+//! ```text
+//! u_y dz/du = A - nu |z|^n (gamma + beta sgn(du z)),   A = 1,  beta + gamma = 1
+//! ```
 //!
 //! so the saturated |z| is nu^(-1/n) <= 1. beta in [0.5, 5] (gamma = 1 - beta in [-4, 0.5])
 //! keeps it well posed (-beta <= gamma <= beta); beta = gamma = 0.5 is the CSI Wen link and
@@ -72,8 +74,10 @@ impl BoucWen {
         } else {
             nu.powf(-1.0 / self.n)
         };
-        if z * du > 0.0 && (z.abs() - sat).abs() <= 1e-13 {
-            return z;
+        if z * du > 0.0 && z.abs() >= sat * (1.0 - 1e-13) {
+            // saturated and still loading: z stays at (or, when degradation has just lowered
+            // the strength, relaxes within a fraction of u_y to) the saturated value
+            return sat.copysign(z);
         }
         let h = du / self.uy;
         let k = self.stiffness(nu);

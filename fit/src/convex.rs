@@ -3,7 +3,9 @@
 //! With the hysteretic variable z_k of every sample given (saturated sgn(v) at first, then the
 //! Bouc-Wen prediction), the law is linear in a_j = Pi_SD c_j:
 //!
-//!     F_k / (p R^2) = z_k sum_j a_j B_j(|u_k| / (R x_max))
+//! ```text
+//! F_k / (p R^2) = z_k sum_j a_j B_j(|u_k| / (R x_max))
+//! ```
 //!
 //! with B_j the Bernstein basis. Minimize the weighted squared error (each case weighs 1 in
 //! total, each published peak `peak_weight`) plus a small second-difference smoothing, subject to

@@ -1,6 +1,8 @@
 //! The damper law and its evaluation for any displacement history.
 //!
-//!     F(t) = Q Phi_u(|u|/R) z(t) + c v(t),   Q = Pi_SD p R^2
+//! ```text
+//! F(t) = Q Phi_u(|u|/R) z(t) + c v(t),   Q = Pi_SD p R^2
+//! ```
 //!
 //! - u: piston displacement from the centre (m), positive in the direction of the force axis;
 //!   v = du/dt (m/s); F: the force the actuator applies to the piston (N), positive along +u,
