@@ -719,8 +719,11 @@ impl<R: Rolling> Protocol<R> {
     }
 
     /// Stop a run that has gone unphysical, with a message that says what to change: a
-    /// non-finite position, a grain outside the housing or beyond a plate, or an overlap of more
-    /// than half the smaller radius (the spring law has lost its meaning).
+    /// non-finite position, a grain outside the housing or beyond a plate, or an overlap as
+    /// large as the smaller radius (one centre at the other's surface: the spring law has lost
+    /// its meaning). Overlaps of tens of percent do occur without blow-up in coarse samples
+    /// under the piston's full thrust (a 1e7 N/m spring carrying tens of kN), so the
+    /// limit sits at the radius, not below it.
     fn blow_up_check(&self, t: f64) -> Result<(), SceneError> {
         let g = &self.sys.grains;
         let fix = "lower numerics.dt_safety, or raise the contact stiffness for this pressure";
@@ -746,7 +749,7 @@ impl<R: Rolling> Protocol<R> {
             }
         }
         let worst = self.max_overlap_ratio();
-        if worst > 0.5 {
+        if worst > 1.0 {
             return Err(SceneError(format!(
                 "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of the smaller \
                  radius: {fix}",
