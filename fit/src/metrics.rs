@@ -27,12 +27,6 @@ impl Metrics {
     pub fn max_abs_energy_error(&self) -> f64 {
         self.energy_error.iter().fold(0.0, |a, e| a.max(e.abs()))
     }
-    pub fn max_abs_peak_error(&self) -> f64 {
-        self.peak_error_pos
-            .iter()
-            .chain(&self.peak_error_neg)
-            .fold(0.0, |a, e| a.max(e.abs()))
-    }
 }
 
 pub fn nrmse(model: &[f64], data: &[f64]) -> f64 {

@@ -39,10 +39,6 @@ impl Phi {
         }
     }
 
-    pub fn degree(&self) -> usize {
-        self.coefficients.len() - 1
-    }
-
     /// Phi_u(x), x = |u|/R >= 0 (de Casteljau: stable for any degree).
     pub fn eval(&self, x: f64) -> f64 {
         let t = (x.abs() / self.x_max).min(1.0);

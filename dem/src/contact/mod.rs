@@ -51,11 +51,3 @@ pub struct ContactEnergy {
     /// Elastic energy now stored in the contact springs.
     pub strain: f64,
 }
-
-impl ContactEnergy {
-    pub fn add(&mut self, o: &ContactEnergy) {
-        self.slip += o.slip;
-        self.dashpot += o.dashpot;
-        self.strain += o.strain;
-    }
-}
