@@ -81,3 +81,37 @@ fn extreme_variants_stay_stable() {
     assert!((dt("low-pressure") / dt("stiff") - 10f64.sqrt()).abs() < 1e-6);
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A scene whose springs cannot carry its pressure: the blow-up detector stops it with a
+/// message that says what to change, keeps the state in a checkpoint, and writes no run.json.
+#[test]
+fn blow_up_is_stopped_with_a_message() {
+    let dir = common::tmp("blowup");
+    let scene = dir.join("soft.toml");
+    std::fs::write(
+        &scene,
+        "[grains]\nradius_min_mm = 8.0\nradius_max_mm = 16.0\n[contact.grain_grain]\n\
+         kn_n_per_m = 1e5\nks_n_per_m = 1e5\n[pressure]\npressure_mpa = 5.0\n[loading]\ncycles = 1\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = common::bin()
+        .args([
+            "simulate",
+            "--quiet",
+            scene.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("blew up") && err.contains("raise the contact stiffness"),
+        "{err}"
+    );
+    assert!(out.join("checkpoint.bin").exists());
+    assert!(!out.join("run.json").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}

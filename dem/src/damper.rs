@@ -809,7 +809,14 @@ impl<R: Rolling> Protocol<R> {
                 self.sys.step(sample, None);
             }
             if k.is_multiple_of(100) || self.sys.diag.nonfinite > 0 {
-                self.blow_up_check(t)?;
+                if let Err(e) = self.blow_up_check(t) {
+                    // keep the state for a look (VTK, the checkpoint's arrays): never garbage
+                    // in trace.csv, never silence
+                    obs.checkpoint(&self.checkpoint(&state));
+                    return Err(SceneError(format!(
+                        "{e}; the state at that moment is in the checkpoint"
+                    )));
+                }
             }
             let force_kn = self.piston_force() / 1e3;
             let peaks = &mut state.peaks;
