@@ -97,39 +97,29 @@ fn calibrate_predict_export_check() {
 
     // predict inside and outside the envelope
     let pred = dir.join("pred.csv").display().to_string();
-    let o = run(&[
-        "predict",
-        &law,
-        "--p-mpa",
-        "1.5",
-        "--u0-mm",
-        "50",
-        "--freq-hz",
-        "1",
-        "--cycles",
-        "2",
-        "--out",
-        &pred,
-    ]);
+    let predict = |p: &str| {
+        run(&[
+            "predict",
+            &law,
+            "--p-mpa",
+            p,
+            "--u0-mm",
+            "50",
+            "--freq-hz",
+            "1",
+            "--cycles",
+            "2",
+            "--out",
+            &pred,
+        ])
+    };
+    let o = predict("1.5");
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stderr(&o).contains("warning"));
     let text = std::fs::read_to_string(&pred).unwrap();
     assert!(text.starts_with("t_s,u_mm,v_m_s,force_kn,z"));
     assert_eq!(text.lines().count(), 2 * 400 + 2);
-    let o = run(&[
-        "predict",
-        &law,
-        "--p-mpa",
-        "8",
-        "--u0-mm",
-        "50",
-        "--freq-hz",
-        "1",
-        "--cycles",
-        "2",
-        "--out",
-        &pred,
-    ]);
+    let o = predict("8");
     assert!(o.status.success());
     assert!(
         stderr(&o).contains("pressure_mpa = 8 is outside"),

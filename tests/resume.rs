@@ -43,20 +43,7 @@ fn spawn(args: &[&str]) -> Child {
 #[test]
 fn interrupted_and_killed_run_resumes_bit_for_bit() {
     let (a, b) = (tmp("straight"), tmp("broken"));
-    let st = bin()
-        .args([
-            "simulate",
-            "--preset",
-            "ci",
-            "--quiet",
-            "--threads",
-            "2",
-            "--out",
-        ])
-        .arg(&a)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    common::simulate_ci(&a, "2", &[]);
 
     let bs = b.to_str().unwrap();
     let every = "0.005"; // minutes: a checkpoint every 0.3 s

@@ -2,35 +2,21 @@
 //! thread counts (bad scenes: tests/bad_input.rs).
 
 mod common;
-use common::{bin, tmp};
+use common::tmp;
 
 use std::path::Path;
 
-fn simulate_ci(out: &Path, threads: &str, extra: &[&str]) -> serde_json::Value {
-    let st = bin()
-        .args([
-            "simulate",
-            "--preset",
-            "ci",
-            "--quiet",
-            "--threads",
-            threads,
-        ])
-        .args(extra)
-        .arg("--out")
-        .arg(out)
-        .status()
-        .unwrap();
-    assert!(st.success());
+fn simulate_ci_json(out: &Path, threads: &str, extra: &[&str]) -> serde_json::Value {
+    common::simulate_ci(out, threads, extra);
     serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap()
 }
 
 #[test]
 fn ci_scene_closes_ledger_and_is_thread_independent() {
     let (a, b) = (tmp("t1"), tmp("t2"));
-    let ja = simulate_ci(&a, "1", &[]);
+    let ja = simulate_ci_json(&a, "1", &[]);
     // the second run also writes VTK snapshots: they must not change the results
-    let jb = simulate_ci(&b, "2", &["--vtk-every", "10000"]);
+    let jb = simulate_ci_json(&b, "2", &["--vtk-every", "10000"]);
     let pvd = std::fs::read_to_string(b.join("vtk/grains.pvd")).unwrap();
     let frames = pvd.matches("<DataSet ").count();
     assert!(frames >= 3, "{frames} frames in grains.pvd");

@@ -19,12 +19,7 @@ const MARGIN: f64 = 1.3;
 #[test]
 fn ci_scene_stays_near_the_default_law() {
     let dir = tmp("guard");
-    let st = bin()
-        .args(["simulate", "--preset", "ci", "--quiet", "--out"])
-        .arg(&dir)
-        .status()
-        .unwrap();
-    assert!(st.success());
+    common::simulate_ci(&dir, "2", &[]);
     let law = concat!(env!("CARGO_MANIFEST_DIR"), "/data/law/default.json");
     let (nrmse, energy) = (MEASURED.0 * MARGIN, MEASURED.1 * MARGIN);
     let o = bin()

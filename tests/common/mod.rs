@@ -16,3 +16,22 @@ pub fn tmp(name: &str) -> PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// Run the `ci` preset into `out` on `threads` threads with `extra` arguments; panics on failure.
+pub fn simulate_ci(out: &std::path::Path, threads: &str, extra: &[&str]) {
+    let st = bin()
+        .args([
+            "simulate",
+            "--preset",
+            "ci",
+            "--quiet",
+            "--threads",
+            threads,
+        ])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .status()
+        .unwrap();
+    assert!(st.success(), "psd-fit simulate --preset ci failed");
+}
