@@ -8,9 +8,10 @@ use crate::grains::Grains;
 use crate::ledger::ZoneEnergy;
 use crate::math::{Rng, V3};
 use crate::measure::{self, ProbeSample};
+use crate::poly::{template, Polyhedra};
 use crate::resolve::Resolved;
 use crate::scene::{PlateMode, Scene, SceneError};
-use crate::shape::Spheres;
+use crate::shape::{Shape, Spheres};
 use crate::system::{Diagnostics, System};
 use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 use serde::{Deserialize, Serialize};
@@ -182,10 +183,64 @@ pub fn run(
         scene.loading.cycles = c;
     }
     let res = Resolved::new(&scene)?;
+    dispatch(
+        res,
+        NewRun {
+            scene: &scene,
+            obs,
+            stop: limits.loading_steps,
+        },
+    )
+}
+
+/// A run to start with the shape and rolling model a scene asks for: a sphere scene compiles
+/// no polyhedron code and a scene without rolling resistance no rolling state.
+trait Job {
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError>;
+}
+
+fn dispatch(res: Resolved, job: impl Job) -> Result<RunResult, SceneError> {
+    if let Some(spec) = &res.polyhedra {
+        let lib = template::library(spec).map_err(|e| SceneError(e.0))?;
+        let shape = Polyhedra::new(lib, spec.seed);
+        return job.go::<Polyhedra, NoRolling>(res, shape);
+    }
     if uses_rolling(&res) {
-        Protocol::<RollingSpring>::new(&scene, res)?.run(obs, limits.loading_steps)
+        job.go::<Spheres, RollingSpring>(res, Spheres)
     } else {
-        Protocol::<NoRolling>::new(&scene, res)?.run(obs, limits.loading_steps)
+        job.go::<Spheres, NoRolling>(res, Spheres)
+    }
+}
+
+struct NewRun<'a, 'o> {
+    scene: &'a Scene,
+    obs: &'o mut dyn Observer,
+    stop: Option<u64>,
+}
+
+impl Job for NewRun<'_, '_> {
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError> {
+        Protocol::<S, R>::new(self.scene, res, shape)?.run(self.obs, self.stop)
+    }
+}
+
+struct Resume<'a, 'o> {
+    scene: &'a Scene,
+    state: LoadingState,
+    reader: Reader<'a>,
+    obs: &'o mut dyn Observer,
+}
+
+impl Job for Resume<'_, '_> {
+    fn go<S: Shape, R: Rolling>(
+        mut self,
+        res: Resolved,
+        shape: S,
+    ) -> Result<RunResult, SceneError> {
+        let bad = |e: String| SceneError(format!("checkpoint: {e}"));
+        Protocol::<S, R>::restore(self.scene, res, shape, &mut self.reader)
+            .map_err(bad)?
+            .load(self.state, 0.0, self.obs, None)
     }
 }
 
@@ -213,15 +268,15 @@ pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneEr
     let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
         .map_err(|e| bad(format!("loading state: {e}")))?;
     let res = Resolved::new(&scene)?;
-    if uses_rolling(&res) {
-        Protocol::<RollingSpring>::restore(&scene, res, &mut r)
-            .map_err(bad)?
-            .load(state, 0.0, obs, None)
-    } else {
-        Protocol::<NoRolling>::restore(&scene, res, &mut r)
-            .map_err(bad)?
-            .load(state, 0.0, obs, None)
-    }
+    dispatch(
+        res,
+        Resume {
+            scene: &scene,
+            state,
+            reader: r,
+            obs,
+        },
+    )
 }
 
 fn uses_rolling(res: &Resolved) -> bool {
@@ -236,10 +291,10 @@ fn uses_rolling(res: &Resolved) -> bool {
     .any(|p| p.rolling_friction > 0.0)
 }
 
-struct Protocol<R: Rolling> {
+struct Protocol<S: Shape, R: Rolling> {
     scene: Scene,
     res: Resolved,
-    sys: System<Spheres, R>,
+    sys: System<S, R>,
     seed_grains: usize,
     growth_friction: f64,
     prep: crate::scene::Preparation,
@@ -323,7 +378,13 @@ pub fn damper_walls(res: &Resolved) -> Vec<Wall> {
 }
 
 /// Random sequential insertion of grains at a reduced radius into the damper's free space.
-fn fill(res: &Resolved, walls: &[Wall], seed: u64, scale: f64) -> Result<Grains, SceneError> {
+fn fill<S: Shape>(
+    res: &Resolved,
+    walls: &[Wall],
+    seed: u64,
+    scale: f64,
+    shape: &S,
+) -> Result<Grains, SceneError> {
     let mut rng = Rng::new(seed);
     let target = (1.0 - res.porosity) * res.free_volume;
     let vol = |r: f64| 4.0 / 3.0 * PI * r.powi(3);
@@ -356,7 +417,9 @@ fn fill(res: &Resolved, walls: &[Wall], seed: u64, scale: f64) -> Result<Grains,
     let bodies: Vec<&Wall> = walls.iter().filter(|w| w.group == Group::Piston).collect();
     let mut g = Grains::default();
     for (k, &r) in radii.iter().enumerate() {
-        let rs = scale * r;
+        // bounding radius at full size (the equivalent radius r for a sphere)
+        let rb = r * shape.bound_ratio(k);
+        let rs = scale * rb;
         let mut placed = false;
         for _ in 0..5000 {
             let z = rng.range(-half + rs, half - rs);
@@ -389,7 +452,8 @@ fn fill(res: &Resolved, walls: &[Wall], seed: u64, scale: f64) -> Result<Grains,
             }
             if free {
                 cells[(c[2] * dims[1] + c[1]) * dims[0] + c[0]].push(g.len() as u32);
-                g.push(p, V3::zeros(), r, rs, res.density);
+                g.push(p, V3::zeros(), rb, rs, res.density);
+                shape.dress(&mut g, k, res.density);
                 placed = true;
                 break;
             }
@@ -405,14 +469,15 @@ fn fill(res: &Resolved, walls: &[Wall], seed: u64, scale: f64) -> Result<Grains,
     Ok(g)
 }
 
-impl<R: Rolling> Protocol<R> {
-    fn new(scene: &Scene, res: Resolved) -> Result<Self, SceneError> {
+impl<S: Shape, R: Rolling> Protocol<S, R> {
+    fn new(scene: &Scene, res: Resolved, shape: S) -> Result<Self, SceneError> {
         let walls = damper_walls(&res);
         let prep = scene.preparation.clone();
-        let grains = fill(&res, &walls, scene.seed, prep.insertion_scale)?;
+        let insertion = shape.insertion_scale(prep.insertion_scale);
+        let grains = fill(&res, &walls, scene.seed, insertion, &shape)?;
         let seed_grains = grains.len();
         let mut sys = System::new(
-            Spheres,
+            shape,
             grains,
             walls,
             res.grain_grain,
@@ -420,15 +485,15 @@ impl<R: Rolling> Protocol<R> {
             res.dt,
             res.skin,
         );
-        sys.set_radius_scale(prep.insertion_scale);
+        sys.set_radius_scale(insertion);
         Ok(Protocol::assemble(scene, res, sys, seed_grains))
     }
 
     /// A protocol around a system restored from a checkpoint (no sample preparation).
-    fn restore(scene: &Scene, res: Resolved, r: &mut Reader) -> Result<Self, String> {
+    fn restore(scene: &Scene, res: Resolved, shape: S, r: &mut Reader) -> Result<Self, String> {
         let walls = damper_walls(&res);
         let mut sys = System::new(
-            Spheres,
+            shape,
             Grains::default(),
             walls,
             res.grain_grain,
@@ -444,7 +509,7 @@ impl<R: Rolling> Protocol<R> {
         Ok(Protocol::assemble(scene, res, sys, n))
     }
 
-    fn assemble(scene: &Scene, res: Resolved, sys: System<Spheres, R>, seed_grains: usize) -> Self {
+    fn assemble(scene: &Scene, res: Resolved, sys: System<S, R>, seed_grains: usize) -> Self {
         let prep = scene.preparation.clone();
         let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
         Protocol {
@@ -473,7 +538,7 @@ impl<R: Rolling> Protocol<R> {
             .map(|w| w.body_volume_outside_rod(self.res.rod_radius))
             .sum();
         let free = self.plate_area * self.plate_gap() - bodies;
-        1.0 - self.sys.grains.solid_volume() / free
+        1.0 - self.sys.solid_volume() / free
     }
 
     fn pressures(&self) -> (f64, f64, f64) {
@@ -542,27 +607,21 @@ impl<R: Rolling> Protocol<R> {
         let g = &self.sys.grains;
         self.sys
             .touching_pairs()
-            .map(|(i, j, _)| {
-                let d = (g.x[j] - g.x[i]).norm();
-                (g.r[i] + g.r[j] - d) / g.r[i].min(g.r[j])
+            .filter_map(|(i, j, _)| {
+                let geom = self.sys.shape.pair(g, i, j)?;
+                let shape = &self.sys.shape;
+                Some(geom.delta / shape.volume_radius(g, i).min(shape.volume_radius(g, j)))
             })
             .fold(0.0, f64::max)
     }
 
     fn prepare(&mut self, obs: &mut dyn Observer) -> PrepReport {
-        let porosity_filled = {
-            // porosity at full size in the nominal volume
-            1.0 - self
-                .sys
-                .grains
-                .r_full
-                .iter()
-                .map(|r| 4.0 / 3.0 * PI * r.powi(3))
-                .sum::<f64>()
-                / self.res.free_volume
-        };
+        // the grains start at radius scale lambda (below the scene's insertion scale for
+        // polyhedra, whose bounding spheres are larger than their volume)
+        let lambda = self.sys.radius_scale();
+        // porosity at full size in the nominal volume
+        let porosity_filled = 1.0 - self.sys.solid_volume() / lambda.powi(3) / self.res.free_volume;
         let dt = self.sys.dt;
-        let lambda = self.prep.insertion_scale;
         self.sys.local_damping = self.prep.local_damping;
         self.set_friction(Some(self.growth_friction));
         let growth_steps =
@@ -801,7 +860,7 @@ impl<R: Rolling> Protocol<R> {
             let sample = k.is_multiple_of(sample_every) || k + 1 == n_steps;
             let mut probes: Option<Vec<ProbeSample>> = None;
             if sample && !res.probes.is_empty() {
-                let mut take = |s: &System<Spheres, R>| {
+                let mut take = |s: &System<S, R>| {
                     probes = Some(measure::sample(s, &res.probes, res.probe_radius));
                 };
                 self.sys.step(true, Some(&mut take));

@@ -3,6 +3,7 @@
 //! keeps each grain's identity for output.
 
 use crate::math::V3;
+use crate::poly::rigid::Quat;
 
 #[derive(Clone, Debug, Default)]
 pub struct Grains {
@@ -19,6 +20,12 @@ pub struct Grains {
     pub inv_i: Vec<f64>,
     /// Stable identity (index at creation).
     pub id: Vec<u32>,
+    /// Polyhedral grains only (empty for spheres): orientation (body to world), template,
+    /// principal moments of inertia, world angular momentum at t - dt/2.
+    pub q: Vec<Quat>,
+    pub tmpl: Vec<u16>,
+    pub ib: Vec<V3>,
+    pub l: Vec<V3>,
 }
 
 impl Grains {
@@ -60,21 +67,9 @@ impl Grains {
         }
     }
 
-    pub fn solid_volume(&self) -> f64 {
-        self.r
-            .iter()
-            .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
-            .sum()
-    }
-
     /// Reorder every array so that new index k holds old grain `perm[k]`.
-    pub fn permute(
-        &mut self,
-        perm: &[u32],
-        s3: &mut Vec<V3>,
-        s1: &mut Vec<f64>,
-        su: &mut Vec<u32>,
-    ) {
+    pub fn permute(&mut self, perm: &[u32], s: &mut Scratch) {
+        let (s3, s1, su) = (&mut s.v3, &mut s.f64, &mut s.u32);
         for a in [&mut self.x, &mut self.v, &mut self.w] {
             permute_into(a, perm, s3);
         }
@@ -88,7 +83,24 @@ impl Grains {
             permute_into(a, perm, s1);
         }
         permute_into(&mut self.id, perm, su);
+        if !self.q.is_empty() {
+            permute_into(&mut self.q, perm, &mut s.quat);
+            permute_into(&mut self.tmpl, perm, &mut s.u16);
+            for a in [&mut self.ib, &mut self.l] {
+                permute_into(a, perm, s3);
+            }
+        }
     }
+}
+
+/// Spare buffers for [`Grains::permute`], kept between rebuilds so that none allocates.
+#[derive(Clone, Debug, Default)]
+pub struct Scratch {
+    pub v3: Vec<V3>,
+    pub f64: Vec<f64>,
+    pub u32: Vec<u32>,
+    pub u16: Vec<u16>,
+    pub quat: Vec<Quat>,
 }
 
 /// `a[k] = a_old[perm[k]]`, using `scratch` as the new buffer (no allocation once warm).

@@ -22,6 +22,7 @@ pub mod math;
 pub mod measure;
 pub mod neighbor;
 pub mod output;
+pub mod poly;
 pub mod resolve;
 pub mod scene;
 pub mod shape;

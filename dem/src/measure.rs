@@ -1,7 +1,7 @@
 //! Measurement spheres: porosity, average stress and strain rate inside a fixed sphere.
 //!
 //! - porosity: 1 - (solid volume inside) / (sphere volume), with the exact lens volume of every
-//!   grain that the sphere cuts;
+//!   grain that the sphere cuts (a polyhedron counts as the sphere of its volume at its centroid);
 //! - stress (compression positive, Pa): sigma = (1/V) sum over grain-grain contacts whose contact
 //!   point lies inside, of f (x) l, with f the force on grain j and l = x_j - x_i the branch
 //!   vector (Love-Weber);
@@ -51,7 +51,7 @@ pub fn sample<S: Shape, R: Rolling>(
         let (mut xm, mut vm) = (V3::zeros(), V3::zeros());
         for i in 0..g.len() {
             let d = (g.x[i] - c).norm();
-            solid += sphere_overlap_volume(radius, g.r[i], d);
+            solid += sphere_overlap_volume(radius, sys.shape.volume_radius(g, i), d);
             if d < radius {
                 count += 1;
                 xm += g.x[i];
@@ -76,12 +76,12 @@ pub fn sample<S: Shape, R: Rolling>(
         }
         let mut s = Matrix3::zeros();
         for (i, j, o) in sys.touching_pairs() {
-            let l = g.x[j] - g.x[i];
-            let dist = l.norm();
-            let delta = g.r[i] + g.r[j] - dist;
-            let p = g.x[i] + l * ((g.r[i] - 0.5 * delta) / dist);
+            let Some(geom) = sys.shape.pair(g, i, j) else {
+                continue;
+            };
+            let p = g.x[i] + geom.arm_a;
             if (p - c).norm_squared() < radius * radius {
-                s += o.f * l.transpose();
+                s += o.f * (g.x[j] - g.x[i]).transpose();
             }
         }
         s /= vol;

@@ -4,6 +4,9 @@
 use crate::contact::ContactParams;
 use crate::ledger::Zones;
 use crate::math::V3;
+use crate::poly::template::TemplateSpec;
+use crate::poly::MAX_VERTICES;
+use crate::scene::Shape as GrainShape;
 use crate::scene::{Body, Material, PlateMode, Scene, SceneError};
 use crate::system::{critical_dt, MAX_WALLS};
 use crate::walls::piston::{CubeBody, SphereBody};
@@ -63,6 +66,9 @@ pub struct Resolved {
     pub probes: Vec<V3>,
     /// Solid volume the grains must fill at the scene's porosity (m^3).
     pub free_volume: f64,
+    /// Template library of polyhedral grains (None: spheres).
+    #[serde(skip)]
+    pub polyhedra: Option<TemplateSpec>,
 }
 
 fn positive(field: &str, v: f64) -> Result<f64, SceneError> {
@@ -116,6 +122,50 @@ fn material(field: &str, m: &Material, wall: bool) -> Result<ContactParams, Scen
         friction,
         damping_ratio,
         rolling_friction,
+    })
+}
+
+/// The template generator's parameters, checked; rolling resistance is refused (the shape
+/// itself resists rolling).
+fn polyhedra(s: &Scene, materials: [&ContactParams; 4]) -> Result<TemplateSpec, SceneError> {
+    let names = [
+        "grain_grain",
+        "grain_housing",
+        "grain_plate",
+        "grain_piston",
+    ];
+    for (m, name) in materials.iter().zip(names) {
+        if m.rolling_friction > 0.0 {
+            return Err(SceneError(format!(
+                "contact.{name}.rolling_friction = {}: rolling resistance is a stand-in for grain \
+                 shape and applies to spheres only; remove it for grains.shape = \"polyhedron\"",
+                m.rolling_friction
+            )));
+        }
+    }
+    let p = &s.grains.polyhedron;
+    if !(1..=4096).contains(&p.templates) {
+        return Err(SceneError(format!(
+            "grains.polyhedron.templates = {}: must be in [1, 4096]",
+            p.templates
+        )));
+    }
+    if p.vertices_min < 6 || p.vertices_max > MAX_VERTICES || p.vertices_min > p.vertices_max {
+        return Err(SceneError(format!(
+            "grains.polyhedron.vertices_min = {}, vertices_max = {}: need 6 <= min <= max <= {MAX_VERTICES}",
+            p.vertices_min, p.vertices_max
+        )));
+    }
+    for (k, a) in p.aspect.iter().enumerate() {
+        in_range(&format!("grains.polyhedron.aspect[{k}]"), *a, 0.2, 1.0)?;
+    }
+    let roughness = in_range("grains.polyhedron.roughness", p.roughness, 0.0, 0.3)?;
+    Ok(TemplateSpec {
+        count: p.templates,
+        vertices: [p.vertices_min, p.vertices_max],
+        aspect: p.aspect,
+        roughness,
+        seed: s.seed,
     })
 }
 
@@ -447,6 +497,11 @@ impl Resolved {
             .sum();
         let free_volume = PI * (rh * rh - rr * rr) * length - body_volume;
 
+        let polyhedra = match g.shape {
+            GrainShape::Sphere => None,
+            GrainShape::Polyhedron => Some(polyhedra(s, [&gg, &housing, &plate, &piston])?),
+        };
+
         let configuration = match &s.configuration {
             Some(c) if CONFIGURATIONS.contains(&c.as_str()) => c.clone(),
             Some(c) => {
@@ -489,6 +544,7 @@ impl Resolved {
             probe_radius,
             probes,
             free_volume,
+            polyhedra,
         };
         let n = r.expected_grains();
         if n > MAX_GRAINS {

@@ -88,6 +88,36 @@ pub enum Body {
 #[serde(rename_all = "lowercase")]
 pub enum Shape {
     Sphere,
+    /// Irregular convex polyhedra from a seeded template library (`grains.polyhedron`).
+    Polyhedron,
+}
+
+/// The template library of polyhedral grains: convex hulls of points on a perturbed ellipsoid,
+/// scaled to each grain's equivalent-volume radius (the radius range of `grains`).
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct PolyhedronSpec {
+    /// Templates in the library; each grain takes one at random, with a random orientation.
+    pub templates: usize,
+    /// Hull vertex count range.
+    pub vertices_min: usize,
+    pub vertices_max: usize,
+    /// Semi-axis ratios of the ellipsoid (largest first; 1 : 0.8 : 0.6 is angular sand).
+    pub aspect: [f64; 3],
+    /// Relative radial scatter of the hull points (0: points on the ellipsoid itself).
+    pub roughness: f64,
+}
+
+impl Default for PolyhedronSpec {
+    fn default() -> Self {
+        PolyhedronSpec {
+            templates: 32,
+            vertices_min: 12,
+            vertices_max: 20,
+            aspect: [1.0, 0.8, 0.6],
+            roughness: 0.1,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -100,6 +130,8 @@ pub struct GrainSpec {
     pub density_kg_m3: f64,
     /// Porosity of the generated sample, before the servo consolidates it.
     pub porosity: f64,
+    /// Template library (used when shape = "polyhedron").
+    pub polyhedron: PolyhedronSpec,
 }
 
 /// One material pair. Absent fields take the defaults of its class (reference section 2).
@@ -263,6 +295,7 @@ impl Default for GrainSpec {
             radius_max_mm: 4.0,
             density_kg_m3: 2660.0,
             porosity: 0.40,
+            polyhedron: PolyhedronSpec::default(),
         }
     }
 }
@@ -331,7 +364,17 @@ impl Default for Measure {
 }
 
 /// The built-in presets.
-pub const PRESETS: [&str; 5] = ["base", "coarse-2", "coarse-3", "coarse-4", "ci"];
+pub const PRESETS: [&str; 9] = [
+    "base",
+    "coarse-2",
+    "coarse-3",
+    "coarse-4",
+    "ci",
+    "coarse-2-poly",
+    "coarse-3-poly",
+    "coarse-4-poly",
+    "ci-poly",
+];
 
 impl Scene {
     pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
@@ -345,6 +388,13 @@ impl Scene {
 
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Scene, SceneError> {
+        if let Some(sphere) = name.strip_suffix("-poly") {
+            if sphere != "base" {
+                let mut s = Scene::preset(sphere)?;
+                s.grains.shape = Shape::Polyhedron;
+                return Ok(s);
+            }
+        }
         let mut s = Scene::default();
         match name {
             "base" => {}

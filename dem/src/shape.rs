@@ -23,10 +23,28 @@ pub struct Geom {
 }
 
 pub trait Shape: Send + Sync + 'static {
+    /// Grains carry an orientation and a full inertia tensor (rigid-body rotation); a sphere's
+    /// spin needs neither.
+    const ORIENTED: bool;
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
     /// Contact of wall (A) and grain i (B), or None.
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
+    /// Radius of the sphere with grain i's current volume.
+    fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
+        g.r[i]
+    }
+    /// System radius scale at which grains inserted at `s` times their equivalent radius
+    /// have bounding spheres no larger than that.
+    fn insertion_scale(&self, s: f64) -> f64 {
+        s
+    }
+    /// Bounding radius over equivalent radius of new grain k.
+    fn bound_ratio(&self, _k: usize) -> f64 {
+        1.0
+    }
+    /// Turn the sphere `Grains::push` just made for new grain k into a grain of this shape.
+    fn dress(&self, _g: &mut Grains, _k: usize, _density: f64) {}
 }
 
 /// Spherical grains: the contact point is the middle of the overlap along the line of centres.
@@ -34,6 +52,8 @@ pub trait Shape: Send + Sync + 'static {
 pub struct Spheres;
 
 impl Shape for Spheres {
+    const ORIENTED: bool = false;
+
     #[inline(always)]
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
         let d = g.x[j] - g.x[i];

@@ -17,10 +17,11 @@ use crate::checkpoint::{ReadResult, Reader, Writer};
 use crate::contact::linear;
 use crate::contact::rolling::Rolling;
 use crate::contact::{ContactEnergy, ContactParams};
-use crate::grains::{permute_into, Grains};
+use crate::grains::{permute_into, Grains, Scratch};
 use crate::ledger::{Ledger, ZoneEnergy, Zones};
 use crate::math::V3;
 use crate::neighbor::{transpose, CellSort, Grid};
+use crate::poly::rigid;
 use crate::shape::{Geom, Shape};
 use crate::walls::{Group, Wall};
 use rayon::prelude::*;
@@ -153,9 +154,7 @@ pub struct System<S: Shape, R: Rolling> {
     pair_acc: Vec<ZoneEnergy>,
     grain_acc: Vec<GrainAcc>,
     remap: Vec<(u64, PairHist<R>)>,
-    scratch3: Vec<V3>,
-    scratch1: Vec<f64>,
-    scratch_u: Vec<u32>,
+    scratch: Scratch,
     scratch_slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
 }
 
@@ -218,9 +217,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             pair_acc: Vec::new(),
             grain_acc: Vec::new(),
             remap: Vec::new(),
-            scratch3: Vec::new(),
-            scratch1: Vec::new(),
-            scratch_u: Vec::new(),
+            scratch: Scratch::default(),
             scratch_slots: Vec::new(),
         }
     }
@@ -235,6 +232,15 @@ impl<S: Shape, R: Rolling> System<S, R> {
 
     pub fn critical_dt(&self) -> f64 {
         critical_dt(self.grains.min_mass(), self.max_stiffness())
+    }
+
+    /// Solid volume of the grains at their current size.
+    pub fn solid_volume(&self) -> f64 {
+        (0..self.grains.len())
+            .map(|i| {
+                4.0 / 3.0 * std::f64::consts::PI * self.shape.volume_radius(&self.grains, i).powi(3)
+            })
+            .sum()
     }
 
     /// Grow or shrink all grains to `s` times their full radius (sample preparation).
@@ -295,10 +301,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
         for (i, slots) in self.slots.iter().enumerate() {
             for s in slots.iter().filter(|s| s.wall != FREE) {
                 let w = &self.walls[s.wall as usize];
-                let (d, _) = w.surface(&self.grains.x[i]);
-                let delta = self.grains.r[i] - d;
-                if delta > 0.0 {
-                    f[i] += w.params.kn * delta;
+                if let Some(geom) = self.shape.wall(&self.grains, i, w) {
+                    f[i] += w.params.kn * geom.delta;
                 }
             }
         }
@@ -365,12 +369,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.remap.sort_unstable_by_key(|e| e.0);
 
         let perm = &self.sort.perm;
-        self.grains.permute(
-            perm,
-            &mut self.scratch3,
-            &mut self.scratch1,
-            &mut self.scratch_u,
-        );
+        self.grains.permute(perm, &mut self.scratch);
         permute_into(&mut self.slots, perm, &mut self.scratch_slots);
 
         self.sort.pairs(
@@ -410,7 +409,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             &self.pairs,
             &mut self.rev_start,
             &mut self.rev_idx,
-            &mut self.scratch_u,
+            &mut self.scratch.u32,
         );
 
         let skin = self.skin;
@@ -588,49 +587,87 @@ impl<S: Shape, R: Rolling> System<S, R> {
     }
 
     /// Leapfrog step of every grain: v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) +
-    /// v(t + dt/2) dt, and the same for the spin of a sphere.
+    /// v(t + dt/2) dt; the spin of a sphere the same way, an oriented grain by [`rigid`].
     fn integrate_pass(&mut self) {
+        let dt = self.dt;
+        let n_chunks = self.grains.len().div_ceil(GRAIN_CHUNK);
+        if S::ORIENTED {
+            // the rotation state moves out of `grains` for the pass (no copy, no allocation)
+            let g = &mut self.grains;
+            let (mut q, mut l, ib) = (
+                std::mem::take(&mut g.q),
+                std::mem::take(&mut g.l),
+                std::mem::take(&mut g.ib),
+            );
+            let extra = q
+                .par_chunks_mut(GRAIN_CHUNK)
+                .zip(l.par_chunks_mut(GRAIN_CHUNK));
+            self.integrate_with(extra, |(qs, ls), k, gi, w, t| {
+                // kick the momentum at q(t), then the torque-free motion over dt
+                let i = &ib[gi];
+                let l_new = ls[k] + t * dt;
+                let rot = 0.5 * ls[k].dot(&rigid::omega(&qs[k], &l_new, i));
+                rigid::drift(&mut qs[k], &l_new, i, dt);
+                ls[k] = l_new;
+                *w = rigid::omega(&qs[k], &l_new, i);
+                rot
+            });
+            let g = &mut self.grains;
+            (g.q, g.l, g.ib) = (q, l, ib);
+        } else {
+            let inv_i = std::mem::take(&mut self.grains.inv_i);
+            self.integrate_with(rayon::iter::repeat_n((), n_chunks), |_, _, gi, w, t| {
+                let w_new = *w + t * (inv_i[gi] * dt);
+                let rot = 0.5 * w.dot(&w_new) / inv_i[gi];
+                *w = w_new;
+                rot
+            });
+            self.grains.inv_i = inv_i;
+        }
+    }
+
+    /// The translational leapfrog and local damping of every grain, with `rot` turning grain
+    /// `gi` (index `k` in its chunk; `extra` is its chunk's rotation state) under torque `t` and
+    /// returning its rotational kinetic energy in the leapfrog product form.
+    fn integrate_with<X: Send, E, F>(&mut self, extra: E, rot: F)
+    where
+        E: IndexedParallelIterator<Item = X>,
+        F: Fn(&mut X, usize, usize, &mut V3, V3) -> f64 + Sync,
+    {
         let dt = self.dt;
         let damping = self.local_damping;
         let x_ref = &self.x_ref;
         let Grains {
-            x,
-            v,
-            w,
-            m,
-            inv_m,
-            inv_i,
-            ..
+            x, v, w, m, inv_m, ..
         } = &mut self.grains;
-        let (m, inv_m, inv_i) = (&*m, &*inv_m, &*inv_i);
+        let (m, inv_m) = (&*m, &*inv_m);
         x.par_chunks_mut(GRAIN_CHUNK)
             .zip(v.par_chunks_mut(GRAIN_CHUNK))
             .zip(w.par_chunks_mut(GRAIN_CHUNK))
             .zip(self.force.par_chunks(GRAIN_CHUNK))
             .zip(self.torque.par_chunks(GRAIN_CHUNK))
             .zip(self.grain_acc.par_iter_mut())
+            .zip(extra)
             .enumerate()
-            .for_each(|(ci, (((((xs, vs), ws), fs), ts), acc))| {
-                for l in 0..xs.len() {
-                    let gi = ci * GRAIN_CHUNK + l;
-                    let (mut f, mut t) = (fs[l], ts[l]);
+            .for_each(|(ci, ((((((xs, vs), ws), fs), ts), acc), mut ex))| {
+                for k in 0..xs.len() {
+                    let gi = ci * GRAIN_CHUNK + k;
+                    let (mut f, mut t) = (fs[k], ts[k]);
                     if damping > 0.0 {
-                        for k in 0..3 {
-                            f[k] -= damping * f[k].abs() * vs[l][k].signum();
-                            t[k] -= damping * t[k].abs() * ws[l][k].signum();
+                        for c in 0..3 {
+                            f[c] -= damping * f[c].abs() * vs[k][c].signum();
+                            t[c] -= damping * t[c].abs() * ws[k][c].signum();
                         }
                     }
-                    let v_new = vs[l] + f * (inv_m[gi] * dt);
-                    let w_new = ws[l] + t * (inv_i[gi] * dt);
+                    let v_new = vs[k] + f * (inv_m[gi] * dt);
                     acc.kinetic +=
-                        0.5 * (m[gi] * vs[l].dot(&v_new) + ws[l].dot(&w_new) / inv_i[gi]);
-                    vs[l] = v_new;
-                    ws[l] = w_new;
-                    xs[l] += v_new * dt;
-                    if !xs[l].iter().all(|c| c.is_finite()) {
+                        0.5 * m[gi] * vs[k].dot(&v_new) + rot(&mut ex, k, gi, &mut ws[k], t);
+                    vs[k] = v_new;
+                    xs[k] += v_new * dt;
+                    if !xs[k].iter().all(|c| c.is_finite()) {
                         acc.nonfinite += 1;
                     }
-                    acc.max_disp2 = acc.max_disp2.max((xs[l] - x_ref[gi]).norm_squared());
+                    acc.max_disp2 = acc.max_disp2.max((xs[k] - x_ref[gi]).norm_squared());
                 }
             });
     }
@@ -686,6 +723,14 @@ impl<S: Shape, R: Rolling> System<S, R> {
             w.f64s(a);
         }
         w.u32s(&g.id);
+        if S::ORIENTED {
+            let q: Vec<V3> = g.q.iter().map(|q| q.imag()).collect();
+            w.f64s(&g.q.iter().map(|q| q.w).collect::<Vec<_>>());
+            w.v3s(&q);
+            w.u32s(&g.tmpl.iter().map(|&t| t as u32).collect::<Vec<_>>());
+            w.v3s(&g.ib);
+            w.v3s(&g.l);
+        }
         w.f64s(
             &self
                 .walls
@@ -763,6 +808,23 @@ impl<S: Shape, R: Rolling> System<S, R> {
         g.inv_i = r.f64s()?;
         g.id = r.u32s()?;
         let n = g.x.len();
+        if S::ORIENTED {
+            let (qw, qv) = (r.f64s()?, r.v3s()?);
+            // the stored components of a unit quaternion, taken as they are (bit for bit)
+            g.q = qw
+                .iter()
+                .zip(&qv)
+                .map(|(w, v)| {
+                    rigid::Quat::new_unchecked(nalgebra::Quaternion::new(*w, v.x, v.y, v.z))
+                })
+                .collect();
+            g.tmpl = r.u32s()?.into_iter().map(|t| t as u16).collect();
+            g.ib = r.v3s()?;
+            g.l = r.v3s()?;
+            if g.q.len() != n || g.tmpl.len() != n || g.ib.len() != n || g.l.len() != n {
+                return Err("checkpoint: grain orientation arrays differ in size".into());
+            }
+        }
         let zw = r.f64s()?;
         if zw.len() != 2 * self.walls.len() {
             return Err("checkpoint: the scene's walls differ from the saved run".into());

@@ -1,0 +1,220 @@
+//! Grain templates: seeded convex hulls of perturbed ellipsoids, in their principal frame.
+//!
+//! A template is normalized to an equivalent-volume radius of 1 (volume 4 pi / 3), centred on
+//! its centroid, with its principal axes of inertia along x, y, z. A grain of equivalent radius
+//! r is the template scaled by r: the same mass as a sphere of radius r (so a polyhedron scene
+//! has the grain masses and porosity bookkeeping of the sphere scene with the same radii), and
+//! inertia r^5 times the template's. A library of a few dozen templates serves any number of
+//! grains, each with its own orientation.
+
+use crate::math::{Rng, V3};
+use parry3d_f64::mass_properties::MassProperties;
+use parry3d_f64::math::Point;
+use parry3d_f64::shape::{ConvexPolyhedron, SupportMap};
+use std::f64::consts::PI;
+
+/// Parameters of the template generator (validated by `resolve`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TemplateSpec {
+    pub count: usize,
+    /// Hull vertex count range (inclusive).
+    pub vertices: [usize; 2],
+    /// Semi-axis ratios of the ellipsoid the points are drawn on (largest first).
+    pub aspect: [f64; 3],
+    /// Relative radial perturbation of each point, uniform in [-roughness, roughness].
+    pub roughness: f64,
+    pub seed: u64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Template {
+    /// Hull vertices at equivalent radius 1, principal frame.
+    pub vertices: Vec<V3>,
+    /// Triangles of the hull (for snapshots).
+    pub faces: Vec<[u32; 3]>,
+    /// Largest vertex distance from the centroid: the bounding radius at equivalent radius 1.
+    pub bound: f64,
+    /// Principal moments of inertia at equivalent radius 1 and unit density.
+    pub inertia: V3,
+}
+
+impl Template {
+    /// Vertex of largest projection on `dir` (body frame, unit size).
+    #[inline]
+    pub fn support(&self, dir: &V3) -> V3 {
+        let mut best = self.vertices[0];
+        let mut best_d = best.dot(dir);
+        for v in &self.vertices[1..] {
+            let d = v.dot(dir);
+            if d > best_d {
+                best_d = d;
+                best = *v;
+            }
+        }
+        best
+    }
+}
+
+/// A template scaled to one grain, as a support map for GJK/EPA (body frame).
+pub struct Scaled<'a> {
+    pub t: &'a Template,
+    pub s: f64,
+}
+
+impl SupportMap for Scaled<'_> {
+    #[inline]
+    fn local_support_point(&self, dir: &V3) -> Point<f64> {
+        Point::from(self.t.support(dir) * self.s)
+    }
+}
+
+/// Why a template library could not be made.
+#[derive(Debug)]
+pub struct TemplateError(pub String);
+
+/// Generate the template library of `spec`: deterministic for a given spec.
+pub fn library(spec: &TemplateSpec) -> Result<Vec<Template>, TemplateError> {
+    let mut rng = Rng::new(spec.seed ^ 0x504F_4C59_4845_4452);
+    let mut out = Vec::with_capacity(spec.count);
+    let mut tries = 0;
+    while out.len() < spec.count {
+        tries += 1;
+        if tries > 100 * spec.count + 100 {
+            return Err(TemplateError(format!(
+                "grains.polyhedron: could not make hulls with {}-{} vertices from these points; \
+                 widen grains.polyhedron.vertices or lower grains.polyhedron.roughness",
+                spec.vertices[0], spec.vertices[1]
+            )));
+        }
+        let span = spec.vertices[1] - spec.vertices[0] + 1;
+        let n = spec.vertices[0] + (rng.next_u64() % span as u64) as usize;
+        if let Some(t) = one(spec, n, &mut rng) {
+            if (spec.vertices[0]..=spec.vertices[1]).contains(&t.vertices.len()) {
+                out.push(t);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// One hull of `n` points drawn on the perturbed ellipsoid (None if degenerate).
+fn one(spec: &TemplateSpec, n: usize, rng: &mut Rng) -> Option<Template> {
+    // directions spread evenly (a jittered Fibonacci lattice: independent uniform directions
+    // leave gaps that make slivers), then a radial perturbation
+    let golden = PI * (3.0 - 5f64.sqrt());
+    let phase = rng.range(0.0, 2.0 * PI);
+    let pts: Vec<Point<f64>> = (0..n)
+        .map(|k| {
+            let z =
+                (1.0 - (2.0 * k as f64 + 1.0 + rng.range(-0.5, 0.5)) / n as f64).clamp(-1.0, 1.0);
+            let a = phase + golden * k as f64 + rng.range(-0.5, 0.5) * golden;
+            let s = (1.0 - z * z).sqrt();
+            let rad = 1.0 + spec.roughness * rng.range(-1.0, 1.0);
+            Point::new(
+                spec.aspect[0] * rad * s * a.cos(),
+                spec.aspect[1] * rad * s * a.sin(),
+                spec.aspect[2] * rad * z,
+            )
+        })
+        .collect();
+    let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
+    let (v, idx) = hull.to_trimesh();
+    let mp = MassProperties::from_convex_polyhedron(1.0, &v, &idx);
+    let volume = mp.mass();
+    if !(volume > 0.0) {
+        return None;
+    }
+    // to the principal frame, then to equivalent radius 1
+    let scale = (4.0 / 3.0 * PI / volume).cbrt();
+    let frame = mp.principal_inertia_local_frame;
+    let vertices: Vec<V3> = hull
+        .points()
+        .iter()
+        .map(|p| frame.inverse_transform_vector(&(p - mp.local_com)) * scale)
+        .collect();
+    // inertia scales as density * length^5; density 1 here
+    let inertia = mp.principal_inertia() * scale.powi(5);
+    let bound = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+    let index_of = |p: &Point<f64>| hull.points().iter().position(|q| q == p);
+    let faces = idx
+        .iter()
+        .filter_map(|t| {
+            Some([
+                index_of(&v[t[0] as usize])? as u32,
+                index_of(&v[t[1] as usize])? as u32,
+                index_of(&v[t[2] as usize])? as u32,
+            ])
+        })
+        .collect();
+    Some(Template {
+        vertices,
+        faces,
+        bound,
+        inertia,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> TemplateSpec {
+        TemplateSpec {
+            count: 16,
+            vertices: [12, 20],
+            aspect: [1.0, 0.8, 0.6],
+            roughness: 0.1,
+            seed: 7,
+        }
+    }
+
+    /// Templates are normalized: unit equivalent radius, centroid at the origin, inertia
+    /// diagonal in the body frame (checked against an independent tetrahedron decomposition).
+    #[test]
+    fn templates_are_normalized_and_principal() {
+        let lib = library(&spec()).unwrap();
+        assert_eq!(lib.len(), 16);
+        for t in &lib {
+            assert!((12..=20).contains(&t.vertices.len()));
+            let (mut vol, mut first, mut second) = (0.0, V3::zeros(), nalgebra::Matrix3::zeros());
+            // integrate over tetrahedra (origin, a, b, c): volume, first and second moments
+            for f in &t.faces {
+                let (a, b, c) = (
+                    t.vertices[f[0] as usize],
+                    t.vertices[f[1] as usize],
+                    t.vertices[f[2] as usize],
+                );
+                let v = a.dot(&b.cross(&c)) / 6.0;
+                vol += v;
+                first += v * (a + b + c) / 4.0;
+                let s = a + b + c;
+                second += v / 20.0
+                    * (a * a.transpose()
+                        + b * b.transpose()
+                        + c * c.transpose()
+                        + s * s.transpose());
+            }
+            assert!((vol - 4.0 / 3.0 * PI).abs() < 1e-9, "volume {vol}");
+            assert!(first.norm() < 1e-9, "centroid {first:?}");
+            let inertia = nalgebra::Matrix3::identity() * second.trace() - second;
+            for i in 0..3 {
+                assert!((inertia[(i, i)] - t.inertia[i]).abs() < 1e-9 * t.inertia.max());
+                for j in 0..3 {
+                    if i != j {
+                        assert!(inertia[(i, j)].abs() < 1e-9 * t.inertia.max());
+                    }
+                }
+            }
+            assert!(t.bound > 1.0 && t.bound < 2.0, "bound {}", t.bound);
+        }
+    }
+
+    #[test]
+    fn the_library_is_deterministic_and_seeded() {
+        let a = library(&spec()).unwrap();
+        let b = library(&spec()).unwrap();
+        assert!(a.iter().zip(&b).all(|(x, y)| x.vertices == y.vertices));
+        let c = library(&TemplateSpec { seed: 8, ..spec() }).unwrap();
+        assert!(a[0].vertices != c[0].vertices);
+    }
+}

@@ -1,0 +1,430 @@
+//! Polyhedral grains against analytic results: contact geometry, restitution, conservation of
+//! momentum and angular momentum, energy.
+
+use dem::contact::rolling::NoRolling;
+use dem::contact::ContactParams;
+use dem::grains::Grains;
+use dem::ledger::Zones;
+use dem::math::{Rng, V3};
+use dem::poly::rigid::{self, Quat};
+use dem::poly::template::{library, Template, TemplateSpec};
+use dem::poly::Polyhedra;
+use dem::shape::Shape;
+use dem::system::System;
+use dem::walls::{piston, plate, ContactClass, Group, Wall, WallShape};
+use std::f64::consts::PI;
+
+const ZONES: Zones = Zones {
+    ring_edges: [0.04, 0.07],
+    band_edges: [-0.1, 0.1],
+};
+const RHO: f64 = 2660.0;
+
+fn params(beta: f64, mu: f64, k: f64) -> ContactParams {
+    ContactParams {
+        kn: k,
+        ks: k,
+        friction: mu,
+        damping_ratio: beta,
+        rolling_friction: 0.0,
+    }
+}
+
+/// A cube of unit equivalent radius (volume 4 pi / 3) as a template.
+fn cube() -> Template {
+    let h = (4.0 / 3.0 * PI).cbrt() / 2.0;
+    let mut vertices = Vec::new();
+    for k in 0..8 {
+        let s = |b: usize| if k >> b & 1 == 1 { h } else { -h };
+        vertices.push(V3::new(s(0), s(1), s(2)));
+    }
+    let vol = 8.0 * h * h * h;
+    Template {
+        vertices,
+        faces: Vec::new(),
+        bound: h * 3f64.sqrt(),
+        inertia: V3::repeat(vol * (2.0 * h).powi(2) / 6.0),
+    }
+}
+
+/// Grains of equivalent radius r at the given places, orientations and velocities.
+fn grains(shape: &Polyhedra, r: f64, bodies: &[(V3, Quat, V3, V3)]) -> Grains {
+    let mut g = Grains::default();
+    for (k, (x, q, v, w)) in bodies.iter().enumerate() {
+        let rb = r * shape.bound_ratio(k);
+        g.push(*x, *v, rb, rb, RHO);
+        shape.dress(&mut g, k, RHO);
+        g.q[k] = *q;
+        // the angular momentum that gives world angular velocity w
+        let b = q.inverse_transform_vector(w).component_mul(&g.ib[k]);
+        g.l[k] = q.transform_vector(&b);
+        g.w[k] = *w;
+    }
+    g
+}
+
+fn system(
+    shape: Polyhedra,
+    g: Grains,
+    walls: Vec<Wall>,
+    p: ContactParams,
+    safety: f64,
+) -> System<Polyhedra, NoRolling> {
+    let dt = safety * dem::system::critical_dt(g.min_mass(), p.kn);
+    System::new(shape, g, walls, p, ZONES, dt, 0.5e-3)
+}
+
+fn wall(shape: WallShape, z: f64) -> Wall {
+    Wall {
+        name: "w".into(),
+        shape,
+        group: Group::Fixed,
+        class: ContactClass::GrainHousing,
+        params: params(0.0, 0.0, 1e8),
+        z,
+        vz: 0.0,
+    }
+}
+
+/// Aligned cubes face to face: depth, normal and contact point are exact; so is a rotated
+/// cube's deepest vertex on a plate, and a cube face on a piston sphere.
+#[test]
+fn contact_geometry_of_cubes() {
+    let shape = Polyhedra::new(vec![cube()], 1);
+    let r = 0.003;
+    let h = r * (4.0 / 3.0 * PI).cbrt() / 2.0;
+    let d = 2.0 * h - 1e-5;
+    let g = grains(
+        &shape,
+        r,
+        &[
+            (
+                V3::new(0.01, 0.002, 0.0),
+                Quat::identity(),
+                V3::zeros(),
+                V3::zeros(),
+            ),
+            (
+                V3::new(0.01 + d, 0.002, 0.0),
+                Quat::identity(),
+                V3::zeros(),
+                V3::zeros(),
+            ),
+        ],
+    );
+    let c = shape.pair(&g, 0, 1).expect("overlapping cubes touch");
+    assert!((c.delta - 1e-5).abs() < 1e-10, "delta {}", c.delta);
+    assert!((c.n - V3::x()).norm() < 1e-9, "n {:?}", c.n);
+    // the witness midpoint lies on the mid-plane of the overlap
+    assert!((c.arm_a.x - (h - 0.5e-5)).abs() < 1e-9);
+    assert!((c.arm_b.x + (h - 0.5e-5)).abs() < 1e-9);
+    let apart = grains(
+        &shape,
+        r,
+        &[
+            (V3::zeros(), Quat::identity(), V3::zeros(), V3::zeros()),
+            (
+                V3::new(2.0 * h + 1e-6, 0.0, 0.0),
+                Quat::identity(),
+                V3::zeros(),
+                V3::zeros(),
+            ),
+        ],
+    );
+    assert!(shape.pair(&apart, 0, 1).is_none());
+
+    // a cube on a corner (turned about x then y), just into the bottom plate at z = 0
+    let q = Quat::from_euler_angles(PI / 4.0, (1.0 / 2f64.sqrt()).atan(), 0.0);
+    let lowest = cube()
+        .vertices
+        .iter()
+        .map(|v| q.transform_vector(&(v * (r / 1.0))).z)
+        .fold(f64::INFINITY, f64::min);
+    let z = -lowest - 2e-6;
+    let g = grains(
+        &shape,
+        r,
+        &[(V3::new(0.05, 0.0, z), q, V3::zeros(), V3::zeros())],
+    );
+    let floor = wall(WallShape::Plate(plate::Plate { up: true }), 0.0);
+    let c = shape.wall(&g, 0, &floor).expect("the corner touches");
+    assert!((c.delta - 2e-6).abs() < 1e-12, "delta {}", c.delta);
+    assert!((c.n - V3::z()).norm() < 1e-12);
+    // one vertex in: the contact point is that vertex, under the centre
+    assert!(
+        c.arm_b.x.abs() < 1e-9 && c.arm_b.y.abs() < 1e-9,
+        "{:?}",
+        c.arm_b
+    );
+
+    // a face on a piston sphere of radius 30 mm: depth along the line of centres
+    let ball = wall(
+        WallShape::Sphere(piston::SphereBody {
+            radius: 0.03,
+            offset: 0.0,
+        }),
+        0.0,
+    );
+    let g = grains(
+        &shape,
+        r,
+        &[(
+            V3::new(0.03 + h - 3e-6, 0.0, 0.0),
+            Quat::identity(),
+            V3::zeros(),
+            V3::zeros(),
+        )],
+    );
+    let c = shape.wall(&g, 0, &ball).expect("touches the sphere");
+    assert!((c.delta - 3e-6).abs() < 1e-9, "delta {}", c.delta);
+    assert!((c.n - V3::x()).norm() < 1e-6, "n {:?}", c.n);
+}
+
+/// Head-on impact of aligned cubes: restitution exp(-beta pi / sqrt(1 - beta^2)) as for any
+/// linear spring-dashpot, and no spin.
+#[test]
+fn cube_restitution_matches_damping_ratio() {
+    for beta in [0.0, 0.05, 0.1, 0.3] {
+        let shape = Polyhedra::new(vec![cube()], 1);
+        let r = 0.003;
+        let h = r * (4.0 / 3.0 * PI).cbrt() / 2.0;
+        let v0 = 0.5;
+        let g = grains(
+            &shape,
+            r,
+            &[
+                (
+                    V3::new(-h - 2e-4, 0.001, 0.0),
+                    Quat::identity(),
+                    V3::new(v0, 0.0, 0.0),
+                    V3::zeros(),
+                ),
+                (
+                    V3::new(h + 2e-4, 0.001, 0.0),
+                    Quat::identity(),
+                    V3::new(-v0, 0.0, 0.0),
+                    V3::zeros(),
+                ),
+            ],
+        );
+        let mut s = system(shape, g, vec![], params(beta, 0.5, 1e7), 0.02);
+        let mut touched = false;
+        for _ in 0..200_000 {
+            s.step(false, None);
+            let gap = s.grains.x[1].x - s.grains.x[0].x - 2.0 * h;
+            touched |= gap < 0.0;
+            if touched && gap > 1e-4 {
+                break;
+            }
+        }
+        assert!(touched);
+        let e = (s.grains.v[1].x - s.grains.v[0].x) / (2.0 * v0);
+        let expected = (-beta * PI / (1.0 - beta * beta).sqrt()).exp();
+        eprintln!(
+            "beta {beta}: e {e} vs {expected} spin {}",
+            s.grains.w.iter().map(|w| w.norm()).fold(0.0, f64::max)
+        );
+        assert!(
+            (e - expected).abs() < 0.01 * expected,
+            "beta {beta}: e {e} vs {expected}"
+        );
+        let spin = s.grains.w.iter().map(|w| w.norm()).fold(0.0, f64::max);
+        assert!(spin < 1e-6, "spin {spin}");
+    }
+}
+
+/// Irregular grains colliding obliquely with friction and damping: linear momentum and the
+/// total angular momentum (orbital x_n x p_{n+1/2} plus spin L_{n+1/2}) are conserved to
+/// round-off, as the leapfrog and the torque-free splitting keep them exactly; without
+/// dissipation the energy comes back after the collisions (to the model's accuracy).
+#[test]
+fn oblique_collisions_conserve_momentum_and_energy() {
+    let lib = library(&TemplateSpec {
+        count: 8,
+        vertices: [12, 20],
+        aspect: [1.0, 0.8, 0.6],
+        roughness: 0.1,
+        seed: 3,
+    })
+    .unwrap();
+    let mut rng = Rng::new(11);
+    let mut bodies = Vec::new();
+    for k in 0..8 {
+        let x = V3::new(
+            (k % 2) as f64 * 0.011,
+            (k / 2 % 2) as f64 * 0.011,
+            (k / 4) as f64 * 0.011,
+        ) - V3::repeat(0.0055);
+        let v = V3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ) * 0.3
+            - x * 100.0;
+        let w = V3::new(
+            rng.range(-50.0, 50.0),
+            rng.range(-50.0, 50.0),
+            rng.range(-50.0, 50.0),
+        );
+        let q = Quat::from_euler_angles(
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+        );
+        bodies.push((x, q, v, w));
+    }
+    for (beta, mu) in [(0.0, 0.0), (0.3, 0.5), (0.0, 0.5), (0.3, 0.0)] {
+        let shape = Polyhedra::new(lib.clone(), 5);
+        let g = grains(&shape, 0.003, &bodies);
+        let mut s = system(shape, g, vec![], params(beta, mu, 1e7), 0.05);
+        let momenta = |s: &System<Polyhedra, NoRolling>| {
+            let g = &s.grains;
+            let p: V3 = (0..g.len()).map(|i| g.v[i] * g.m[i]).sum();
+            let j: V3 = (0..g.len())
+                .map(|i| g.x[i].cross(&(g.v[i] * g.m[i])) + g.l[i])
+                .sum();
+            let e: f64 = (0..g.len())
+                .map(|i| {
+                    0.5 * g.m[i] * g.v[i].norm_squared() + rigid::energy(&g.q[i], &g.l[i], &g.ib[i])
+                })
+                .sum();
+            (p, j, e)
+        };
+        let (p0, j0, e0) = momenta(&s);
+        let mut contacts = 0;
+        for _ in 0..40_000 {
+            s.step(false, None);
+            contacts += s.touching_pairs().count();
+        }
+        assert!(
+            contacts > 100,
+            "the grains must collide ({contacts} contact-steps)"
+        );
+        let (p1, j1, e1) = momenta(&s);
+        eprintln!("beta {beta} mu {mu}: e {e0} -> {e1}, contacts {contacts}");
+        let scale_p = s.grains.m.iter().sum::<f64>();
+        if std::env::var("DBG").is_ok() {
+            continue;
+        }
+        assert!(
+            (p1 - p0).norm() < 1e-12 * scale_p,
+            "momentum {p0:?} -> {p1:?}"
+        );
+        assert!(
+            (j1 - j0).norm() < 1e-9 * j0.norm().max(1e-9),
+            "angular momentum {j0:?} -> {j1:?}"
+        );
+        if beta == 0.0 && mu == 0.0 {
+            assert_eq!(s.touching_pairs().count(), 0, "still touching at the end");
+            // Not exact, by design of the contact model, not of the integrator: the force acts
+            // at the patch centre with the depth of the deepest point, which is the gradient
+            // of 1/2 k delta^2 only where one vertex or edge is deepest (the test above); a
+            // face within delta of flat acts at the patch centroid as the overlap volume does.
+            // Measured for this sequence: +1.7 % at dt = 0.05 sqrt(m/k), +2.1 % at 0.02 and
+            // 0.005 (so not a step-size error); with EPA's witness points as contact point,
+            // x100.
+            assert!((e1 - e0).abs() < 0.03 * e0, "energy {e0} -> {e1}");
+        } else {
+            assert!(
+                e1 < 0.9 * e0,
+                "damping and friction must dissipate: {e0} -> {e1}"
+            );
+        }
+    }
+}
+
+/// The contact is conservative: the normal is the gradient of the overlap with respect to
+/// B's position, and the lever arms are its gradients with respect to either body's rotation
+/// (checked by central differences at random contacts of 1 um overlap; where a face meets a
+/// face the overlap has a kink and the one-sided slopes differ, and those are skipped).
+#[test]
+fn contact_force_is_the_gradient_of_the_overlap() {
+    let lib = library(&TemplateSpec {
+        count: 8,
+        vertices: [12, 20],
+        aspect: [1.0, 0.8, 0.6],
+        roughness: 0.1,
+        seed: 3,
+    })
+    .unwrap();
+    let shape = Polyhedra::new(lib, 5);
+    let mut rng = Rng::new(2);
+    let mut checked = 0;
+    for _ in 0..40 {
+        let q1 = Quat::from_euler_angles(
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+        );
+        let q2 = Quat::from_euler_angles(
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+            rng.range(0.0, 6.0),
+        );
+        let dir = V3::new(1.0, rng.range(-0.5, 0.5), rng.range(-0.5, 0.5)).normalize();
+        let make = |sep: f64, ra: Quat, rb: Quat, dx: V3| {
+            grains(
+                &shape,
+                0.003,
+                &[
+                    (V3::zeros(), ra * q1, V3::zeros(), V3::zeros()),
+                    (dir * sep + dx, rb * q2, V3::zeros(), V3::zeros()),
+                ],
+            )
+        };
+        let delta = |ra: Quat, rb: Quat, dx: V3, sep: f64| {
+            shape
+                .pair(&make(sep, ra, rb, dx), 0, 1)
+                .map(|c| c.delta)
+                .unwrap_or(0.0)
+        };
+        let one = Quat::identity();
+        // bisect the separation for an overlap of 1 um
+        let (mut lo, mut hi) = (0.0, 0.02);
+        for _ in 0..80 {
+            let m = 0.5 * (lo + hi);
+            if delta(one, one, V3::zeros(), m) > 1e-6 {
+                lo = m
+            } else {
+                hi = m
+            }
+        }
+        let c = shape.pair(&make(lo, one, one, V3::zeros()), 0, 1).unwrap();
+        let (e, a) = (1e-9, 1e-7);
+        let mut smooth = true;
+        let mut worst = 0.0f64;
+        for k in 0..3 {
+            let ax = V3::ith(k, 1.0);
+            let dx = ax * e;
+            let g = (delta(one, one, dx, lo) - delta(one, one, -dx, lo)) / (2.0 * e);
+            worst = worst.max((g + c.n[k]).abs());
+            let (rp, rm) = (
+                Quat::from_scaled_axis(ax * a),
+                Quat::from_scaled_axis(ax * -a),
+            );
+            for (body, expect) in [(0, c.arm_a.cross(&c.n)[k]), (1, -c.arm_b.cross(&c.n)[k])] {
+                let (p, m) = if body == 0 {
+                    (
+                        delta(rp, one, V3::zeros(), lo),
+                        delta(rm, one, V3::zeros(), lo),
+                    )
+                } else {
+                    (
+                        delta(one, rp, V3::zeros(), lo),
+                        delta(one, rm, V3::zeros(), lo),
+                    )
+                };
+                let (up, down) = ((p - c.delta) / a, (c.delta - m) / a);
+                if (up - down).abs() > 1e-3 * 0.003 {
+                    smooth = false;
+                }
+                worst = worst.max(((p - m) / (2.0 * a) - expect).abs() / 0.003);
+            }
+        }
+        if smooth {
+            checked += 1;
+            assert!(worst < 1e-4, "gradient mismatch {worst:e} at {c:?}");
+        }
+    }
+    assert!(checked >= 20, "only {checked} smooth contacts");
+}
