@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 /// Where the committed reference data live: ./data when run from the repository, else the
 /// repository this binary was built from.
-fn data_dir() -> PathBuf {
+pub fn data_dir() -> PathBuf {
     let local = PathBuf::from("data");
     if local.join("published").is_dir() {
         local

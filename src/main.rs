@@ -2,7 +2,11 @@
 //! layer, and prints; the work itself lives in the `dem` crate.
 
 mod fitcli;
+mod ladder;
+mod plots;
 mod progress;
+mod report;
+mod rundata;
 mod simulate;
 
 use clap::{Parser, Subcommand};
@@ -33,6 +37,10 @@ enum Command {
     Export(fitcli::ExportArgs),
     /// Check a law against runs; exits 1 when a case exceeds a bound.
     Check(fitcli::CheckArgs),
+    /// Write a Markdown report with PNG/SVG plots of runs, the law and the published peaks.
+    Report(report::ReportArgs),
+    /// The resolution / shape / frequency ladder: table and Pareto plot of error against run time.
+    Ladder(ladder::LadderArgs),
     /// List the built-in presets, or print one as a scene file to start from.
     Scene {
         /// Preset to print as TOML (all fields, defaults filled in).
@@ -61,6 +69,8 @@ fn main() -> ExitCode {
             Ok(false) => return ExitCode::from(1),
             Err(e) => Err(e),
         },
+        Command::Report(a) => report::run_report(a),
+        Command::Ladder(a) => ladder::run_ladder(a),
         Command::Scene { preset } => simulate::print_scene(preset.as_deref()),
     };
     match result {

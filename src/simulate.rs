@@ -13,7 +13,7 @@ pub struct Args {
     /// Scene file (TOML); see `psd-fit scene --preset base` for every field.
     #[arg(required_unless_present_any = ["preset", "resume"], conflicts_with_all = ["preset", "resume"])]
     scene: Option<PathBuf>,
-    /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci.
+    /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci, and each with -poly (polyhedra).
     #[arg(long, conflicts_with = "resume")]
     preset: Option<String>,
     /// Output directory.
@@ -78,6 +78,26 @@ pub fn run(a: Args) -> Result<(), String> {
     };
     let result = pool.install(|| dem::damper::run(&scene, limits, &mut bar));
     finish(bar, result, &out, threads)
+}
+
+/// Run `scene` into `out` as `simulate` does (checkpoints every 10 minutes), for commands
+/// that build runs themselves (`ladder`).
+pub fn simulate_scene(
+    scene: &Scene,
+    out: &Path,
+    threads: Option<usize>,
+    quiet: bool,
+) -> Result<(), String> {
+    dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
+    let (threads, pool) = thread_pool(threads)?;
+    let mut bar = Bar::new(quiet);
+    bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
+    let limits = dem::damper::RunLimits {
+        cycles: None,
+        loading_steps: None,
+    };
+    let result = pool.install(|| dem::damper::run(scene, limits, &mut bar));
+    finish(bar, result, out, threads)
 }
 
 /// The checkpoint file in a run directory.

@@ -160,6 +160,9 @@ pub struct RunResult {
     pub pairs_per_grain: f64,
     pub contacts_per_grain: f64,
     pub rolling: bool,
+    /// Slip plus dashpot work by contact class (grain-grain, grain-piston, grain-housing and
+    /// plates), J.
+    pub dissipation_by_class_j: [f64; 3],
 }
 
 /// How far a run goes.
@@ -957,6 +960,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             loading_grain_steps: n * n_steps as f64,
             pairs_per_grain: self.sys.n_pairs() as f64 / n,
             contacts_per_grain: contacts / n,
+            dissipation_by_class_j: {
+                let z = &self.sys.ledger.zones;
+                std::array::from_fn(|c| z.slip[c].iter().chain(&z.dashpot[c]).sum())
+            },
             rolling: R::ENABLED,
             resolved: self.res,
         })

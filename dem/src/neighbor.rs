@@ -25,7 +25,9 @@ impl Grid {
         let mut size = min_size;
         loop {
             let dims = [0, 1, 2].map(|k| ((ext[k] / size).floor() as usize).max(1));
-            if dims[0] * dims[1] * dims[2] <= max_cells.max(1) {
+            // saturating: a grain flung far away must give a coarse grid, not an overflow
+            let cells = dims[0].saturating_mul(dims[1]).saturating_mul(dims[2]);
+            if cells <= max_cells.max(1) {
                 return Grid {
                     origin: lo,
                     size,

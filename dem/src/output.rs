@@ -101,6 +101,13 @@ pub fn measure_csv(r: &RunResult) -> IoResult<Vec<u8>> {
     })
 }
 
+#[derive(Serialize)]
+pub struct ClassSplit {
+    pub grain_grain: f64,
+    pub grain_piston: f64,
+    pub grain_housing_and_plates: f64,
+}
+
 /// The run summary. Field names are a contract with scripts: add, never rename.
 #[derive(Serialize)]
 pub struct RunJson<'a> {
@@ -126,6 +133,8 @@ pub struct RunJson<'a> {
     pub input_work_j: f64,
     pub peak_force_kn: &'a [crate::damper::CyclePeak],
     pub rolling_resistance: bool,
+    /// Slip plus dashpot work by contact class (J).
+    pub dissipation_by_class_j: ClassSplit,
     pub preparation: &'a crate::damper::PrepReport,
     pub diagnostics: &'a crate::system::Diagnostics,
     pub scene: &'a Scene,
@@ -158,6 +167,11 @@ impl<'a> RunJson<'a> {
             input_work_j: r.trace.last().map(|t| t.w_in_j).unwrap_or(0.0),
             peak_force_kn: &r.peaks,
             rolling_resistance: r.rolling,
+            dissipation_by_class_j: ClassSplit {
+                grain_grain: r.dissipation_by_class_j[0],
+                grain_piston: r.dissipation_by_class_j[1],
+                grain_housing_and_plates: r.dissipation_by_class_j[2],
+            },
             preparation: &r.preparation,
             diagnostics: &r.diagnostics,
             scene,

@@ -42,6 +42,9 @@ fn cube() -> Template {
     Template {
         vertices,
         faces: Vec::new(),
+        normals: (0..6)
+            .map(|k| V3::ith(k % 3, if k < 3 { 1.0 } else { -1.0 }))
+            .collect(),
         bound: h * 3f64.sqrt(),
         inertia: V3::repeat(vol * (2.0 * h).powi(2) / 6.0),
     }

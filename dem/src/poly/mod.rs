@@ -155,14 +155,17 @@ fn support<M: SupportMap>(p: &Isometry<f64>, m: &M, d: &V3) -> V3 {
 /// supports along that normal (the separating-axis measure, equal to EPA's depth when EPA is
 /// right). EPA fails on degenerate configurations (aligned cubes: a body diagonal as normal
 /// with a third of the depth, or no answer): when its normal's overlap disagrees with its own
-/// depth, or it gives none, `hint` (the line of centres, or the wall normal) is the other
-/// candidate, and the smaller overlap wins (any axis overestimates the true depth).
+/// depth, or it gives none, the other candidates are `hint` (the line of centres, or the wall
+/// normal) and the face normals `axes` lists (the separating-axis test over faces, exact for
+/// vertex-face contacts), and the smallest overlap wins (any axis overestimates the true
+/// depth, so the smallest is the best bound).
 fn touch<A: SupportMap, B: SupportMap>(
     pa: &Isometry<f64>,
     a: &A,
     pb: &Isometry<f64>,
     b: &B,
     hint: V3,
+    axes: &dyn Fn(&mut dyn FnMut(V3)),
 ) -> Option<(V3, f64, V3)> {
     let pab = pa.inv_mul(pb);
     let dir = Unit::try_new(pab.translation.vector, 1e-300).unwrap_or(V3::x_axis());
@@ -191,11 +194,15 @@ fn touch<A: SupportMap, B: SupportMap>(
         }
         best = Some((n, depth, mid));
     }
-    let (depth, h) = overlap(hint);
     let centre = (pa.translation.vector + pb.translation.vector) * 0.5;
-    if best.is_none_or(|b: (V3, f64, V3)| depth < b.1) {
-        best = Some((hint, depth, lateral(centre, &hint, h)));
-    }
+    let mut consider = |n: V3| {
+        let (depth, h) = overlap(n);
+        if best.is_none_or(|b: (V3, f64, V3)| depth < b.1) {
+            best = Some((n, depth, lateral(centre, &n, h)));
+        }
+    };
+    consider(hint);
+    axes(&mut consider);
     best.filter(|b| b.1 > 0.0)
 }
 
@@ -227,6 +234,15 @@ impl Shape for Polyhedra {
             &iso(&g.x[j], &g.q[j]),
             &hj,
             d / d.norm(),
+            &|f: &mut dyn FnMut(V3)| {
+                // A's faces point from A to B; B's the other way
+                for n in &hi.t.normals {
+                    f(g.q[i].transform_vector(n));
+                }
+                for n in &hj.t.normals {
+                    f(-g.q[j].transform_vector(n));
+                }
+            },
         )?;
         let c = manifold::patch_centre(
             WorldVertices::of(&hi, &g.x[i], &g.q[i]).as_slice(),
@@ -247,6 +263,12 @@ impl Shape for Polyhedra {
         }
         let h = self.hull(g, i);
         let at = V3::new(0.0, 0.0, wall.z);
+        // the grain is body B: its face normals point towards the wall
+        let grain_axes = |f: &mut dyn FnMut(V3)| {
+            for n in &h.t.normals {
+                f(-g.q[i].transform_vector(n));
+            }
+        };
         match &wall.shape {
             WallShape::Housing(_) | WallShape::Plate(_) => {
                 let (mut deepest, mut wsum, mut csum) = (0.0f64, 0.0, V3::zeros());
@@ -273,20 +295,20 @@ impl Shape for Polyhedra {
                 // curved: the contact is a point (or a line along the axis), the witness
                 // midpoint is its centre
                 let pa = iso(&V3::new(0.0, 0.0, x.z), &Quat::identity());
-                let (n, delta, mid) = touch(&pa, &seg, &iso(x, &g.q[i]), &h, hint)?;
+                let (n, delta, mid) = touch(&pa, &seg, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
                 Some(wall_geom(n, delta, mid, x))
             }
             WallShape::Sphere(s) => {
                 let pa = iso(&(at + V3::new(0.0, 0.0, s.offset)), &Quat::identity());
                 let ball = Ball::new(s.radius);
-                let (n, delta, mid) = touch(&pa, &ball, &iso(x, &g.q[i]), &h, hint)?;
+                let (n, delta, mid) = touch(&pa, &ball, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
                 Some(wall_geom(n, delta, mid, x))
             }
             WallShape::Cube(b) => {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
                 let pa = iso(&centre, &Quat::identity());
                 let cube = Cuboid::new(V3::repeat(b.half));
-                let (n, delta, mid) = touch(&pa, &cube, &iso(x, &g.q[i]), &h, hint)?;
+                let (n, delta, mid) = touch(&pa, &cube, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
                 // flat faces: the patch centre, as between two grains
                 let mut corners = [V3::zeros(); 8];
                 for (k, c) in corners.iter_mut().enumerate() {

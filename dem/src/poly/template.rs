@@ -32,6 +32,9 @@ pub struct Template {
     pub vertices: Vec<V3>,
     /// Triangles of the hull (for snapshots).
     pub faces: Vec<[u32; 3]>,
+    /// Outward unit normals of the hull's faces (coplanar triangles merged): the candidate
+    /// separating axes when EPA fails.
+    pub normals: Vec<V3>,
     /// Largest vertex distance from the centroid: the bounding radius at equivalent radius 1.
     pub bound: f64,
     /// Principal moments of inertia at equivalent radius 1 and unit density.
@@ -146,9 +149,22 @@ fn one(spec: &TemplateSpec, n: usize, rng: &mut Rng) -> Option<Template> {
             ])
         })
         .collect();
+    let mut normals: Vec<V3> = Vec::new();
+    let faces: Vec<[u32; 3]> = faces;
+    for f in &faces {
+        let [a, b, c] = f.map(|k| vertices[k as usize]);
+        let n = (b - a).cross(&(c - a));
+        if n.norm() > 0.0 {
+            let n = n.normalize() * n.dot(&a).signum();
+            if !normals.iter().any(|m| m.dot(&n) > 1.0 - 1e-9) {
+                normals.push(n);
+            }
+        }
+    }
     Some(Template {
         vertices,
         faces,
+        normals,
         bound,
         inertia,
     })

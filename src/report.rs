@@ -1,0 +1,594 @@
+//! `psd-fit report`: a Markdown report with PNG and SVG plots of DEM runs, the fitted law and
+//! the published peaks: loops by cycle, energy histories, dissipation by zone and contact class,
+//! measurement-sphere shear loops, Phi_u, peak force against pressure, fit metrics, and the
+//! fidelity section (DEM against the published peaks, loop-shape features, configurations).
+
+use crate::fitcli::{data_dir, read_law, DEFAULT_RUNS};
+use crate::plots::{self, Bars, Chart, Series, PALETTE};
+use crate::rundata::{expand, Run};
+use dem::output::write_atomic;
+use fit::calibrate::LawFile;
+use fit::data::{parse_peaks, read_run_dir, Peak, PUBLISHED_PEAKS};
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+#[derive(clap::Args)]
+pub struct ReportArgs {
+    /// Run directories (or folders of runs); none: the default calibration set
+    /// (data/dem/coarse-3).
+    runs: Vec<PathBuf>,
+    /// Law to draw and score against the runs; default: data/law/default.json (`--law none`
+    /// for none).
+    #[arg(long)]
+    law: Option<String>,
+    /// Output directory (report.md and plots/).
+    #[arg(long)]
+    out: PathBuf,
+}
+
+const LAW_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(0, 0, 0);
+
+pub fn run_report(a: ReportArgs) -> Result<(), String> {
+    let inputs = if a.runs.is_empty() {
+        vec![data_dir().join(DEFAULT_RUNS)]
+    } else {
+        a.runs.clone()
+    };
+    let dirs = expand(&inputs)?;
+    let runs: Vec<Run> = dirs
+        .iter()
+        .map(|d| Run::read(d))
+        .collect::<Result<_, _>>()?;
+    let law = match a.law.as_deref() {
+        Some("none") => None,
+        Some(p) => Some(read_law(Path::new(p))?),
+        None => {
+            let p = data_dir().join("law/default.json");
+            Some(read_law(&p)?)
+        }
+    };
+    let peaks = parse_peaks(PUBLISHED_PEAKS, "data/published/peaks.csv")?;
+    let plots_dir = a.out.join("plots");
+    std::fs::create_dir_all(&plots_dir)
+        .map_err(|e| format!("creating {}: {e}", plots_dir.display()))?;
+
+    let mut md = String::new();
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let _ = writeln!(
+        md,
+        "# psd report\n\nMade by `{command}` (psd {}). Every number below is read from the run \
+         directories listed; the plots are in `plots/` as PNG and SVG.\n",
+        env!("CARGO_PKG_VERSION")
+    );
+    runs_table(&mut md, &runs)?;
+    if let Some(l) = &law {
+        let _ = writeln!(
+            md,
+            "Law: Pi_SD = {:.3}, u_y/R = {:.4}, n = {:.2}, beta = {:.2}, dnu = {:.3} (law file \
+             `{}`).\n",
+            l.law.pi_sd,
+            l.law.uy_over_r,
+            l.law.n,
+            l.law.beta,
+            l.law.dnu,
+            a.law.as_deref().unwrap_or("data/law/default.json")
+        );
+    }
+    let _ = writeln!(md, "## Each run\n");
+    for (k, r) in runs.iter().enumerate() {
+        run_section(&mut md, &plots_dir, k, r, law.as_ref(), &peaks)?;
+    }
+    summary_plots(&mut md, &plots_dir, &runs, law.as_ref(), &peaks)?;
+    if let Some(l) = &law {
+        metrics_table(&mut md, &dirs, l)?;
+    }
+    fidelity(&mut md, &runs, &peaks)?;
+    let path = a.out.join("report.md");
+    write_atomic(&path, md.as_bytes()).map_err(|e| format!("writing {}: {e}", path.display()))?;
+    eprintln!("report: {} ({} runs)", path.display(), runs.len());
+    Ok(())
+}
+
+fn slug(r: &Run) -> String {
+    r.name.replace(['/', ' ', '.'], "_")
+}
+
+fn runs_table(md: &mut String, runs: &[Run]) -> Result<(), String> {
+    let _ = writeln!(
+        md,
+        "| run | configuration | grains | shape | r_min mm | p MPa | u0 mm | f Hz | wall s | \
+         closure | F+ per cycle kN | E per cycle kJ |\n|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
+    for r in runs {
+        let peaks: Vec<String> = r.peaks().iter().map(|p| format!("{:.1}", p.1)).collect();
+        let e: Vec<String> = r
+            .energy_per_cycle()?
+            .iter()
+            .map(|e| format!("{:.2}", e / 1e3))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1e} | {} | {} |",
+            r.name,
+            r.configuration(),
+            r.num("grains"),
+            r.shape(),
+            r.r_min_mm(),
+            r.num("pressure_mpa"),
+            r.num("u0_mm"),
+            r.num("freq_hz"),
+            r.num("wall_s"),
+            r.num("energy_closure"),
+            peaks.join(" / "),
+            e.join(" / ")
+        );
+    }
+    let _ = writeln!(md);
+    Ok(())
+}
+
+fn run_section(
+    md: &mut String,
+    dir: &Path,
+    k: usize,
+    r: &Run,
+    law: Option<&LawFile>,
+    peaks: &[Peak],
+) -> Result<(), String> {
+    let s = slug(r);
+    let _ = writeln!(md, "### {}\n", r.name);
+    // loops by cycle, the law, the published peaks of the same (p, u0)
+    let u = r.trace.col("u_mm")?;
+    let f = r.trace.col("force_kn")?;
+    let cyc = r.cycle_of_samples()?;
+    let n = r.num("cycles").max(1.0) as usize;
+    let mut series = Vec::new();
+    for c in 0..n {
+        let pts = (0..u.len())
+            .filter(|&i| cyc[i] == c)
+            .map(|i| (u[i], f[i]))
+            .collect();
+        series.push(Series::line(
+            format!("DEM cycle {}", c + 1),
+            pts,
+            PALETTE[c % 8],
+        ));
+    }
+    if let Some(l) = law {
+        let case = read_run_dir(&r.dir)?;
+        let fl = l.law.simulate(&case.conditions, &case.u, Some(&case.v));
+        let pts = case
+            .u
+            .iter()
+            .zip(&fl)
+            .map(|(u, f)| (u * 1e3, f / 1e3))
+            .collect();
+        series.push(Series::line("law", pts, LAW_COLOR));
+    }
+    let pub_pts: Vec<(f64, f64)> = matching_peaks(r, peaks)
+        .map(|p| vec![(p.u0 * 1e3, p.force / 1e3), (-p.u0 * 1e3, -p.force / 1e3)])
+        .unwrap_or_default();
+    if !pub_pts.is_empty() {
+        series.push(Series::markers("published peak", pub_pts, PALETTE[7]));
+    }
+    let stem = dir.join(format!("{s}-loops"));
+    plots::lines(
+        &stem,
+        &Chart {
+            title: &format!("{}: force-displacement", r.name),
+            x: "piston displacement u (mm)",
+            y: "force F (kN)",
+            series,
+            log_x: false,
+        },
+    )?;
+    // energy histories
+    let t = r.trace.col("t_s")?;
+    let names = [
+        ("w_in_j", "input work"),
+        ("e_slip_j", "slip"),
+        ("e_dashpot_j", "dashpot"),
+        ("e_strain_j", "strain (stored)"),
+        ("e_kinetic_j", "kinetic"),
+        ("residual_j", "closure residual"),
+    ];
+    let mut es = Vec::new();
+    for (i, (col, label)) in names.iter().enumerate() {
+        let v = r.trace.col(col)?;
+        es.push(Series::line(
+            *label,
+            t.iter().zip(&v).map(|(t, v)| (*t, v / 1e3)).collect(),
+            PALETTE[i],
+        ));
+    }
+    plots::lines(
+        &dir.join(format!("{s}-energy")),
+        &Chart {
+            title: &format!("{}: energy ledger", r.name),
+            x: "time t (s)",
+            y: "energy (kJ)",
+            series: es,
+            log_x: false,
+        },
+    )?;
+    // dissipation by zone (slip, dashpot) at the end
+    let last = r.zones.rows.last().ok_or("zones.csv: no rows")?;
+    let mut slip = Vec::new();
+    let mut dash = Vec::new();
+    for z in 1..=9 {
+        let col = |kind: &str| -> Result<f64, String> {
+            let k = r
+                .zones
+                .header
+                .iter()
+                .position(|h| h == &format!("zone{z}_{kind}_j"))
+                .ok_or(format!("zones.csv: zone{z}_{kind}_j missing"))?;
+            Ok(last[k] / 1e3)
+        };
+        slip.push(col("slip")?);
+        dash.push(col("dashpot")?);
+    }
+    plots::bars(
+        &dir.join(format!("{s}-zones")),
+        &Bars {
+            title: &format!("{}: dissipation by zone", r.name),
+            y: "energy (kJ)",
+            labels: (1..=9).map(|z| format!("{z}")).collect(),
+            groups: vec![
+                ("slip".into(), PALETTE[0], slip.clone()),
+                ("dashpot".into(), PALETTE[1], dash),
+            ],
+        },
+    )?;
+    let classes = class_split(r);
+    // shear stress-strain loops of the measurement spheres (sigma_xz against gamma_xz)
+    let mut shear = Vec::new();
+    if let Some(m) = &r.measure {
+        let (ts, sph, sxz, dxz) = (
+            m.col("t_s")?,
+            m.col("sphere")?,
+            m.col("sxz_pa")?,
+            m.col("dxz_1_s")?,
+        );
+        let spheres = sph.iter().fold(0.0f64, |a, b| a.max(*b)) as usize;
+        for q in 1..=spheres.min(8) {
+            let idx: Vec<usize> = (0..ts.len()).filter(|&i| sph[i] as usize == q).collect();
+            let mut gamma = 0.0;
+            let mut pts = Vec::with_capacity(idx.len());
+            for w in 0..idx.len() {
+                if w > 0 {
+                    let (a, b) = (idx[w - 1], idx[w]);
+                    gamma += (dxz[a] + dxz[b]) * (ts[b] - ts[a]); // 2 x integral of d_xz
+                }
+                pts.push((gamma * 100.0, sxz[idx[w]] / 1e3));
+            }
+            shear.push(Series::line(
+                format!("sphere {q}"),
+                pts,
+                PALETTE[(q - 1) % 8],
+            ));
+        }
+        plots::lines(
+            &dir.join(format!("{s}-shear")),
+            &Chart {
+                title: &format!("{}: measurement spheres, shear", r.name),
+                x: "shear strain gamma_xz (%)",
+                y: "shear stress sigma_xz (kPa)",
+                series: shear,
+                log_x: false,
+            },
+        )?;
+    }
+    let _ = writeln!(
+        md,
+        "![loops](plots/{s}-loops.png) ![energy](plots/{s}-energy.png)\n\n\
+         ![zones](plots/{s}-zones.png) ![shear](plots/{s}-shear.png)\n\n\
+         Slip dissipation by zone (kJ, zones 1-3 at the piston from the rod outwards, 4-9 the \
+         bands beside it): {}. By contact class (slip + dashpot, kJ): {}.\n",
+        slip.iter()
+            .map(|v| format!("{v:.2}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        classes
+    );
+    let _ = k;
+    Ok(())
+}
+
+/// The contact-class split of run.json's final ledger, as text.
+fn class_split(r: &Run) -> String {
+    match r.json["dissipation_by_class_j"].as_object() {
+        Some(m) => m
+            .iter()
+            .map(|(k, v)| format!("{k} {:.2}", v.as_f64().unwrap_or(f64::NAN) / 1e3))
+            .collect::<Vec<_>>()
+            .join(", "),
+        None => "not recorded in this run.json".into(),
+    }
+}
+
+fn matching_peaks<'a>(r: &Run, peaks: &'a [Peak]) -> Option<&'a Peak> {
+    if r.configuration() != "base" {
+        return None;
+    }
+    peaks.iter().find(|p| {
+        (p.conditions.pressure / 1e6 - r.num("pressure_mpa")).abs() < 1e-6
+            && (p.u0 * 1e3 - r.num("u0_mm")).abs() < 1e-6
+    })
+}
+
+fn summary_plots(
+    md: &mut String,
+    dir: &Path,
+    runs: &[Run],
+    law: Option<&LawFile>,
+    peaks: &[Peak],
+) -> Result<(), String> {
+    let _ = writeln!(md, "## Across runs\n");
+    if let Some(l) = law {
+        let pts = (0..=100)
+            .map(|i| {
+                let x = 2.5 * i as f64 / 100.0;
+                (x, l.law.phi.eval(x))
+            })
+            .collect();
+        plots::lines(
+            &dir.join("phi_u"),
+            &Chart {
+                title: "Phi_u(u/R) of the law",
+                x: "u / R",
+                y: "Phi_u",
+                series: vec![Series::line("Phi_u", pts, LAW_COLOR)],
+                log_x: false,
+            },
+        )?;
+        let _ = writeln!(md, "![Phi_u](plots/phi_u.png)\n");
+    }
+    // peak force against p, by amplitude and cycle, base configuration only
+    let mut series = Vec::new();
+    let mut k = 0;
+    for u0 in [40.0, 60.0] {
+        let set: Vec<&Run> = runs
+            .iter()
+            .filter(|r| r.configuration() == "base" && (r.num("u0_mm") - u0).abs() < 1e-6)
+            .collect();
+        if set.is_empty() {
+            continue;
+        }
+        for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
+            let mut pts: Vec<(f64, f64)> = set
+                .iter()
+                .filter_map(|r| {
+                    let p = r.peaks();
+                    let c = c.min(p.len().checked_sub(1)?);
+                    Some((r.num("pressure_mpa"), p[c].1))
+                })
+                .collect();
+            pts.sort_by(|a, b| a.0.total_cmp(&b.0));
+            series.push(Series::markers(
+                format!("DEM u0 {u0} mm, {label}"),
+                pts,
+                PALETTE[k % 8],
+            ));
+            k += 1;
+        }
+        let published: Vec<(f64, f64)> = peaks
+            .iter()
+            .filter(|p| (p.u0 * 1e3 - u0).abs() < 1e-6)
+            .map(|p| (p.conditions.pressure / 1e6, p.force / 1e3))
+            .collect();
+        if !published.is_empty() {
+            series.push(Series::markers(
+                format!("published u0 {u0} mm"),
+                published,
+                PALETTE[(k + 4) % 8],
+            ));
+        }
+        if let Some(l) = law {
+            let c = fit::law::Conditions {
+                pressure: 1e6,
+                radius: 0.03,
+            };
+            let pts = (1..=5)
+                .map(|p| {
+                    let c = fit::law::Conditions {
+                        pressure: p as f64 * 1e6,
+                        ..c
+                    };
+                    let case = fit::data::Case::sinusoid("law", c, u0 * 1e-3, 20.0, 3, 400);
+                    let f = l.law.simulate(&c, &case.u, Some(&case.v));
+                    (p as f64, f.iter().fold(0.0f64, |a, b| a.max(*b)) / 1e3)
+                })
+                .collect();
+            series.push(Series::line(
+                format!("law u0 {u0} mm"),
+                pts,
+                PALETTE[(k + 5) % 8],
+            ));
+        }
+    }
+    if !series.is_empty() {
+        plots::lines(
+            &dir.join("peak_vs_p"),
+            &Chart {
+                title: "Peak force against pressure (base configuration)",
+                x: "pressure p (MPa)",
+                y: "peak force (kN)",
+                series,
+                log_x: false,
+            },
+        )?;
+        let _ = writeln!(md, "![peak vs p](plots/peak_vs_p.png)\n");
+    }
+    Ok(())
+}
+
+fn metrics_table(md: &mut String, dirs: &[PathBuf], l: &LawFile) -> Result<(), String> {
+    let _ = writeln!(
+        md,
+        "## The law against each run\n\n| run | NRMSE | F+ error per cycle | energy error per cycle |\n|---|---|---|---|"
+    );
+    for d in dirs {
+        let case = read_run_dir(d)?;
+        let f = l.law.simulate(&case.conditions, &case.u, Some(&case.v));
+        let m = fit::metrics::compare(&case, &f);
+        let pct = |v: &[f64]| {
+            v.iter()
+                .map(|e| format!("{:+.1}%", 100.0 * e))
+                .collect::<Vec<_>>()
+                .join(" / ")
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {:.3} | {} | {} |",
+            crate::rundata::run_name(d),
+            m.nrmse,
+            pct(&m.peak_error_pos),
+            pct(&m.energy_error)
+        );
+    }
+    let _ = writeln!(md);
+    Ok(())
+}
+
+/// Slope of F against u near the stroke ends over the slope mid-stroke, on the loading branch
+/// of the last cycle (> 1: the loop stiffens towards the ends).
+fn end_stiffening(r: &Run) -> Result<f64, String> {
+    let (u, f, v) = (
+        r.trace.col("u_mm")?,
+        r.trace.col("force_kn")?,
+        r.trace.col("v_m_s")?,
+    );
+    let cyc = r.cycle_of_samples()?;
+    let last = *cyc.last().unwrap_or(&0);
+    let u0 = r.num("u0_mm");
+    let (mut mid, mut end) = (Vec::new(), Vec::new());
+    for i in 1..u.len() {
+        if cyc[i] != last || v[i] <= 0.0 || u[i] <= u[i - 1] {
+            continue;
+        }
+        let slope = (f[i] - f[i - 1]) / (u[i] - u[i - 1]);
+        let x = u[i] / u0;
+        if x.abs() < 0.5 && x > -0.5 {
+            mid.push(slope);
+        } else if x > 0.8 {
+            end.push(slope);
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    Ok(mean(&end) / mean(&mid))
+}
+
+fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String> {
+    let _ = writeln!(
+        md,
+        "## Fidelity\n\n### DEM against the published peaks\n\n| run | published kN | DEM cycle-1 F+ kN | error | DEM last-cycle F+ kN | error |\n|---|---|---|---|---|---|"
+    );
+    for r in runs {
+        if let Some(p) = matching_peaks(r, peaks) {
+            let pk = r.peaks();
+            let (first, last) = (pk.first().map(|c| c.1), pk.last().map(|c| c.1));
+            let pf = p.force / 1e3;
+            let e = |v: Option<f64>| {
+                v.map(|v| format!("{:+.0}%", 100.0 * (v - pf) / pf))
+                    .unwrap_or_default()
+            };
+            let _ = writeln!(
+                md,
+                "| {} | {:.0} | {:.1} | {} | {:.1} | {} |",
+                r.name,
+                pf,
+                first.unwrap_or(f64::NAN),
+                e(first),
+                last.unwrap_or(f64::NAN),
+                e(last)
+            );
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\n### Loop shape\n\n| run | cycle-1 F+ / later mean | end stiffening (slope at u > 0.8 u0 over mid-stroke, last cycle) |\n|---|---|---|"
+    );
+    for r in runs {
+        let pk = r.peaks();
+        let ratio = if pk.len() > 1 {
+            let later = pk[1..].iter().map(|c| c.1).sum::<f64>() / (pk.len() - 1) as f64;
+            format!("{:.2}", pk[0].1 / later)
+        } else {
+            "one cycle".into()
+        };
+        let _ = writeln!(md, "| {} | {} | {:.2} |", r.name, ratio, end_stiffening(r)?);
+    }
+    // peak against p: R^2 of a line, per amplitude
+    let _ = writeln!(md, "\n### Peak force against pressure\n");
+    for u0 in [40.0, 60.0] {
+        for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
+            let pts: Vec<(f64, f64)> = runs
+                .iter()
+                .filter(|r| r.configuration() == "base" && (r.num("u0_mm") - u0).abs() < 1e-6)
+                .filter_map(|r| {
+                    let p = r.peaks();
+                    Some((r.num("pressure_mpa"), p[c.min(p.len().checked_sub(1)?)].1))
+                })
+                .collect();
+            if pts.len() >= 3 {
+                let (a, b, r2) = line_fit(&pts);
+                let _ = writeln!(
+                    md,
+                    "- u0 = {u0} mm, {label}: F = {a:.1} + {b:.1} p kN (p in MPa), R^2 = {r2:.3} ({} runs)",
+                    pts.len()
+                );
+            }
+        }
+    }
+    // configurations against the base run of the same p, u0 and grains
+    let _ = writeln!(
+        md,
+        "\n### Piston configurations against the base case\n\n| run | configuration | base run | F+ cycle 1 | F+ last | energy per cycle (mean) |\n|---|---|---|---|---|---|"
+    );
+    for r in runs.iter().filter(|r| r.configuration() != "base") {
+        let Some(base) = runs.iter().find(|b| {
+            b.configuration() == "base"
+                && b.num("pressure_mpa") == r.num("pressure_mpa")
+                && b.num("u0_mm") == r.num("u0_mm")
+                && b.json["scene"]["grains"] == r.json["scene"]["grains"]
+        }) else {
+            let _ = writeln!(
+                md,
+                "| {} | {} | none with the same p, u0 and grains | | | |",
+                r.name,
+                r.configuration()
+            );
+            continue;
+        };
+        let (pr, pb) = (r.peaks(), base.peaks());
+        let rel = |a: f64, b: f64| format!("{:+.0}%", 100.0 * (a - b) / b);
+        let mean = |v: Vec<f64>| v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} |",
+            r.name,
+            r.configuration(),
+            base.name,
+            rel(pr[0].1, pb[0].1),
+            rel(pr[pr.len() - 1].1, pb[pb.len() - 1].1),
+            rel(mean(r.energy_per_cycle()?), mean(base.energy_per_cycle()?))
+        );
+    }
+    let _ = writeln!(md);
+    Ok(())
+}
+
+/// Least-squares line y = a + b x and its R^2.
+pub fn line_fit(pts: &[(f64, f64)]) -> (f64, f64, f64) {
+    let n = pts.len() as f64;
+    let (mx, my) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
+    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
+    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
+    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
+    let b = sxy / sxx;
+    (my - b * mx, b, sxy * sxy / (sxx * syy))
+}

@@ -1,0 +1,212 @@
+//! A finished `simulate` run read back from its directory (run.json, trace.csv, zones.csv,
+//! measure.csv) with the per-cycle quantities the reports compare.
+
+use std::path::{Path, PathBuf};
+
+/// A CSV file as named numeric columns.
+pub struct Table {
+    pub header: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+impl Table {
+    pub fn read(path: &Path) -> Result<Table, String> {
+        let mut r = csv::Reader::from_path(path).map_err(|e| format!("{}: {e}", path.display()))?;
+        let header: Vec<String> = r
+            .headers()
+            .map_err(|e| format!("{}: {e}", path.display()))?
+            .iter()
+            .map(String::from)
+            .collect();
+        let mut rows = Vec::new();
+        for (k, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| format!("{}: row {}: {e}", path.display(), k + 2))?;
+            rows.push(
+                rec.iter()
+                    .map(|v| {
+                        if v.is_empty() {
+                            f64::NAN
+                        } else {
+                            v.parse().unwrap_or(f64::NAN)
+                        }
+                    })
+                    .collect(),
+            );
+        }
+        Ok(Table { header, rows })
+    }
+
+    pub fn col(&self, name: &str) -> Result<Vec<f64>, String> {
+        let k = self
+            .header
+            .iter()
+            .position(|h| h == name)
+            .ok_or_else(|| format!("column `{name}` missing"))?;
+        Ok(self
+            .rows
+            .iter()
+            .map(|r| r.get(k).copied().unwrap_or(f64::NAN))
+            .collect())
+    }
+}
+
+pub struct Run {
+    pub dir: PathBuf,
+    pub name: String,
+    pub json: serde_json::Value,
+    pub trace: Table,
+    pub zones: Table,
+    pub measure: Option<Table>,
+}
+
+impl Run {
+    pub fn read(dir: &Path) -> Result<Run, String> {
+        let text = std::fs::read_to_string(dir.join("run.json"))
+            .map_err(|e| format!("{}: {e} (not a finished simulate run)", dir.display()))?;
+        let json: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| format!("{}/run.json: {e}", dir.display()))?;
+        let measure = dir.join("measure.csv");
+        Ok(Run {
+            name: run_name(dir),
+            trace: Table::read(&dir.join("trace.csv"))?,
+            zones: Table::read(&dir.join("zones.csv"))?,
+            measure: if measure.is_file() {
+                Some(Table::read(&measure)?)
+            } else {
+                None
+            },
+            dir: dir.to_path_buf(),
+            json,
+        })
+    }
+
+    pub fn num(&self, key: &str) -> f64 {
+        self.json[key].as_f64().unwrap_or(f64::NAN)
+    }
+
+    pub fn configuration(&self) -> String {
+        self.json["configuration"]
+            .as_str()
+            .unwrap_or("?")
+            .to_string()
+    }
+
+    pub fn shape(&self) -> String {
+        self.json["scene"]["grains"]["shape"]
+            .as_str()
+            .unwrap_or("sphere")
+            .to_string()
+    }
+
+    /// Smallest grain radius (mm): the resolution (2 mm is the reference's K = 1).
+    pub fn r_min_mm(&self) -> f64 {
+        self.json["scene"]["grains"]["radius_min_mm"]
+            .as_f64()
+            .unwrap_or(f64::NAN)
+    }
+
+    /// (cycle, max kN, min kN) as run.json reports them.
+    pub fn peaks(&self) -> Vec<(u32, f64, f64)> {
+        self.json["peak_force_kn"]
+            .as_array()
+            .map(|a| {
+                a.iter()
+                    .map(|c| {
+                        (
+                            c["cycle"].as_u64().unwrap_or(0) as u32,
+                            c["max_kn"].as_f64().unwrap_or(f64::NAN),
+                            c["min_kn"].as_f64().unwrap_or(f64::NAN),
+                        )
+                    })
+                    .collect()
+            })
+            .unwrap_or_default()
+    }
+
+    /// Cycle index (from 0) of each trace sample.
+    pub fn cycle_of_samples(&self) -> Result<Vec<usize>, String> {
+        let f = self.num("freq_hz");
+        let cycles = self.num("cycles").max(1.0) as usize;
+        Ok(self
+            .trace
+            .col("t_s")?
+            .iter()
+            .map(|t| ((t * f * (1.0 - 1e-9)) as usize).min(cycles - 1))
+            .collect())
+    }
+
+    /// Input work per cycle (J): the energy the damper took in over each cycle.
+    pub fn energy_per_cycle(&self) -> Result<Vec<f64>, String> {
+        let w = self.trace.col("w_in_j")?;
+        let cyc = self.cycle_of_samples()?;
+        let n = self.num("cycles").max(1.0) as usize;
+        let mut out = vec![0.0; n];
+        let mut start = 0.0;
+        for c in 0..n {
+            let end = cyc
+                .iter()
+                .zip(&w)
+                .filter(|(k, _)| **k == c)
+                .map(|(_, w)| *w)
+                .last()
+                .unwrap_or(start);
+            out[c] = end - start;
+            start = end;
+        }
+        Ok(out)
+    }
+}
+
+/// A readable name: the last two path components (set/run).
+pub fn run_name(dir: &Path) -> String {
+    let parts: Vec<String> = dir
+        .components()
+        .rev()
+        .take(2)
+        .map(|c| c.as_os_str().to_string_lossy().into_owned())
+        .collect();
+    parts.into_iter().rev().collect::<Vec<_>>().join("/")
+}
+
+/// Run directories under each input (an input with run.json is one run; a folder of runs is
+/// searched two levels deep), sorted.
+pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.join("run.json").is_file() {
+            out.push(p.clone());
+            continue;
+        }
+        if !p.is_dir() {
+            return Err(format!(
+                "{}: not a run directory (no run.json)",
+                p.display()
+            ));
+        }
+        let mut found = Vec::new();
+        let mut stack = vec![(p.clone(), 0)];
+        while let Some((d, depth)) = stack.pop() {
+            if d.join("run.json").is_file() {
+                found.push(d);
+            } else if depth < 2 {
+                for e in std::fs::read_dir(&d)
+                    .map_err(|e| format!("{}: {e}", d.display()))?
+                    .flatten()
+                {
+                    if e.path().is_dir() {
+                        stack.push((e.path(), depth + 1));
+                    }
+                }
+            }
+        }
+        if found.is_empty() {
+            return Err(format!(
+                "{}: no finished runs (run.json) in it",
+                p.display()
+            ));
+        }
+        found.sort();
+        out.extend(found);
+    }
+    Ok(out)
+}
