@@ -431,3 +431,135 @@ fn contact_force_is_the_gradient_of_the_overlap() {
     }
     assert!(checked >= 20, "only {checked} smooth contacts");
 }
+
+/// Every wall kind's contact is conservative too: the normal is the gradient of the overlap
+/// with respect to the grain's position and the arm its gradient with respect to the grain's
+/// rotation (rod, housing, plate, piston sphere and cube; smooth contacts, as above).
+#[test]
+fn wall_contacts_are_gradients_of_the_overlap() {
+    use dem::walls::cylinder;
+    let lib = library(&TemplateSpec {
+        count: 8,
+        vertices: [12, 20],
+        aspect: [1.0, 0.8, 0.6],
+        roughness: 0.1,
+        seed: 4,
+    })
+    .unwrap();
+    let shape = Polyhedra::new(lib, 9);
+    let walls = [
+        (
+            wall(WallShape::Rod(cylinder::Rod { radius: 0.02 }), 0.0),
+            V3::x(),
+        ),
+        (
+            wall(
+                WallShape::Housing(cylinder::Housing { radius: 0.0945 }),
+                0.0,
+            ),
+            -V3::x(),
+        ),
+        (
+            wall(WallShape::Plate(plate::Plate { up: true }), -0.05),
+            V3::z(),
+        ),
+        (
+            wall(
+                WallShape::Sphere(piston::SphereBody {
+                    radius: 0.03,
+                    offset: 0.0,
+                }),
+                0.0,
+            ),
+            V3::new(0.3, 1.0, 0.2).normalize(),
+        ),
+        (
+            wall(
+                WallShape::Cube(piston::CubeBody {
+                    half: 0.024,
+                    offset: 0.0,
+                }),
+                0.0,
+            ),
+            V3::new(1.0, 0.2, -0.1).normalize(),
+        ),
+    ];
+    let mut rng = Rng::new(5);
+    for (w, out) in &walls {
+        let mut checked = 0;
+        for _ in 0..20 {
+            let q = Quat::from_euler_angles(
+                rng.range(0.0, 6.0),
+                rng.range(0.0, 6.0),
+                rng.range(0.0, 6.0),
+            );
+            // start well inside the wall along `out` from its surface and bisect outwards
+            let surface = match &w.shape {
+                WallShape::Rod(_) => V3::new(0.02, 0.0, 0.0),
+                WallShape::Housing(_) => V3::new(0.0945, 0.0, 0.0),
+                WallShape::Plate(_) => V3::new(0.05, 0.0, -0.05),
+                WallShape::Sphere(_) => out * 0.03,
+                _ => *out * 0.024 / out.x,
+            };
+            let at = |s: f64, rq: Quat, dx: V3| {
+                grains(
+                    &shape,
+                    0.003,
+                    &[(surface + out * s + dx, rq * q, V3::zeros(), V3::zeros())],
+                )
+            };
+            let delta = |s: f64, rq: Quat, dx: V3| {
+                shape
+                    .wall(&at(s, rq, dx), 0, w)
+                    .map(|c| c.delta)
+                    .unwrap_or(0.0)
+            };
+            let (mut lo, mut hi) = (0.0, 0.02);
+            for _ in 0..80 {
+                let m = 0.5 * (lo + hi);
+                if delta(m, Quat::identity(), V3::zeros()) > 1e-6 {
+                    lo = m
+                } else {
+                    hi = m
+                }
+            }
+            let one = Quat::identity();
+            let Some(c) = shape.wall(&at(lo, one, V3::zeros()), 0, w) else {
+                continue;
+            };
+            let (e, a) = (1e-9, 1e-7);
+            let mut smooth = true;
+            let mut worst = 0.0f64;
+            for k in 0..3 {
+                let ax = V3::ith(k, 1.0);
+                let g = (delta(lo, one, ax * e) - delta(lo, one, -ax * e)) / (2.0 * e);
+                worst = worst.max((g + c.n[k]).abs());
+                let (p, m) = (
+                    delta(lo, Quat::from_scaled_axis(ax * a), V3::zeros()),
+                    delta(lo, Quat::from_scaled_axis(ax * -a), V3::zeros()),
+                );
+                if ((p - c.delta) / a - (c.delta - m) / a).abs() > 3e-6 {
+                    smooth = false;
+                }
+                worst = worst.max(((p - m) / (2.0 * a) + c.arm_b.cross(&c.n)[k]).abs() / 0.003);
+            }
+            if smooth {
+                checked += 1;
+                // EPA converges on a curved support map (rod, sphere) to a normal within about
+                // 1e-4 rad, which moves the arm by that times the radius; flat walls are exact
+                let curved = matches!(w.shape, WallShape::Rod(_) | WallShape::Sphere(_));
+                let tol = if curved { 1e-3 } else { 1e-6 };
+                assert!(
+                    worst < tol,
+                    "{:?}: gradient mismatch {worst:e} at {c:?}",
+                    w.shape
+                );
+            }
+        }
+        assert!(
+            checked >= 8,
+            "{:?}: only {checked} smooth contacts",
+            w.shape
+        );
+    }
+}

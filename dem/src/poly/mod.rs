@@ -217,6 +217,26 @@ fn geom(n: V3, delta: f64, c: V3, xa: &V3, xb: &V3) -> Geom {
     }
 }
 
+impl Polyhedra {
+    /// A wall contact acting at the centre of the patch between the wall's feature `wall`
+    /// (world points) and grain i's hull.
+    #[allow(clippy::too_many_arguments)]
+    fn patch_geom(
+        &self,
+        wall: &[V3],
+        h: &Scaled,
+        g: &Grains,
+        i: usize,
+        n: V3,
+        delta: f64,
+        mid: V3,
+    ) -> Geom {
+        let hull = WorldVertices::of(h, &g.x[i], &g.q[i]);
+        let c = manifold::patch_centre(wall, hull.as_slice(), &n, delta, mid, g.r[i]);
+        wall_geom(n, delta, c, &g.x[i])
+    }
+}
+
 impl Shape for Polyhedra {
     const ORIENTED: bool = true;
 
@@ -292,17 +312,24 @@ impl Shape for Polyhedra {
                     radius: r.radius,
                     half: 2.0 * g.r[i],
                 };
-                // curved: the contact is a point (or a line along the axis), the witness
-                // midpoint is its centre
                 let pa = iso(&V3::new(0.0, 0.0, x.z), &Quat::identity());
                 let (n, delta, mid) = touch(&pa, &seg, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
-                Some(wall_geom(n, delta, mid, x))
+                // the rod touches along its generator at the normal's azimuth: a segment
+                let radial = V3::new(n.x, n.y, 0.0);
+                let p0 = radial / radial.norm().max(1e-300) * r.radius + V3::new(0.0, 0.0, x.z);
+                let line = [
+                    p0 - V3::new(0.0, 0.0, seg.half),
+                    p0 + V3::new(0.0, 0.0, seg.half),
+                ];
+                Some(self.patch_geom(&line, &h, g, i, n, delta, mid))
             }
             WallShape::Sphere(s) => {
-                let pa = iso(&(at + V3::new(0.0, 0.0, s.offset)), &Quat::identity());
+                let centre = at + V3::new(0.0, 0.0, s.offset);
+                let pa = iso(&centre, &Quat::identity());
                 let ball = Ball::new(s.radius);
                 let (n, delta, mid) = touch(&pa, &ball, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
-                Some(wall_geom(n, delta, mid, x))
+                // a point contact at the sphere's surface
+                Some(self.patch_geom(&[centre + n * s.radius], &h, g, i, n, delta, mid))
             }
             WallShape::Cube(b) => {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
@@ -315,9 +342,7 @@ impl Shape for Polyhedra {
                     let s = |bit: usize| if k >> bit & 1 == 1 { b.half } else { -b.half };
                     *c = centre + V3::new(s(0), s(1), s(2));
                 }
-                let hull = WorldVertices::of(&h, x, &g.q[i]);
-                let c = manifold::patch_centre(&corners, hull.as_slice(), &n, delta, mid, g.r[i]);
-                Some(wall_geom(n, delta, c, x))
+                Some(self.patch_geom(&corners, &h, g, i, n, delta, mid))
             }
         }
     }
