@@ -1,7 +1,8 @@
 //! `psd-fit ladder`: what resolution, grain shape and loading frequency cost and how far each
 //! moves the answer. The base damper at p = 1 MPa, u0 = 60 mm (the amplitude of the
 //! configuration study of reference section 1) at grain-radius scale K = 4, 3, 2, 1.5, 1; at
-//! K = 3 also spheres with rolling resistance, polyhedra, and 10 and 5 Hz. Each variant is a
+//! K = 3 also spheres with rolling resistance, polyhedra, and 10 and 5 Hz; at K = 4 rolling
+//! resistance and polyhedra again (polyhedra cost tens of times more per grain-step). Each variant is a
 //! scene; a run directory already holding a finished run of exactly that scene is reused, a
 //! missing one is run (with `--run`), so the ladder can be built over several sessions. The
 //! finest sphere run present is the reference; errors are in the cycle-1 peak force and the
@@ -57,11 +58,19 @@ fn base(k: f64, freq: f64, cycles: u32) -> Scene {
     s
 }
 
+fn rolling(k: f64) -> Scene {
+    let mut s = base(k, 20.0, 3);
+    s.contact.grain_grain.rolling_friction = Some(0.1);
+    s
+}
+
+fn poly(k: f64) -> Scene {
+    let mut s = base(k, 20.0, 3);
+    s.grains.shape = Shape::Polyhedron;
+    s
+}
+
 pub fn variants() -> Vec<Variant> {
-    let mut rolling = base(3.0, 20.0, 3);
-    rolling.contact.grain_grain.rolling_friction = Some(0.1);
-    let mut poly = base(3.0, 20.0, 3);
-    poly.grains.shape = Shape::Polyhedron;
     vec![
         Variant {
             name: "k4",
@@ -91,12 +100,22 @@ pub fn variants() -> Vec<Variant> {
         Variant {
             name: "k3-rolling",
             what: "spheres with rolling resistance mu_r = 0.1, K = 3",
-            scene: rolling,
+            scene: rolling(3.0),
         },
         Variant {
             name: "k3-poly",
             what: "polyhedra, K = 3",
-            scene: poly,
+            scene: poly(3.0),
+        },
+        Variant {
+            name: "k4-rolling",
+            what: "spheres with rolling resistance mu_r = 0.1, K = 4",
+            scene: rolling(4.0),
+        },
+        Variant {
+            name: "k4-poly",
+            what: "polyhedra, K = 4",
+            scene: poly(4.0),
         },
         Variant {
             name: "k3-f10",

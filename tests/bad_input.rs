@@ -125,6 +125,32 @@ const SCENES: &[(&str, &str, &str)] = &[
         "cone",
     ),
     ("truncated", "[grains\nradius_min", "scene"),
+    ("unknown-shape", "[grains]\nshape = \"cube\"\n", "shape"),
+    (
+        "poly-rolling",
+        "[grains]\nshape = \"polyhedron\"\n[contact.grain_grain]\nrolling_friction = 0.1\n",
+        "contact.grain_grain.rolling_friction",
+    ),
+    (
+        "poly-vertices",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\nvertices_min = 30\nvertices_max = 20\n",
+        "grains.polyhedron.vertices_min",
+    ),
+    (
+        "poly-aspect",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\naspect = [1.0, 0.0, 0.5]\n",
+        "grains.polyhedron.aspect[1]",
+    ),
+    (
+        "poly-templates",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\ntemplates = 0\n",
+        "grains.polyhedron.templates",
+    ),
+    (
+        "poly-roughness",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\nroughness = 0.9\n",
+        "grains.polyhedron.roughness",
+    ),
     (
         "memory",
         "[grains]\nradius_min_mm = 0.05\nradius_max_mm = 0.1\n",
