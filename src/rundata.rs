@@ -140,18 +140,17 @@ impl Run {
         let w = self.trace.col("w_in_j")?;
         let cyc = self.cycle_of_samples()?;
         let n = self.num("cycles").max(1.0) as usize;
-        let mut out = vec![0.0; n];
+        // the input work at the last sample of each cycle, differenced
+        let mut end = vec![f64::NAN; n];
+        for (k, w) in cyc.iter().zip(&w) {
+            end[*k] = *w;
+        }
         let mut start = 0.0;
-        for c in 0..n {
-            let end = cyc
-                .iter()
-                .zip(&w)
-                .filter(|(k, _)| **k == c)
-                .map(|(_, w)| *w)
-                .last()
-                .unwrap_or(start);
-            out[c] = end - start;
-            start = end;
+        let mut out = Vec::with_capacity(n);
+        for e in end {
+            let e = if e.is_nan() { start } else { e };
+            out.push(e - start);
+            start = e;
         }
         Ok(out)
     }

@@ -87,7 +87,7 @@ impl Polyhedra {
 
 #[inline]
 fn iso(x: &V3, q: &Quat) -> Isometry<f64> {
-    Isometry::from_parts(x.clone().into(), *q)
+    Isometry::from_parts((*x).into(), *q)
 }
 
 /// A z-aligned cylinder segment: the rod near one grain.
@@ -148,6 +148,9 @@ fn support<M: SupportMap>(p: &Isometry<f64>, m: &M, d: &V3) -> V3 {
     (p * m.local_support_point(&p.inverse_transform_vector(d))).coords
 }
 
+/// Lists candidate separating axes (A to B) by calling the given function on each.
+type Axes<'a> = dyn Fn(&mut dyn FnMut(V3)) + 'a;
+
 /// Contact of support map `a` at `pa` with `b` at `pb`: normal (A to B), depth and a point
 /// in the middle of the overlap along the normal; None when they are apart.
 ///
@@ -165,7 +168,7 @@ fn touch<A: SupportMap, B: SupportMap>(
     pb: &Isometry<f64>,
     b: &B,
     hint: V3,
-    axes: &dyn Fn(&mut dyn FnMut(V3)),
+    axes: &Axes,
 ) -> Option<(V3, f64, V3)> {
     let pab = pa.inv_mul(pb);
     let dir = Unit::try_new(pab.translation.vector, 1e-300).unwrap_or(V3::x_axis());

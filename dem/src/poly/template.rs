@@ -124,7 +124,7 @@ fn one(spec: &TemplateSpec, n: usize, rng: &mut Rng) -> Option<Template> {
     let (v, idx) = hull.to_trimesh();
     let mp = MassProperties::from_convex_polyhedron(1.0, &v, &idx);
     let volume = mp.mass();
-    if !(volume > 0.0) {
+    if volume.is_nan() || volume <= 0.0 {
         return None;
     }
     // to the principal frame, then to equivalent radius 1
