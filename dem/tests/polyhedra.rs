@@ -319,14 +319,10 @@ fn oblique_collisions_conserve_momentum_and_energy() {
         );
         if beta == 0.0 && mu == 0.0 {
             assert_eq!(s.touching_pairs().count(), 0, "still touching at the end");
-            // Not exact, by design of the contact model, not of the integrator: the force acts
-            // at the patch centre with the depth of the deepest point, which is the gradient
-            // of 1/2 k delta^2 only where one vertex or edge is deepest (the test above); a
-            // face within delta of flat acts at the patch centroid as the overlap volume does.
-            // Measured for this sequence: +1.7 % at dt = 0.05 sqrt(m/k), +2.1 % at 0.02 and
-            // 0.005 (so not a step-size error); with EPA's witness points as contact point,
-            // x100.
-            assert!((e1 - e0).abs() < 0.03 * e0, "energy {e0} -> {e1}");
+            // Measured: -3.0e-4 at dt = 0.05 sqrt(m/k) (leapfrog over the impacts). With the
+            // contact point at the centre of the whole overlap band instead of the deepest
+            // feature it was +1.7 %, and with EPA's witness points x100.
+            assert!((e1 - e0).abs() < 1e-3 * e0, "energy {e0} -> {e1}");
         } else {
             assert!(
                 e1 < 0.9 * e0,

@@ -175,9 +175,14 @@ fn crossing(a0: &V2, a1: &V2, b0: &V2, b1: &V2) -> V2 {
 /// `n` from A to B, penetration `depth`, EPA witness midpoint `mid`; `size` is the smaller
 /// body's radius.
 pub fn patch_centre(a: &[V3], b: &[V3], n: &V3, depth: f64, mid: V3, size: f64) -> V3 {
-    // a little more than the depth: EPA's normal is exact to about 1e-8, and a face parallel to
-    // it within that must count whole (otherwise one corner of a face takes the whole force)
-    let band = depth + 1e-6 * size;
+    // the deepest feature only, to a tolerance: EPA's normal is exact to about 1e-8, and a face
+    // parallel to it within that counts whole (otherwise one corner of a flat face would take
+    // the whole force). Not the whole overlap band: a face tilted by more than the tolerance
+    // acts at its deepest vertex, which keeps the force the gradient of 1/2 k delta^2 (a band
+    // of the penetration depth made the ledger gain energy: +2 % in the collision test, 8 %
+    // residual in a damper cycle)
+    let _ = depth;
+    let band = 1e-6 * size;
     let t1 = if n.x.abs() < 0.9 { V3::x() } else { V3::y() };
     let t1 = (t1 - n * n.dot(&t1)).normalize();
     let t2 = n.cross(&t1);
