@@ -272,8 +272,8 @@ fn run_section(
             &dir.join(format!("{s}-shear")),
             &Chart {
                 title: &format!("{}: measurement spheres, shear", r.name),
-                x: "shear strain gamma_xz (%)",
-                y: "shear stress sigma_xz (kPa)",
+                x: "radial-axial shear strain gamma_rz (%)",
+                y: "radial-axial shear stress tau_rz (kPa)",
                 series: shear,
                 log_x: false,
             },

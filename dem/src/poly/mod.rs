@@ -15,8 +15,8 @@
 //!
 //! Walls: plates and the housing are evaluated at the hull's vertices, which is exact for them
 //! (the depth below a plane, and the distance beyond a cylinder from inside, are convex
-//! functions of position and so peak at a vertex); the contact point is the depth-weighted
-//! mean of the penetrating vertices, so a face pressed flat on a plate acts at its centre.
+//! functions of position and so peak at a vertex); the contact point is the deepest vertex, or
+//! the centre of the vertices level with it (a face flat on a plate acts at its centre).
 //! The rod, piston spheres and cubes are convex obstacles the hull can straddle without a
 //! vertex inside: they go through GJK/EPA like a grain pair.
 
@@ -170,6 +170,16 @@ fn touch<A: SupportMap, B: SupportMap>(
     hint: V3,
     axes: &Axes,
 ) -> Option<(V3, f64, V3)> {
+    let overlap = |n: V3| {
+        let (sa, sb) = (support(pa, a, &n).dot(&n), support(pb, b, &-n).dot(&n));
+        (sa - sb, 0.5 * (sa + sb))
+    };
+    // a cheap separating-axis test first: most pairs whose bounding spheres overlap are apart
+    // along the hint, and then GJK is not needed
+    let (hint_depth, hint_h) = overlap(hint);
+    if hint_depth <= 0.0 {
+        return None;
+    }
     let pab = pa.inv_mul(pb);
     let dir = Unit::try_new(pab.translation.vector, 1e-300).unwrap_or(V3::x_axis());
     let mut simplex = VoronoiSimplex::new();
@@ -180,10 +190,6 @@ fn touch<A: SupportMap, B: SupportMap>(
         }
         GJKResult::ClosestPoints(p1, p2, n) => Some((p1, p2, n)),
         _ => return None,
-    };
-    let overlap = |n: V3| {
-        let (sa, sb) = (support(pa, a, &n).dot(&n), support(pb, b, &-n).dot(&n));
-        (sa - sb, 0.5 * (sa + sb))
     };
     let lateral = |p: V3, n: &V3, h: f64| p + n * (h - p.dot(n));
     let mut best = None;
@@ -198,13 +204,15 @@ fn touch<A: SupportMap, B: SupportMap>(
         best = Some((n, depth, mid));
     }
     let centre = (pa.translation.vector + pb.translation.vector) * 0.5;
+    if best.is_none_or(|b: (V3, f64, V3)| hint_depth < b.1) {
+        best = Some((hint, hint_depth, lateral(centre, &hint, hint_h)));
+    }
     let mut consider = |n: V3| {
         let (depth, h) = overlap(n);
         if best.is_none_or(|b: (V3, f64, V3)| depth < b.1) {
             best = Some((n, depth, lateral(centre, &n, h)));
         }
     };
-    consider(hint);
     axes(&mut consider);
     best.filter(|b| b.1 > 0.0)
 }
@@ -294,20 +302,28 @@ impl Shape for Polyhedra {
         };
         match &wall.shape {
             WallShape::Housing(_) | WallShape::Plate(_) => {
-                let (mut deepest, mut wsum, mut csum) = (0.0f64, 0.0, V3::zeros());
-                for v in &h.t.vertices {
-                    let p = x + g.q[i].transform_vector(&(v * h.s));
-                    let d = -wall.surface(&p).0;
-                    if d > 0.0 {
-                        deepest = deepest.max(d);
-                        wsum += d;
-                        csum += p * d;
-                    }
-                }
+                // the deepest vertex, or the centroid of the vertices level with it to a
+                // tolerance (a face flat on the wall): the force is then the gradient of
+                // 1/2 k delta^2, as for grain pairs (manifold.rs)
+                let world = WorldVertices::of(&h, x, &g.q[i]);
+                let depth = |p: &V3| -wall.surface(p).0;
+                let deepest = world
+                    .as_slice()
+                    .iter()
+                    .map(depth)
+                    .fold(f64::NEG_INFINITY, f64::max);
                 if deepest <= 0.0 {
                     return None;
                 }
-                let c = csum / wsum;
+                let tol = 1e-6 * g.r[i];
+                let (mut count, mut csum) = (0.0, V3::zeros());
+                for p in world.as_slice() {
+                    if depth(p) >= deepest - tol {
+                        count += 1.0;
+                        csum += p;
+                    }
+                }
+                let c = csum / count;
                 Some(wall_geom(wall.surface(&c).1, deepest, c, x))
             }
             WallShape::Rod(r) => {
