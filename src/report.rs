@@ -154,8 +154,8 @@ fn run_section(
             PALETTE[c % 8],
         ));
     }
-    if let Some(l) = law {
-        let case = read_run_dir(&r.dir)?;
+    // the law applies to one-sphere pistons only (read_run_dir refuses the others)
+    if let (Some(l), Ok(case)) = (law, read_run_dir(&r.dir)) {
         let fl = l.law.simulate(&case.conditions, &case.u, Some(&case.v));
         let pts = case
             .u
@@ -429,7 +429,14 @@ fn metrics_table(md: &mut String, dirs: &[PathBuf], l: &LawFile) -> Result<(), S
         "## The law against each run\n\n| run | NRMSE | F+ error per cycle | energy error per cycle |\n|---|---|---|---|"
     );
     for d in dirs {
-        let case = read_run_dir(d)?;
+        let Ok(case) = read_run_dir(d) else {
+            let _ = writeln!(
+                md,
+                "| {} | the law is for one-sphere pistons | | |",
+                crate::rundata::run_name(d)
+            );
+            continue;
+        };
         let f = l.law.simulate(&case.conditions, &case.u, Some(&case.v));
         let m = fit::metrics::compare(&case, &f);
         let pct = |v: &[f64]| {
