@@ -458,8 +458,8 @@ fn metrics_table(md: &mut String, dirs: &[PathBuf], l: &LawFile) -> Result<(), S
     Ok(())
 }
 
-/// Slope of F against u near the stroke ends over the slope mid-stroke, on the loading branch
-/// of the last cycle (> 1: the loop stiffens towards the ends).
+/// Mean force near the stroke end (u > 0.9 u0) over the mean force mid-stroke (0.3 u0 < u <
+/// 0.6 u0), on the loading branch of the last cycle (> 1: the loop stiffens towards the end).
 fn end_stiffening(r: &Run) -> Result<f64, String> {
     let (u, f, v) = (
         r.trace.col("u_mm")?,
@@ -470,16 +470,15 @@ fn end_stiffening(r: &Run) -> Result<f64, String> {
     let last = *cyc.last().unwrap_or(&0);
     let u0 = r.num("u0_mm");
     let (mut mid, mut end) = (Vec::new(), Vec::new());
-    for i in 1..u.len() {
-        if cyc[i] != last || v[i] <= 0.0 || u[i] <= u[i - 1] {
+    for i in 0..u.len() {
+        if cyc[i] != last || v[i] <= 0.0 {
             continue;
         }
-        let slope = (f[i] - f[i - 1]) / (u[i] - u[i - 1]);
         let x = u[i] / u0;
-        if x.abs() < 0.5 && x > -0.5 {
-            mid.push(slope);
-        } else if x > 0.8 {
-            end.push(slope);
+        if x > 0.9 {
+            end.push(f[i]);
+        } else if (0.3..0.6).contains(&x) {
+            mid.push(f[i]);
         }
     }
     let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
@@ -514,7 +513,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     }
     let _ = writeln!(
         md,
-        "\n### Loop shape\n\n| run | cycle-1 F+ / later mean | end stiffening (slope at u > 0.8 u0 over mid-stroke, last cycle) |\n|---|---|---|"
+        "\n### Loop shape\n\n| run | cycle-1 F+ / later mean | end stiffening: mean F at u > 0.9 u0 over mean F at 0.3-0.6 u0, loading branch, last cycle |\n|---|---|---|"
     );
     for r in runs {
         let pk = r.peaks();
