@@ -135,8 +135,10 @@ where
                     });
                 }
             }
+            // upper left: empty in loops (F < 0 at u < 0), rising histories and the Pareto plot
             chart
                 .configure_series_labels()
+                .position(SeriesLabelPosition::UpperLeft)
                 .background_style(WHITE.mix(0.85))
                 .border_style(BLACK)
                 .label_font(("sans-serif", 14))
