@@ -3,13 +3,13 @@
 //! 1 and 2 threads, as the sphere engine does.
 //!
 //! KNOWN DEFECT, so the test is ignored (run it with `cargo test --release --test poly_cli --
-//! --ignored`, about 8 minutes on one core): the ledger of a polyhedron damper does not close.
-//! Measured with this scene: closure 0.31 (input 480 J, booked slip + dashpot + strain 630 J;
-//! the dashpot share is 21 %, against under 5 % with spheres), and 0.099 for the 200 mm housing.
-//! Grain-pair collisions close to 3e-4 (dem/tests/polyhedra.rs), so the excess comes from the
-//! sustained contacts of a packed sample: the suspects are the dashpot work booked with the
-//! half-step velocity under the fast rotational rattle of elongated grains, and wall contacts.
-//! Issue 3's note has the details.
+//! --ignored`, a few minutes on one core): the ledger of a polyhedron damper does not close to
+//! 1 %. Measured on this damper with an 8 mm stroke: closure 0.31 at dt = 0.2 sqrt(m/k) before
+//! the contact and step fixes; with a 6 mm stroke at 100 Hz, 0.171 at 0.2 sqrt(m/k), 0.059 at
+//! 0.1 and 0.079 with the rotational step factor now in `resolve` (dashpot work 55, 23, 25 J of
+//! about 320 J). Grain-pair collisions close to 3e-4 (dem/tests/polyhedra.rs); the error falls
+//! with the step, so the suspect is the dashpot (and shear) work booked with the half-step
+//! velocity under the fast rotational rattle of elongated grains in sustained contacts.
 
 mod common;
 use common::{bin, tmp};
