@@ -156,13 +156,29 @@ where
     root.present().map_err(err)
 }
 
+type Area<'a, DB> = DrawingArea<DB, plotters::coord::Shift>;
+
+/// Draw `item` into `stem.png` and `stem.svg` with the same drawing function.
+fn png_and_svg<T>(
+    stem: &Path,
+    item: &T,
+    png: impl Fn(Area<BitMapBackend>, &T) -> Result<(), String>,
+    svg: impl Fn(Area<SVGBackend>, &T) -> Result<(), String>,
+) -> Result<(), String> {
+    font();
+    png(
+        BitMapBackend::new(&stem.with_extension("png"), SIZE).into_drawing_area(),
+        item,
+    )?;
+    svg(
+        SVGBackend::new(&stem.with_extension("svg"), SIZE).into_drawing_area(),
+        item,
+    )
+}
+
 /// Write `c` as `stem.png` and `stem.svg`.
 pub fn lines(stem: &Path, c: &Chart) -> Result<(), String> {
-    font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw_lines(BitMapBackend::new(&png, SIZE).into_drawing_area(), c)?;
-    draw_lines(SVGBackend::new(&svg, SIZE).into_drawing_area(), c)
+    png_and_svg(stem, c, |a, c| draw_lines(a, c), |a, c| draw_lines(a, c))
 }
 
 /// Grouped bars: one group per label, one bar per series value.
@@ -238,9 +254,5 @@ where
 
 /// Write `b` as `stem.png` and `stem.svg`.
 pub fn bars(stem: &Path, b: &Bars) -> Result<(), String> {
-    font();
-    let png = stem.with_extension("png");
-    let svg = stem.with_extension("svg");
-    draw_bars(BitMapBackend::new(&png, SIZE).into_drawing_area(), b)?;
-    draw_bars(SVGBackend::new(&svg, SIZE).into_drawing_area(), b)
+    png_and_svg(stem, b, |a, b| draw_bars(a, b), |a, b| draw_bars(a, b))
 }

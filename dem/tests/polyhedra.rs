@@ -30,6 +30,32 @@ fn params(beta: f64, mu: f64, k: f64) -> ContactParams {
     }
 }
 
+/// A library of `count` angular-sand templates (the scene defaults) from `seed`.
+fn sand(count: usize, seed: u64) -> Vec<Template> {
+    library(&TemplateSpec {
+        count,
+        vertices: [12, 20],
+        aspect: [1.0, 0.8, 0.6],
+        roughness: 0.1,
+        seed,
+    })
+    .unwrap()
+}
+
+/// The separation at which `delta(separation)` falls to 1 um (bisection from deep to apart).
+fn one_micron(delta: impl Fn(f64) -> f64) -> f64 {
+    let (mut lo, mut hi) = (0.0, 0.02);
+    for _ in 0..80 {
+        let m = 0.5 * (lo + hi);
+        if delta(m) > 1e-6 {
+            lo = m
+        } else {
+            hi = m
+        }
+    }
+    lo
+}
+
 /// A cube of unit equivalent radius (volume 4 pi / 3) as a template.
 fn cube() -> Template {
     let h = (4.0 / 3.0 * PI).cbrt() / 2.0;
@@ -242,14 +268,7 @@ fn cube_restitution_matches_damping_ratio() {
 /// dissipation the energy comes back after the collisions (to the model's accuracy).
 #[test]
 fn oblique_collisions_conserve_momentum_and_energy() {
-    let lib = library(&TemplateSpec {
-        count: 8,
-        vertices: [12, 20],
-        aspect: [1.0, 0.8, 0.6],
-        roughness: 0.1,
-        seed: 3,
-    })
-    .unwrap();
+    let lib = sand(8, 3);
     let mut rng = Rng::new(11);
     let mut bodies = Vec::new();
     for k in 0..8 {
@@ -338,14 +357,7 @@ fn oblique_collisions_conserve_momentum_and_energy() {
 /// face the overlap has a kink and the one-sided slopes differ, and those are skipped).
 #[test]
 fn contact_force_is_the_gradient_of_the_overlap() {
-    let lib = library(&TemplateSpec {
-        count: 8,
-        vertices: [12, 20],
-        aspect: [1.0, 0.8, 0.6],
-        roughness: 0.1,
-        seed: 3,
-    })
-    .unwrap();
+    let lib = sand(8, 3);
     let shape = Polyhedra::new(lib, 5);
     let mut rng = Rng::new(2);
     let mut checked = 0;
@@ -378,16 +390,7 @@ fn contact_force_is_the_gradient_of_the_overlap() {
                 .unwrap_or(0.0)
         };
         let one = Quat::identity();
-        // bisect the separation for an overlap of 1 um
-        let (mut lo, mut hi) = (0.0, 0.02);
-        for _ in 0..80 {
-            let m = 0.5 * (lo + hi);
-            if delta(one, one, V3::zeros(), m) > 1e-6 {
-                lo = m
-            } else {
-                hi = m
-            }
-        }
+        let lo = one_micron(|m| delta(one, one, V3::zeros(), m));
         let c = shape.pair(&make(lo, one, one, V3::zeros()), 0, 1).unwrap();
         let (e, a) = (1e-9, 1e-7);
         let mut smooth = true;
@@ -434,14 +437,7 @@ fn contact_force_is_the_gradient_of_the_overlap() {
 #[test]
 fn wall_contacts_are_gradients_of_the_overlap() {
     use dem::walls::cylinder;
-    let lib = library(&TemplateSpec {
-        count: 8,
-        vertices: [12, 20],
-        aspect: [1.0, 0.8, 0.6],
-        roughness: 0.1,
-        seed: 4,
-    })
-    .unwrap();
+    let lib = sand(8, 4);
     let shape = Polyhedra::new(lib, 9);
     let walls = [
         (
@@ -510,15 +506,7 @@ fn wall_contacts_are_gradients_of_the_overlap() {
                     .map(|c| c.delta)
                     .unwrap_or(0.0)
             };
-            let (mut lo, mut hi) = (0.0, 0.02);
-            for _ in 0..80 {
-                let m = 0.5 * (lo + hi);
-                if delta(m, Quat::identity(), V3::zeros()) > 1e-6 {
-                    lo = m
-                } else {
-                    hi = m
-                }
-            }
+            let lo = one_micron(|m| delta(m, Quat::identity(), V3::zeros()));
             let one = Quat::identity();
             let Some(c) = shape.wall(&at(lo, one, V3::zeros()), 0, w) else {
                 continue;
