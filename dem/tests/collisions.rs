@@ -1,28 +1,14 @@
 //! Engine physics against analytic results: two-body impacts and energy conservation.
 
+mod common;
+use common::{params, ZONES};
+
 use dem::contact::rolling::NoRolling;
-use dem::contact::ContactParams;
 use dem::grains::Grains;
-use dem::ledger::Zones;
 use dem::math::{Rng, V3};
 use dem::shape::Spheres;
 use dem::system::System;
 use dem::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
-
-const ZONES: Zones = Zones {
-    ring_edges: [0.04, 0.07],
-    band_edges: [-0.1, 0.1],
-};
-
-fn params(beta: f64, mu: f64, k: f64) -> ContactParams {
-    ContactParams {
-        kn: k,
-        ks: k,
-        friction: mu,
-        damping_ratio: beta,
-        rolling_friction: 0.0,
-    }
-}
 
 /// Head-on impact of two equal spheres; returns (restitution, contact duration, m_eff).
 fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {

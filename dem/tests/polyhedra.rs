@@ -1,10 +1,12 @@
 //! Polyhedral grains against analytic results: contact geometry, restitution, conservation of
 //! momentum and angular momentum, energy.
 
-use dem::contact::rolling::NoRolling;
+mod common;
+use common::{params, ZONES};
 use dem::contact::ContactParams;
+
+use dem::contact::rolling::NoRolling;
 use dem::grains::Grains;
-use dem::ledger::Zones;
 use dem::math::{Rng, V3};
 use dem::poly::rigid::{self, Quat};
 use dem::poly::template::{library, Template, TemplateSpec};
@@ -14,21 +16,7 @@ use dem::system::System;
 use dem::walls::{piston, plate, ContactClass, Group, Wall, WallShape};
 use std::f64::consts::PI;
 
-const ZONES: Zones = Zones {
-    ring_edges: [0.04, 0.07],
-    band_edges: [-0.1, 0.1],
-};
 const RHO: f64 = 2660.0;
-
-fn params(beta: f64, mu: f64, k: f64) -> ContactParams {
-    ContactParams {
-        kn: k,
-        ks: k,
-        friction: mu,
-        damping_ratio: beta,
-        rolling_friction: 0.0,
-    }
-}
 
 /// A library of `count` angular-sand templates (the scene defaults) from `seed`.
 fn sand(count: usize, seed: u64) -> Vec<Template> {
