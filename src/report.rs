@@ -553,12 +553,28 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         "\n### Piston configurations against the base case\n\n| run | configuration | base run | F+ cycle 1 | F+ last | energy per cycle (mean) |\n|---|---|---|---|---|---|"
     );
     for r in runs.iter().filter(|r| r.configuration() != "base") {
-        let Some(base) = runs.iter().find(|b| {
+        // the base run of the same p, u0 and grains; for a grain-size configuration, the one
+        // of the same mean radius (1-5 mm against 2-4 mm, both 3 mm, at any scale K)
+        let mean_r = |x: &Run| {
+            let g = &x.json["scene"]["grains"];
+            g["radius_min_mm"].as_f64().unwrap_or(f64::NAN)
+                + g["radius_max_mm"].as_f64().unwrap_or(f64::NAN)
+        };
+        let same_point = |b: &&Run| {
             b.configuration() == "base"
                 && b.num("pressure_mpa") == r.num("pressure_mpa")
                 && b.num("u0_mm") == r.num("u0_mm")
-                && b.json["scene"]["grains"] == r.json["scene"]["grains"]
-        }) else {
+        };
+        let base = runs
+            .iter()
+            .filter(same_point)
+            .find(|b| b.json["scene"]["grains"] == r.json["scene"]["grains"])
+            .or_else(|| {
+                runs.iter()
+                    .filter(same_point)
+                    .find(|b| mean_r(b) == mean_r(r))
+            });
+        let Some(base) = base else {
             let _ = writeln!(
                 md,
                 "| {} | {} | none with the same p, u0 and grains | | | |",
