@@ -75,8 +75,8 @@ pub fn run_report(a: ReportArgs) -> Result<(), String> {
         );
     }
     let _ = writeln!(md, "## Each run\n");
-    for (k, r) in runs.iter().enumerate() {
-        run_section(&mut md, &plots_dir, k, r, law.as_ref(), &peaks)?;
+    for r in &runs {
+        run_section(&mut md, &plots_dir, r, law.as_ref(), &peaks)?;
     }
     summary_plots(&mut md, &plots_dir, &runs, law.as_ref(), &peaks)?;
     if let Some(l) = &law {
@@ -130,7 +130,6 @@ fn runs_table(md: &mut String, runs: &[Run]) -> Result<(), String> {
 fn run_section(
     md: &mut String,
     dir: &Path,
-    k: usize,
     r: &Run,
     law: Option<&LawFile>,
     peaks: &[Peak],
@@ -291,7 +290,6 @@ fn run_section(
             .join(", "),
         classes
     );
-    let _ = k;
     Ok(())
 }
 

@@ -172,16 +172,16 @@ fn crossing(a0: &V2, a1: &V2, b0: &V2, b1: &V2) -> V2 {
 }
 
 /// Centre of the contact patch between hull A (world vertices `a`) and hull B (`b`), normal
-/// `n` from A to B, penetration `depth`, EPA witness midpoint `mid`; `size` is the smaller
-/// body's radius.
-pub fn patch_centre(a: &[V3], b: &[V3], n: &V3, depth: f64, mid: V3, size: f64) -> V3 {
+/// `n` from A to B; `mid` is a point halfway through the overlap along `n` (the result takes its
+/// height along `n`, and is `mid` itself when no patch is found); `size` is the smaller body's
+/// radius.
+pub fn patch_centre(a: &[V3], b: &[V3], n: &V3, mid: V3, size: f64) -> V3 {
     // the deepest feature only, to a tolerance: EPA's normal is exact to about 1e-8, and a face
     // parallel to it within that counts whole (otherwise one corner of a flat face would take
     // the whole force). Not the whole overlap band: a face tilted by more than the tolerance
     // acts at its deepest vertex, which keeps the force the gradient of 1/2 k delta^2 (a band
     // of the penetration depth made the ledger gain energy: +2 % in the collision test, 8 %
     // residual in a damper cycle)
-    let _ = depth;
     let band = 1e-6 * size;
     let t1 = if n.x.abs() < 0.9 { V3::x() } else { V3::y() };
     let t1 = (t1 - n * n.dot(&t1)).normalize();
@@ -247,7 +247,7 @@ mod tests {
         a.extend(square(V3::zeros(), 1.0, -2.0));
         let mut b = square(V3::new(1.0, 0.5, 0.0), 1.0, -0.01);
         b.extend(square(V3::new(1.0, 0.5, 0.0), 1.0, 2.0));
-        let c = patch_centre(&a, &b, &V3::z(), 0.01, V3::new(0.3, -0.7, -0.005), 1.0);
+        let c = patch_centre(&a, &b, &V3::z(), V3::new(0.3, -0.7, -0.005), 1.0);
         // overlap x in [0, 1], y in [-0.5, 1]
         assert!((c - V3::new(0.5, 0.25, -0.005)).norm() < 1e-12, "{c:?}");
     }
@@ -262,14 +262,14 @@ mod tests {
             V3::new(0.0, 0.0, -1.0),
             V3::new(1.0, 0.0, -1.0),
         ];
-        let c = patch_centre(&a, &b, &V3::z(), 0.001, V3::zeros(), 1e-3);
+        let c = patch_centre(&a, &b, &V3::z(), V3::zeros(), 1e-3);
         assert!((c - V3::new(0.2, 0.3, 0.0)).norm() < 1e-12, "{c:?}");
         let edge = vec![
             V3::new(0.5, 0.0, 0.001),
             V3::new(2.5, 0.0, 0.001),
             V3::new(1.0, 0.0, -1.0),
         ];
-        let c = patch_centre(&edge, &b, &V3::z(), 0.001, V3::zeros(), 1e-3);
+        let c = patch_centre(&edge, &b, &V3::z(), V3::zeros(), 1e-3);
         assert!((c - V3::new(0.75, 0.0, 0.0)).norm() < 1e-12, "{c:?}");
     }
 }

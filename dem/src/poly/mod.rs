@@ -243,7 +243,7 @@ impl Polyhedra {
         mid: V3,
     ) -> Geom {
         let hull = WorldVertices::of(h, &g.x[i], &g.q[i]);
-        let c = manifold::patch_centre(wall, hull.as_slice(), &n, delta, mid, g.r[i]);
+        let c = manifold::patch_centre(wall, hull.as_slice(), &n, mid, g.r[i]);
         wall_geom(n, delta, c, &g.x[i])
     }
 }
@@ -279,7 +279,6 @@ impl Shape for Polyhedra {
             WorldVertices::of(&hi, &g.x[i], &g.q[i]).as_slice(),
             WorldVertices::of(&hj, &g.x[j], &g.q[j]).as_slice(),
             &n,
-            delta,
             mid,
             g.r[i].min(g.r[j]),
         );
