@@ -14,8 +14,11 @@ use crate::walls::Wall;
 pub struct Geom {
     /// Unit normal from A to B.
     pub n: V3,
-    /// Overlap (> 0).
+    /// Overlap (> 0): the contact's strain energy is 1/2 k delta^2.
     pub delta: f64,
+    /// Normal spring force over k delta: 1 for a contact at one feature; above 1 where several
+    /// vertices act through one effective overlap (polyhedra on walls, `poly::vertex_contact`).
+    pub gain: f64,
     /// From A's centre to the contact point (unused for a wall).
     pub arm_a: V3,
     /// From B's centre to the contact point.
@@ -26,8 +29,26 @@ pub trait Shape: Send + Sync + 'static {
     /// Grains carry an orientation and a full inertia tensor (rigid-body rotation); a sphere's
     /// spin needs neither.
     const ORIENTED: bool;
+    /// What a grain pair keeps from one step to the next to find its contact faster (a
+    /// sphere needs nothing: `()`); it never changes the answer, only how fast it is found.
+    type PairCache: Copy + Default + Send + Sync;
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
+    /// [`Shape::pair`] for a pair of the neighbour list, with its cache.
+    #[inline(always)]
+    fn pair_cached(
+        &self,
+        g: &Grains,
+        i: usize,
+        j: usize,
+        _cache: &mut Self::PairCache,
+    ) -> Option<Geom> {
+        self.pair(g, i, j)
+    }
+    /// The cache of the same pair with A and B swapped (the neighbour list renumbers pairs).
+    fn flip_cache(c: Self::PairCache) -> Self::PairCache {
+        c
+    }
     /// Contact of wall (A) and grain i (B), or None.
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
     /// Radius of the sphere with grain i's current volume.
@@ -53,6 +74,7 @@ pub struct Spheres;
 
 impl Shape for Spheres {
     const ORIENTED: bool = false;
+    type PairCache = ();
 
     #[inline(always)]
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
@@ -68,6 +90,7 @@ impl Shape for Spheres {
         Some(Geom {
             n,
             delta,
+            gain: 1.0,
             arm_a: n * (g.r[i] - 0.5 * delta),
             arm_b: n * -(g.r[j] - 0.5 * delta),
         })
@@ -83,6 +106,7 @@ impl Shape for Spheres {
         Some(Geom {
             n,
             delta,
+            gain: 1.0,
             arm_a: V3::zeros(),
             arm_b: n * -(g.r[i] - 0.5 * delta),
         })

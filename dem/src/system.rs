@@ -143,6 +143,9 @@ pub struct System<S: Shape, R: Rolling> {
     force: Vec<V3>,
     torque: Vec<V3>,
     hist: Vec<PairHist<R>>,
+    /// Each pair's shape cache (empty-sized for spheres); not checkpointed, since it only
+    /// speeds up the contact search.
+    cache: Vec<S::PairCache>,
     out: Vec<PairOut>,
     slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
     wall_mask: Vec<u16>,
@@ -153,7 +156,7 @@ pub struct System<S: Shape, R: Rolling> {
     built: bool,
     pair_acc: Vec<ZoneEnergy>,
     grain_acc: Vec<GrainAcc>,
-    remap: Vec<(u64, PairHist<R>)>,
+    remap: Vec<(u64, PairHist<R>, S::PairCache)>,
     scratch: Scratch,
     scratch_slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
 }
@@ -210,6 +213,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             rev_idx: Vec::new(),
             cn: Vec::new(),
             hist: Vec::new(),
+            cache: Vec::new(),
             out: Vec::new(),
             scale_ref: 1.0,
             max_disp: 0.0,
@@ -345,23 +349,25 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.sort.sort(&self.grains.x, grid);
         let inv = &self.sort.inv;
 
-        // contact history, renumbered to the new order (i < j), sorted by key
+        // contact history, renumbered to the new order (i < j), sorted by key; the caches of
+        // oriented grains' pairs go with it whether they touch or not
         self.remap.clear();
-        for (p, h) in self.pairs.iter().zip(&self.hist) {
-            if !h.touching {
+        for ((p, h), c) in self.pairs.iter().zip(&self.hist).zip(&self.cache) {
+            if !h.touching && !S::ORIENTED {
                 continue;
             }
             let (a, b) = (inv[p[0] as usize] as u64, inv[p[1] as usize] as u64);
             let e = if a < b {
-                ((a << 32) | b, *h)
+                ((a << 32) | b, *h, *c)
             } else {
                 (
                     (b << 32) | a,
                     PairHist {
                         shear: -h.shear,
                         roll: h.roll.flipped(),
-                        touching: true,
+                        touching: h.touching,
                     },
+                    S::flip_cache(*c),
                 )
             };
             self.remap.push(e);
@@ -382,21 +388,25 @@ impl<S: Shape, R: Rolling> System<S, R> {
         let np = self.pairs.len();
         self.hist.clear();
         self.hist.resize(np, PairHist::default());
+        self.cache.clear();
+        self.cache.resize(np, S::PairCache::default());
         self.out.clear();
         self.out.resize(np, PairOut::default());
         let mut q = 0;
         for (k, p) in self.pairs.iter().enumerate() {
             let key = ((p[0] as u64) << 32) | p[1] as u64;
             while q < self.remap.len() && self.remap[q].0 < key {
+                self.diag.lost_contacts += self.remap[q].1.touching as u64;
                 q += 1;
-                self.diag.lost_contacts += 1;
             }
             if q < self.remap.len() && self.remap[q].0 == key {
-                self.hist[k] = self.remap[q].1;
+                (_, self.hist[k], self.cache[k]) = self.remap[q];
                 q += 1;
             }
         }
-        self.diag.lost_contacts += (self.remap.len() - q) as u64;
+        for e in &self.remap[q..] {
+            self.diag.lost_contacts += e.1.touching as u64;
+        }
 
         let m = &self.grains.m;
         self.cn.clear();
@@ -467,15 +477,16 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.out
             .par_chunks_mut(PAIR_CHUNK)
             .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
             .zip(self.pairs.par_chunks(PAIR_CHUNK))
             .zip(self.cn.par_chunks(PAIR_CHUNK))
             .zip(self.pair_acc.par_iter_mut())
-            .for_each(|((((out, hist), pairs), cn), acc)| {
+            .for_each(|(((((out, hist), cache), pairs), cn), acc)| {
                 *acc = ZoneEnergy::default();
                 for k in 0..out.len() {
                     let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
                     let h = &mut hist[k];
-                    let Some(geom) = shape.pair(g, i, j) else {
+                    let Some(geom) = shape.pair_cached(g, i, j, &mut cache[k]) else {
                         if h.touching {
                             let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                             let e = ContactEnergy {
@@ -497,6 +508,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         &p,
                         &n,
                         geom.delta,
+                        geom.gain,
                         &(vj - vi),
                         &mut h.shear,
                         c_n,
@@ -907,6 +919,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         if self.hist.len() != np || self.cn.len() != np || self.row_start.len() != n + 1 {
             return Err("checkpoint: neighbour list sizes differ".into());
         }
+        self.cache = vec![S::PairCache::default(); np];
         self.out = vec![PairOut::default(); np];
         self.force = vec![V3::zeros(); n];
         self.torque = vec![V3::zeros(); n];
@@ -967,7 +980,17 @@ fn wall_contact<R: Rolling>(
     let vrel = v + w.cross(&arm) - wall.velocity();
     let cn = p.normal_dashpot(g.m[i]);
     let cs = cn * p.shear_dashpot_ratio();
-    let law = linear::evaluate(p, &n, geom.delta, &vrel, &mut slot.shear, cn, cs, dt);
+    let law = linear::evaluate(
+        p,
+        &n,
+        geom.delta,
+        geom.gain,
+        &vrel,
+        &mut slot.shear,
+        cn,
+        cs,
+        dt,
+    );
     let mut e = law.energy;
     let mut t = arm.cross(&law.force);
     if R::ENABLED && p.rolling_friction > 0.0 {

@@ -535,3 +535,78 @@ fn wall_contacts_are_gradients_of_the_overlap() {
         );
     }
 }
+
+/// `stack` cubes of r = 3 mm face to face between two plates, squeezed 20 um at each
+/// contact, frictionless and undamped; the top one set rocking. Returns the ledger residual,
+/// the rocking energy and the top cube's largest spin over 10 ms, against its first spin.
+fn rock(stack: usize, safety: f64) -> (f64, f64, f64, f64) {
+    let shape = Polyhedra::new(vec![cube()], 1);
+    let r = 0.003;
+    let h = r * (4.0 / 3.0 * PI).cbrt() / 2.0;
+    let d0 = 2e-5;
+    let spin = V3::new(30.0, 10.0, 0.0);
+    let bodies: Vec<_> = (0..stack)
+        .map(|k| {
+            let z = (2 * k + 1) as f64 * (h - d0);
+            let w = if k + 1 == stack { spin } else { V3::zeros() };
+            (V3::new(0.0, 0.0, z), Quat::identity(), V3::zeros(), w)
+        })
+        .collect();
+    let g = grains(&shape, r, &bodies);
+    let floor = wall(WallShape::Plate(plate::Plate { up: true }), 0.0);
+    let roof = wall(
+        WallShape::Plate(plate::Plate { up: false }),
+        2.0 * stack as f64 * (h - d0),
+    );
+    let mut s = system(shape, g, vec![floor, roof], params(0.0, 0.0, 1e8), safety);
+    s.step(true, None);
+    s.ledger.reset();
+    let mut top = 0.0f64;
+    while s.time < 0.01 {
+        s.step(true, None);
+        top = top.max(s.grains.w[stack - 1].norm());
+    }
+    (s.ledger.residual(), s.ledger.kinetic0, top, spin.norm())
+}
+
+/// A cube squeezed between two plates and set rocking keeps its energy: the rocking potential
+/// of a face on a plate is smooth (vertex norm, `poly::vertex_contact`). With the deepest
+/// vertex alone it is V-shaped, and the leapfrog pumped a 3 rad/s rocking up to 1e6 times the
+/// whole energy of the contacts within 10 ms at these steps.
+#[test]
+fn squeezed_cube_rocks_without_gaining_energy() {
+    for safety in [0.2, 0.05] {
+        let (residual, rocking, top, spin) = rock(1, safety);
+        eprintln!(
+            "safety {safety}: residual {residual:.3e} J of {rocking:.3e} J, top spin {top:.1}"
+        );
+        assert!(
+            residual.abs() < 1e-3 * rocking,
+            "safety {safety}: residual {residual:e}"
+        );
+        assert!(top < 2.0 * spin, "safety {safety}: spin grew to {top}");
+    }
+}
+
+/// Two cubes stacked face to face between plates, the upper one set rocking: the same test
+/// for a grain pair. KNOWN DEFECT, so ignored: a pair contact acts at its deepest feature
+/// (`manifold.rs`), whose rocking potential is V-shaped like the deepest vertex's on a plate
+/// was. Measured: the upper cube spun up from 32 to 34,000 rad/s and the ledger lost 1.1 J
+/// against 5.9e-7 J of rocking energy (17,000 rad/s and 0.27 J at dt = 0.05 sqrt(m/k)). The
+/// cure is the plates' one carried over to pairs: an effective overlap that is a smooth norm
+/// of the overlap lens's thickness at its corners and edge crossings.
+#[test]
+#[ignore = "known defect: face-to-face grain pairs rock unstably (see the docs)"]
+fn stacked_cubes_rock_without_gaining_energy() {
+    for safety in [0.2, 0.05] {
+        let (residual, rocking, top, spin) = rock(2, safety);
+        eprintln!(
+            "safety {safety}: residual {residual:.3e} J of {rocking:.3e} J, top spin {top:.1}"
+        );
+        assert!(
+            residual.abs() < 1e-3 * rocking,
+            "safety {safety}: residual {residual:e}"
+        );
+        assert!(top < 2.0 * spin, "safety {safety}: spin grew to {top}");
+    }
+}

@@ -51,7 +51,8 @@ pub fn rotate_into_plane(v: &mut V3, n: &V3) {
 
 /// Evaluate the law for one step.
 ///
-/// `n`: unit normal from A to B; `delta`: overlap (> 0); `vrel`: velocity of B relative to A at the
+/// `n`: unit normal from A to B; `delta`: overlap (> 0); `gain`: normal spring force over
+/// k_n delta (1 for a single-feature contact, see [`crate::shape::Geom::gain`]); `vrel`: velocity of B relative to A at the
 /// contact point; `shear`: the shear-spring force on B carried from the previous step (updated in
 /// place); `cn`, `cs`: the normal and shear dashpot coefficients of this pair (see
 /// [`ContactParams::normal_dashpot`] and [`ContactParams::shear_dashpot_ratio`]); `dt`: the step.
@@ -61,6 +62,7 @@ pub fn evaluate(
     p: &ContactParams,
     n: &V3,
     delta: f64,
+    gain: f64,
     vrel: &V3,
     shear: &mut V3,
     cn: f64,
@@ -69,7 +71,7 @@ pub fn evaluate(
 ) -> LawOutput {
     let vn = vrel.dot(n);
     let vt = *vrel - *n * vn;
-    let fn_spring = p.kn * delta;
+    let fn_spring = p.kn * gain * delta;
     let fn_dash = -cn * vn;
 
     rotate_into_plane(shear, n);
@@ -94,7 +96,7 @@ pub fn evaluate(
         energy.dashpot = cs * vt.norm_squared() * dt;
     }
     energy.dashpot += cn * vn * vn * dt;
-    energy.strain = 0.5 * (fn_spring * delta + shear.norm_squared() / p.ks);
+    energy.strain = 0.5 * (p.kn * delta * delta + shear.norm_squared() / p.ks);
     LawOutput {
         force: *n * (fn_spring + fn_dash) + *shear + fs_dash,
         normal_spring: fn_spring,
@@ -140,7 +142,7 @@ mod tests {
         let steps = 3000; // 30 um of travel
         let mut max_fs: f64 = 0.0;
         for k in 0..steps {
-            let out = evaluate(&p, &n, delta, &v, &mut shear, 0.0, 0.0, dt);
+            let out = evaluate(&p, &n, delta, 1.0, &v, &mut shear, 0.0, 0.0, dt);
             let fs = (out.force - n * out.force.dot(&n)).norm();
             max_fs = max_fs.max(fs);
             assert!(fs <= p.friction * fnorm * (1.0 + 1e-12));
@@ -177,7 +179,7 @@ mod tests {
             let vy = 0.01 * (k as f64 * 0.0031).cos();
             let v = V3::new(vx, vy, 0.0);
             let before = shear;
-            let out = evaluate(&p, &n, 2e-5, &v, &mut shear, 0.0, 0.0, dt);
+            let out = evaluate(&p, &n, 2e-5, 1.0, &v, &mut shear, 0.0, 0.0, dt);
             // work done on the contact by the imposed motion (trapezoid, minus sign: force on B)
             work += -0.5 * (before + shear).dot(&(v * dt));
             slip += out.energy.slip;

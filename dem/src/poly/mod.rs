@@ -15,8 +15,9 @@
 //!
 //! Walls: plates and the housing are evaluated at the hull's vertices, which is exact for them
 //! (the depth below a plane, and the distance beyond a cylinder from inside, are convex
-//! functions of position and so peak at a vertex); the contact point is the deepest vertex, or
-//! the centre of the vertices level with it (a face flat on a plate acts at its centre).
+//! functions of position and so peak at a vertex). Every vertex below the wall acts through
+//! one effective overlap, a smooth norm of the vertex depths ([`vertex_contact`]), so that a
+//! face on a plate has a smooth rocking potential.
 //! The rod, piston spheres and cubes are convex obstacles the hull can straddle without a
 //! vertex inside: they go through GJK/EPA like a grain pair.
 
@@ -162,6 +163,11 @@ type Axes<'a> = dyn Fn(&mut dyn FnMut(V3)) + 'a;
 /// normal) and the face normals `axes` lists (the separating-axis test over faces, exact for
 /// vertex-face contacts), and the smallest overlap wins (any axis overestimates the true
 /// depth, so the smallest is the best bound).
+///
+/// `axis` is the pair's cache: the last axis that separated the two, or the last contact
+/// normal (zero: none yet). Pairs in the neighbour list that do not touch mostly stay apart
+/// along the same axis from step to step, so testing it first (two support points) spares GJK;
+/// a separating axis proves the bodies apart, so the cache never changes the answer.
 fn touch<A: SupportMap, B: SupportMap>(
     pa: &Isometry<f64>,
     a: &A,
@@ -169,15 +175,19 @@ fn touch<A: SupportMap, B: SupportMap>(
     b: &B,
     hint: V3,
     axes: &Axes,
+    axis: &mut V3,
 ) -> Option<(V3, f64, V3)> {
     let overlap = |n: V3| {
         let (sa, sb) = (support(pa, a, &n).dot(&n), support(pb, b, &-n).dot(&n));
         (sa - sb, 0.5 * (sa + sb))
     };
-    // a cheap separating-axis test first: most pairs whose bounding spheres overlap are apart
-    // along the hint, and then GJK is not needed
+    if *axis != V3::zeros() && overlap(*axis).0 <= 0.0 {
+        return None;
+    }
+    // then the line of centres: most pairs whose bounding spheres overlap are apart along it
     let (hint_depth, hint_h) = overlap(hint);
     if hint_depth <= 0.0 {
+        *axis = hint;
         return None;
     }
     let pab = pa.inv_mul(pb);
@@ -189,7 +199,12 @@ fn touch<A: SupportMap, B: SupportMap>(
             EPA_WORK.with(|e| e.borrow_mut().closest_points(&pab, a, b, &simplex))
         }
         GJKResult::ClosestPoints(p1, p2, n) => Some((p1, p2, n)),
-        _ => return None,
+        GJKResult::NoIntersection(d) | GJKResult::Proximity(d) => {
+            // GJK's separating direction, with whichever sign separates
+            let d = pa * d.into_inner();
+            *axis = if overlap(d).0 <= 0.0 { d } else { -d };
+            return None;
+        }
     };
     let lateral = |p: V3, n: &V3, h: f64| p + n * (h - p.dot(n));
     let mut best = None;
@@ -198,6 +213,7 @@ fn touch<A: SupportMap, B: SupportMap>(
         let n = pa * n.into_inner();
         let (depth, h) = overlap(n);
         let mid = lateral(pa * ((p1.coords + p2.coords) * 0.5), &n, h);
+        *axis = n;
         if depth <= claimed.max(0.0) * (1.0 + 1e-6) + 1e-12 {
             return (depth > 0.0).then_some((n, depth, mid));
         }
@@ -214,7 +230,9 @@ fn touch<A: SupportMap, B: SupportMap>(
         }
     };
     axes(&mut consider);
-    best.filter(|b| b.1 > 0.0)
+    let best = best?;
+    *axis = best.0;
+    (best.1 > 0.0).then_some(best)
 }
 
 /// A contact at world point `c` between bodies centred at `xa` and `xb`.
@@ -223,6 +241,7 @@ fn geom(n: V3, delta: f64, c: V3, xa: &V3, xb: &V3) -> Geom {
     Geom {
         n,
         delta,
+        gain: 1.0,
         arm_a: c - xa,
         arm_b: c - xb,
     }
@@ -250,9 +269,19 @@ impl Polyhedra {
 
 impl Shape for Polyhedra {
     const ORIENTED: bool = true;
+    /// The pair's last separating axis or contact normal, A to B (see [`touch`]).
+    type PairCache = V3;
+
+    fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
+        self.pair_cached(g, i, j, &mut V3::zeros())
+    }
+
+    fn flip_cache(axis: V3) -> V3 {
+        -axis
+    }
 
     #[inline]
-    fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
+    fn pair_cached(&self, g: &Grains, i: usize, j: usize, axis: &mut V3) -> Option<Geom> {
         let d = g.x[j] - g.x[i];
         let reach = g.r[i] + g.r[j];
         if d.norm_squared() >= reach * reach {
@@ -274,6 +303,7 @@ impl Shape for Polyhedra {
                     f(-g.q[j].transform_vector(n));
                 }
             },
+            axis,
         )?;
         let c = manifold::patch_centre(
             WorldVertices::of(&hi, &g.x[i], &g.q[i]).as_slice(),
@@ -301,29 +331,8 @@ impl Shape for Polyhedra {
         };
         match &wall.shape {
             WallShape::Housing(_) | WallShape::Plate(_) => {
-                // the deepest vertex, or the centroid of the vertices level with it to a
-                // tolerance (a face flat on the wall): the force is then the gradient of
-                // 1/2 k delta^2, as for grain pairs (manifold.rs)
                 let world = WorldVertices::of(&h, x, &g.q[i]);
-                let depth = |p: &V3| -wall.surface(p).0;
-                let deepest = world
-                    .as_slice()
-                    .iter()
-                    .map(depth)
-                    .fold(f64::NEG_INFINITY, f64::max);
-                if deepest <= 0.0 {
-                    return None;
-                }
-                let tol = 1e-6 * g.r[i];
-                let (mut count, mut csum) = (0.0, V3::zeros());
-                for p in world.as_slice() {
-                    if depth(p) >= deepest - tol {
-                        count += 1.0;
-                        csum += p;
-                    }
-                }
-                let c = csum / count;
-                Some(wall_geom(wall.surface(&c).1, deepest, c, x))
+                vertex_contact(world.as_slice(), x, |p| wall.surface(p))
             }
             WallShape::Rod(r) => {
                 let seg = ZCylinder {
@@ -331,7 +340,15 @@ impl Shape for Polyhedra {
                     half: 2.0 * g.r[i],
                 };
                 let pa = iso(&V3::new(0.0, 0.0, x.z), &Quat::identity());
-                let (n, delta, mid) = touch(&pa, &seg, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
+                let (n, delta, mid) = touch(
+                    &pa,
+                    &seg,
+                    &iso(x, &g.q[i]),
+                    &h,
+                    hint,
+                    &grain_axes,
+                    &mut V3::zeros(),
+                )?;
                 // the rod touches along its generator at the normal's azimuth: a segment
                 let radial = V3::new(n.x, n.y, 0.0);
                 let p0 = radial / radial.norm().max(1e-300) * r.radius + V3::new(0.0, 0.0, x.z);
@@ -345,7 +362,15 @@ impl Shape for Polyhedra {
                 let centre = at + V3::new(0.0, 0.0, s.offset);
                 let pa = iso(&centre, &Quat::identity());
                 let ball = Ball::new(s.radius);
-                let (n, delta, mid) = touch(&pa, &ball, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
+                let (n, delta, mid) = touch(
+                    &pa,
+                    &ball,
+                    &iso(x, &g.q[i]),
+                    &h,
+                    hint,
+                    &grain_axes,
+                    &mut V3::zeros(),
+                )?;
                 // a point contact at the sphere's surface
                 Some(self.patch_geom(&[centre + n * s.radius], &h, g, i, n, delta, mid))
             }
@@ -353,7 +378,15 @@ impl Shape for Polyhedra {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
                 let pa = iso(&centre, &Quat::identity());
                 let cube = Cuboid::new(V3::repeat(b.half));
-                let (n, delta, mid) = touch(&pa, &cube, &iso(x, &g.q[i]), &h, hint, &grain_axes)?;
+                let (n, delta, mid) = touch(
+                    &pa,
+                    &cube,
+                    &iso(x, &g.q[i]),
+                    &h,
+                    hint,
+                    &grain_axes,
+                    &mut V3::zeros(),
+                )?;
                 // flat faces: the patch centre, as between two grains
                 let mut corners = [V3::zeros(); 8];
                 for (k, c) in corners.iter_mut().enumerate() {
@@ -394,6 +427,56 @@ impl Shape for Polyhedra {
     }
 }
 
+/// Exponent of the vertex norm of [`vertex_contact`].
+pub const VERTEX_NORM: i32 = 8;
+
+/// Contact of a hull (world vertices, centre `x`) with a smooth surface given by its signed
+/// distance and inward normal at each point (`surface`, as [`Wall::surface`]).
+///
+/// Every vertex below the surface acts, through one effective overlap, the vertex norm
+/// delta_e = (sum delta_v^8)^(1/8): the contact energy 1/2 k delta_e^2 is then a smooth
+/// function of the grain's pose, and the force and the contact point are its exact gradient
+/// (force k delta_e sum w_v n_v, w_v = (delta_v / delta_e)^7; the point is the w-weighted
+/// centroid of the vertices). A lone vertex acts at its own depth, as the single-spring law
+/// wants; a face flat on a plate (N vertices level) is stiffer by N^(1/4) (1.41 for four).
+/// Why not the deepest vertex alone: under pressure its rocking potential is V-shaped, and
+/// the leapfrog pumps energy into a grain rocking on a face at every crossing of the kink
+/// (measured: a cube squeezed between two plates gained 1e6 times its energy in 10 ms at
+/// dt = 0.2 sqrt(m/k); dem/tests/polyhedra.rs).
+///
+/// The housing's normals differ from vertex to vertex (they are radial): one force through
+/// one point then carries the torque to O(grain size / housing radius).
+fn vertex_contact(world: &[V3], x: &V3, surface: impl Fn(&V3) -> (f64, V3)) -> Option<Geom> {
+    let deepest = world
+        .iter()
+        .map(|p| -surface(p).0)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if deepest <= 0.0 {
+        return None;
+    }
+    // powers of depth / deepest, so nothing under- or overflows
+    let (mut s8, mut wn, mut wp, mut w) = (0.0, V3::zeros(), V3::zeros(), 0.0);
+    for p in world {
+        let (d, n) = surface(p);
+        if d < 0.0 {
+            let r = -d / deepest;
+            let r7 = r.powi(VERTEX_NORM - 1);
+            s8 += r7 * r;
+            wn += n * r7;
+            wp += p * r7;
+            w += r7;
+        }
+    }
+    let norm = s8.powf(1.0 / VERTEX_NORM as f64);
+    // force k delta_e sum w_v n_v with w_v = r_v^7 / norm^7 and delta_e = deepest * norm
+    let f = wn * (deepest / norm.powi(VERTEX_NORM - 2));
+    let (f_norm, delta) = (f.norm(), deepest * norm);
+    Some(Geom {
+        gain: f_norm / delta,
+        ..wall_geom(f / f_norm, delta, wp / w, x)
+    })
+}
+
 /// A wall contact at world point `c` on grain centre `x`: the wall is body A and takes no
 /// arm (its velocity is a rigid translation).
 #[inline]
@@ -401,6 +484,7 @@ fn wall_geom(n: V3, delta: f64, c: V3, x: &V3) -> Geom {
     Geom {
         n,
         delta,
+        gain: 1.0,
         arm_a: V3::zeros(),
         arm_b: c - x,
     }
