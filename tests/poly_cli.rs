@@ -1,65 +1,60 @@
-//! Polyhedral grains through the whole damper protocol: a small damper (short housing, coarse
-//! polyhedra, one short cycle) must close its energy ledger and give byte-identical outputs on
-//! 1 and 2 threads, as the sphere engine does.
-//!
-//! KNOWN DEFECT, so the test is ignored (run it with `cargo test --release --test poly_cli --
-//! --ignored`, a few minutes on one core): the ledger of a polyhedron damper does not close to
-//! 1 %. Measured on this damper with an 8 mm stroke: closure 0.31 at dt = 0.2 sqrt(m/k) before
-//! the contact and step fixes; with a 6 mm stroke at 100 Hz, 0.171 at 0.2 sqrt(m/k), 0.059 at
-//! 0.1 and 0.079 with the rotational step factor now in `resolve` (dashpot work 55, 23, 25 J of
-//! about 320 J). Grain-pair collisions close to 3e-4 (dem/tests/polyhedra.rs); the error falls
-//! with the step, so the suspect is the dashpot (and shear) work booked with the half-step
-//! velocity under the fast rotational rattle of elongated grains in sustained contacts.
+//! Polyhedral grains through the whole damper protocol, on a tiny damper (100 mm housing,
+//! 130 coarse polyhedra, one 3 mm cycle at 200 Hz: about 20 s on one core): outputs are
+//! byte-identical on 1 and 2 threads, as for spheres; the ledger closure is the known defect.
 
 mod common;
 use common::{bin, tmp};
+use std::path::PathBuf;
 
 const SCENE: &str = "\
 [housing]
-length_mm = 140.0
+length_mm = 100.0
 [preparation]
 growth_speed_m_s = 0.5
+max_servo_time_s = 0.02
 [grains]
 shape = \"polyhedron\"
-radius_min_mm = 8.0
-radius_max_mm = 16.0
+radius_min_mm = 10.0
+radius_max_mm = 18.0
 [grains.polyhedron]
-templates = 12
+templates = 8
 [loading]
-amplitude_mm = 8.0
-frequency_hz = 50.0
+amplitude_mm = 3.0
+frequency_hz = 200.0
 cycles = 1
 [measure]
-centres_mm = [[57.25, 0.0, 40.0]]
+centres_mm = [[57.25, 0.0, 30.0]]
 ";
 
-#[test]
-#[ignore = "known defect: the polyhedron ledger does not close (see the module docs)"]
-fn polyhedra_close_the_ledger_and_are_deterministic() {
-    let dir = tmp("poly");
+/// Run the tiny damper on `threads` threads into a fresh directory.
+fn run(name: &str, threads: &str) -> PathBuf {
+    let dir = tmp(name);
     let scene = dir.join("poly.toml");
     std::fs::write(&scene, SCENE).unwrap();
-    let mut outs = Vec::new();
-    for threads in ["1", "2"] {
-        let out = dir.join(format!("t{threads}"));
-        let o = bin()
-            .args(["simulate", "--quiet", "--threads", threads])
-            .arg(&scene)
-            .arg("--out")
-            .arg(&out)
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        outs.push(out);
-    }
-    let j: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(outs[0].join("run.json")).unwrap()).unwrap();
+    let out = dir.join("out");
+    let o = bin()
+        .args(["simulate", "--quiet", "--threads", threads])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    out
+}
+
+fn run_json(out: &std::path::Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn polyhedra_are_deterministic_across_thread_counts() {
+    let outs = [run("poly-t1", "1"), run("poly-t2", "2")];
+    let j = run_json(&outs[0]);
     assert_eq!(j["scene"]["grains"]["shape"], "polyhedron");
-    let closure = j["energy_closure"].as_f64().unwrap();
-    assert!(closure < 0.01, "closure {closure}");
+    assert_eq!(j["diagnostics"]["nonfinite"], 0);
     let peak = j["peak_force_kn"][0]["max_kn"].as_f64().unwrap();
     assert!(peak > 0.0 && peak.is_finite(), "peak {peak}");
-    assert_eq!(j["diagnostics"]["nonfinite"], 0);
     for f in ["trace.csv", "zones.csv", "measure.csv"] {
         let (a, b) = (
             std::fs::read(outs[0].join(f)).unwrap(),
@@ -67,8 +62,20 @@ fn polyhedra_close_the_ledger_and_are_deterministic() {
         );
         assert!(a == b, "{f} differs between 1 and 2 threads");
     }
-    println!(
-        "poly mini damper: {} grains, closure {closure:.2e}, peak {peak:.2} kN, {:.0} s",
-        j["grains"], j["wall_s"]
-    );
+    assert_eq!(j["energy_closure"], run_json(&outs[1])["energy_closure"]);
+}
+
+/// KNOWN DEFECT, so ignored (`cargo test --release --test poly_cli -- --ignored`): the ledger
+/// of a polyhedron damper does not close to 1 %. Measured on this damper: 0.053. On the
+/// 140 mm test damper (data/poly-test-damper.toml, one 6 mm cycle at 100 Hz): 0.079, and 0.034
+/// since plates and housing act through a smooth vertex norm; the dissipated work exceeds the
+/// input, i.e. the dynamics makes energy. The cause left is the grain-pair contact at its
+/// deepest feature: two faces pressed together have a V-shaped rocking potential that the
+/// leapfrog pumps (dem/tests/polyhedra.rs, `stacked_cubes_rock_without_gaining_energy`).
+#[test]
+#[ignore = "known defect: the polyhedron ledger does not close (see the docs)"]
+fn polyhedra_close_the_ledger() {
+    let j = run_json(&run("poly-ledger", "1"));
+    let closure = j["energy_closure"].as_f64().unwrap();
+    assert!(closure < 0.01, "closure {closure}");
 }
