@@ -212,15 +212,16 @@ where
         .margin(12)
         .x_label_area_size(45)
         .y_label_area_size(70)
-        .build_cartesian_2d(0.0..n as f64, 0.0..top.max(1e-12))
+        // bar i is centred on x = i, where the mesh puts its labelled tick
+        .build_cartesian_2d(-0.5..n as f64 - 0.5, 0.0..top.max(1e-12))
         .map_err(err)?;
     chart
         .configure_mesh()
         .disable_x_mesh()
-        .x_labels(n + 1)
+        .x_labels(n)
         .x_label_formatter(&|x| {
-            let i = (x - 0.5).round();
-            if (x - 0.5 - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
+            let i = x.round();
+            if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < labels.len() {
                 labels[i as usize].clone()
             } else {
                 String::new()
@@ -235,7 +236,7 @@ where
         let color = *color;
         chart
             .draw_series(values.iter().enumerate().map(|(i, v)| {
-                let x0 = i as f64 + 0.1 + gi as f64 * w;
+                let x0 = i as f64 - 0.4 + gi as f64 * w;
                 Rectangle::new([(x0, 0.0), (x0 + w, *v)], color.filled())
             }))
             .map_err(err)?

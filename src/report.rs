@@ -210,36 +210,59 @@ fn run_section(
             log_x: false,
         },
     )?;
-    // dissipation by zone (slip, dashpot) at the end
+    // dissipation by zone and by contact class (slip, dashpot) at the end
     let last = r.zones.rows.last().ok_or("zones.csv: no rows")?;
-    let mut slip = Vec::new();
-    let mut dash = Vec::new();
-    for z in 1..=9 {
-        let col = |kind: &str| -> Result<f64, String> {
-            let k = r
-                .zones
-                .header
-                .iter()
-                .position(|h| h == &format!("zone{z}_{kind}_j"))
-                .ok_or(format!("zones.csv: zone{z}_{kind}_j missing"))?;
-            Ok(last[k] / 1e3)
-        };
-        slip.push(col("slip")?);
-        dash.push(col("dashpot")?);
+    let col = |name: String| -> Result<f64, String> {
+        let k = r
+            .zones
+            .header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or(format!("zones.csv: {name} missing"))?;
+        Ok(last[k] / 1e3)
+    };
+    let split = |prefixes: &[String]| -> Result<(Vec<f64>, Vec<f64>), String> {
+        let slip = prefixes.iter().map(|p| col(format!("{p}_slip_j")));
+        let dash = prefixes.iter().map(|p| col(format!("{p}_dashpot_j")));
+        Ok((slip.collect::<Result<_, _>>()?, dash.collect::<Result<_, _>>()?))
+    };
+    let (slip, dash) = split(&(1..=9).map(|z| format!("zone{z}")).collect::<Vec<_>>())?;
+    let (class_slip, class_dash) = split(&CLASSES.map(|c| c.0.to_string()))?;
+    for (name, title, labels, slip, dash) in [
+        (
+            "zones",
+            "dissipation by zone",
+            (1..=9).map(|z| format!("{z}")).collect(),
+            slip.clone(),
+            dash,
+        ),
+        (
+            "classes",
+            "dissipation by contact class",
+            CLASSES.map(|c| c.1.to_string()).to_vec(),
+            class_slip.clone(),
+            class_dash.clone(),
+        ),
+    ] {
+        plots::bars(
+            &dir.join(format!("{s}-{name}")),
+            &Bars {
+                title: &format!("{}: {title}", r.name),
+                y: "energy (kJ)",
+                labels,
+                groups: vec![
+                    ("slip".into(), PALETTE[0], slip),
+                    ("dashpot".into(), PALETTE[1], dash),
+                ],
+            },
+        )?;
     }
-    plots::bars(
-        &dir.join(format!("{s}-zones")),
-        &Bars {
-            title: &format!("{}: dissipation by zone", r.name),
-            y: "energy (kJ)",
-            labels: (1..=9).map(|z| format!("{z}")).collect(),
-            groups: vec![
-                ("slip".into(), PALETTE[0], slip.clone()),
-                ("dashpot".into(), PALETTE[1], dash),
-            ],
-        },
-    )?;
-    let classes = class_split(r);
+    let classes = CLASSES
+        .iter()
+        .zip(class_slip.iter().zip(&class_dash))
+        .map(|(c, (a, b))| format!("{} {:.2}", c.1, a + b))
+        .collect::<Vec<_>>()
+        .join(", ");
     // shear stress-strain loops of the measurement spheres (sigma_xz against gamma_xz)
     let mut shear = Vec::new();
     if let Some(m) = &r.measure {
@@ -281,7 +304,8 @@ fn run_section(
     let _ = writeln!(
         md,
         "![loops](plots/{s}-loops.png) ![energy](plots/{s}-energy.png)\n\n\
-         ![zones](plots/{s}-zones.png) ![shear](plots/{s}-shear.png)\n\n\
+         ![zones](plots/{s}-zones.png) ![classes](plots/{s}-classes.png) \
+         ![shear](plots/{s}-shear.png)\n\n\
          Slip dissipation by zone (kJ, zones 1-3 at the piston from the rod outwards, 4-9 the \
          bands beside it): {}. By contact class (slip + dashpot, kJ): {}.\n",
         slip.iter()
@@ -293,17 +317,12 @@ fn run_section(
     Ok(())
 }
 
-/// The contact-class split of run.json's final ledger, as text.
-fn class_split(r: &Run) -> String {
-    match r.json["dissipation_by_class_j"].as_object() {
-        Some(m) => m
-            .iter()
-            .map(|(k, v)| format!("{k} {:.2}", v.as_f64().unwrap_or(f64::NAN) / 1e3))
-            .collect::<Vec<_>>()
-            .join(", "),
-        None => "not recorded in this run.json".into(),
-    }
-}
+/// Contact classes of zones.csv: column prefix and label.
+const CLASSES: [(&str, &str); 3] = [
+    ("grain_grain", "grain-grain"),
+    ("grain_piston", "grain-piston"),
+    ("grain_housing_plates", "grain-housing and plates"),
+];
 
 fn matching_peaks<'a>(r: &Run, peaks: &'a [Peak]) -> Option<&'a Peak> {
     if r.configuration() != "base" {

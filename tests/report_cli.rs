@@ -34,6 +34,7 @@ fn report_on_committed_runs() {
         "coarse-3_p1-u60-loops",
         "coarse-3_p1-u60-energy",
         "coarse-3_p1-u60-zones",
+        "coarse-3_p1-u60-classes",
         "coarse-3_p1-u60-shear",
         "phi_u",
         "peak_vs_p",
