@@ -115,6 +115,18 @@ pub struct CyclePeak {
     pub min_kn: f64,
 }
 
+impl CyclePeak {
+    /// A cycle not reached yet. Its bounds are the finite extremes, not infinities: JSON has
+    /// no infinity, and a checkpoint written before the last cycle must read back.
+    pub fn unreached(cycle: u32) -> Self {
+        CyclePeak {
+            cycle,
+            max_kn: f64::MIN,
+            min_kn: f64::MAX,
+        }
+    }
+}
+
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct PrepReport {
     pub grains: usize,
@@ -765,11 +777,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             zones: Vec::new(),
             measure: Vec::new(),
             peaks: (0..self.res.cycles)
-                .map(|c| CyclePeak {
-                    cycle: c + 1,
-                    max_kn: f64::NEG_INFINITY,
-                    min_kn: f64::INFINITY,
-                })
+                .map(|c| CyclePeak::unreached(c + 1))
                 .collect(),
             preparation,
             prep_steps,
@@ -994,5 +1002,22 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             walls: &self.sys.walls,
             housing_length: (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CyclePeak;
+
+    /// A checkpoint written before the last cycle holds that cycle's unreached peaks and must
+    /// read them back (infinities became JSON nulls, and a 3-cycle run could not resume).
+    #[test]
+    fn unreached_cycle_peaks_survive_a_checkpoint() {
+        let p = CyclePeak::unreached(3);
+        let json = serde_json::to_string(&p).unwrap();
+        let back: CyclePeak = serde_json::from_str(&json).unwrap();
+        assert_eq!((back.max_kn, back.min_kn), (p.max_kn, p.min_kn));
+        // the first sample of the cycle replaces both bounds
+        assert_eq!((back.max_kn.max(-5.0), back.min_kn.min(-5.0)), (-5.0, -5.0));
     }
 }
