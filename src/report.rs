@@ -224,7 +224,10 @@ fn run_section(
     let split = |prefixes: &[String]| -> Result<(Vec<f64>, Vec<f64>), String> {
         let slip = prefixes.iter().map(|p| col(format!("{p}_slip_j")));
         let dash = prefixes.iter().map(|p| col(format!("{p}_dashpot_j")));
-        Ok((slip.collect::<Result<_, _>>()?, dash.collect::<Result<_, _>>()?))
+        Ok((
+            slip.collect::<Result<_, _>>()?,
+            dash.collect::<Result<_, _>>()?,
+        ))
     };
     let (slip, dash) = split(&(1..=9).map(|z| format!("zone{z}")).collect::<Vec<_>>())?;
     let (class_slip, class_dash) = split(&CLASSES.map(|c| c.0.to_string()))?;
