@@ -13,7 +13,8 @@ pub struct Args {
     /// Scene file (TOML); see `psd-fit scene --preset base` for every field.
     #[arg(required_unless_present_any = ["preset", "resume"], conflicts_with_all = ["preset", "resume"])]
     scene: Option<PathBuf>,
-    /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci, and each with -poly (polyhedra).
+    /// Built-in preset: base, coarse-2, coarse-3, coarse-4, ci, the coarse ones with -poly
+    /// (polyhedra), and ci-poly (a short polyhedron damper, about 20 s on one core).
     #[arg(long, conflicts_with = "resume")]
     preset: Option<String>,
     /// Output directory.

@@ -1,40 +1,23 @@
-//! Polyhedral grains through the whole damper protocol, on a tiny damper (100 mm housing,
-//! 130 coarse polyhedra, one 3 mm cycle at 200 Hz: about 20 s on one core): outputs are
-//! byte-identical on 1 and 2 threads, as for spheres; the ledger closure is the known defect.
+//! Polyhedral grains through the whole damper protocol, on the `ci-poly` preset (100 mm
+//! housing, 130 coarse polyhedra, one 3 mm cycle at 200 Hz: about 20 s on one core): outputs
+//! are byte-identical on 1 and 2 threads, as for spheres; the ledger closure is the known defect.
 
 mod common;
 use common::{bin, tmp};
 use std::path::PathBuf;
 
-const SCENE: &str = "\
-[housing]
-length_mm = 100.0
-[preparation]
-growth_speed_m_s = 0.5
-max_servo_time_s = 0.02
-[grains]
-shape = \"polyhedron\"
-radius_min_mm = 10.0
-radius_max_mm = 18.0
-[grains.polyhedron]
-templates = 8
-[loading]
-amplitude_mm = 3.0
-frequency_hz = 200.0
-cycles = 1
-[measure]
-centres_mm = [[57.25, 0.0, 30.0]]
-";
-
-/// Run the tiny damper on `threads` threads into a fresh directory.
+/// Run `ci-poly` on `threads` threads into a fresh directory.
 fn run(name: &str, threads: &str) -> PathBuf {
-    let dir = tmp(name);
-    let scene = dir.join("poly.toml");
-    std::fs::write(&scene, SCENE).unwrap();
-    let out = dir.join("out");
+    let out = tmp(name).join("out");
     let o = bin()
-        .args(["simulate", "--quiet", "--threads", threads])
-        .arg(&scene)
+        .args([
+            "simulate",
+            "--preset",
+            "ci-poly",
+            "--quiet",
+            "--threads",
+            threads,
+        ])
         .arg("--out")
         .arg(&out)
         .output()

@@ -377,6 +377,28 @@ pub const PRESETS: [&str; 9] = [
 ];
 
 impl Scene {
+    /// `ci-poly`: the polyhedron engine end to end inside a CI budget. The `ci` damper with
+    /// polyhedra (about 1,250 grains, `coarse-4-poly` with one cycle) takes about half an hour
+    /// on one core, so this is a short damper instead: 100 mm housing, 130 polyhedra of 10-18
+    /// mm (8 templates), one 3 mm cycle at 200 Hz, a fast preparation; about 20 s on one core.
+    fn ci_poly() -> Scene {
+        let mut s = Scene::default();
+        s.housing.length_mm = 100.0;
+        s.preparation.growth_speed_m_s = 0.5;
+        s.preparation.max_servo_time_s = 0.02;
+        s.grains.shape = Shape::Polyhedron;
+        s.grains.radius_min_mm = 10.0;
+        s.grains.radius_max_mm = 18.0;
+        s.grains.polyhedron.templates = 8;
+        s.loading = Loading {
+            amplitude_mm: 3.0,
+            frequency_hz: 200.0,
+            cycles: 1,
+        };
+        s.measure.centres_mm = vec![[57.25, 0.0, 30.0]];
+        s
+    }
+
     pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
         let scene: Scene = toml::from_str(text).map_err(|e| SceneError(format!("scene: {e}")))?;
         Ok(scene)
@@ -388,6 +410,9 @@ impl Scene {
 
     /// A built-in preset by name.
     pub fn preset(name: &str) -> Result<Scene, SceneError> {
+        if name == "ci-poly" {
+            return Ok(Scene::ci_poly());
+        }
         if let Some(sphere) = name.strip_suffix("-poly") {
             if sphere != "base" {
                 let mut s = Scene::preset(sphere)?;
