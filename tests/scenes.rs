@@ -24,7 +24,9 @@ fn example_scenes_resolve_to_their_configuration() {
     for p in dem::scene::PRESETS {
         let s = dem::scene::Scene::preset(p).unwrap();
         let r = dem::resolve::Resolved::new(&s).unwrap();
-        assert_eq!(r.configuration, "base");
+        // ci-poly is a short damper, not the base geometry
+        let expected = if p == "ci-poly" { "custom" } else { "base" };
+        assert_eq!(r.configuration, expected, "preset {p}");
         // the TOML a preset prints reads back as the same scene
         assert_eq!(dem::scene::Scene::from_toml(&s.to_toml()).unwrap(), s);
     }
