@@ -537,8 +537,25 @@ fn wall_contacts_are_gradients_of_the_overlap() {
 }
 
 /// `stack` cubes of r = 3 mm face to face between two plates, squeezed 20 um at each
-/// contact, frictionless and undamped; the top one set rocking. Returns the ledger residual,
-/// the rocking energy and the top cube's largest spin over 10 ms, against its first spin.
+/// contact, frictionless and undamped, the top one set rocking, for 10 ms at two steps: the
+/// ledger closes to 1e-3 of the rocking energy, and the top cube's spin stays below twice its
+/// first spin.
+fn assert_rocks_without_gaining_energy(stack: usize) {
+    for safety in [0.2, 0.05] {
+        let (residual, rocking, top, spin) = rock(stack, safety);
+        eprintln!(
+            "safety {safety}: residual {residual:.3e} J of {rocking:.3e} J, top spin {top:.1}"
+        );
+        assert!(
+            residual.abs() < 1e-3 * rocking,
+            "safety {safety}: residual {residual:e}"
+        );
+        assert!(top < 2.0 * spin, "safety {safety}: spin grew to {top}");
+    }
+}
+
+/// One run of [`assert_rocks_without_gaining_energy`]: the ledger residual, the rocking
+/// energy, the top cube's largest spin and its first spin.
 fn rock(stack: usize, safety: f64) -> (f64, f64, f64, f64) {
     let shape = Polyhedra::new(vec![cube()], 1);
     let r = 0.003;
@@ -575,17 +592,7 @@ fn rock(stack: usize, safety: f64) -> (f64, f64, f64, f64) {
 /// whole energy of the contacts within 10 ms at these steps.
 #[test]
 fn squeezed_cube_rocks_without_gaining_energy() {
-    for safety in [0.2, 0.05] {
-        let (residual, rocking, top, spin) = rock(1, safety);
-        eprintln!(
-            "safety {safety}: residual {residual:.3e} J of {rocking:.3e} J, top spin {top:.1}"
-        );
-        assert!(
-            residual.abs() < 1e-3 * rocking,
-            "safety {safety}: residual {residual:e}"
-        );
-        assert!(top < 2.0 * spin, "safety {safety}: spin grew to {top}");
-    }
+    assert_rocks_without_gaining_energy(1);
 }
 
 /// Two cubes stacked face to face between plates, the upper one set rocking: the same test
@@ -593,20 +600,10 @@ fn squeezed_cube_rocks_without_gaining_energy() {
 /// (`manifold.rs`), whose rocking potential is V-shaped like the deepest vertex's on a plate
 /// was. Measured: the upper cube spun up from 32 to 34,000 rad/s and the ledger lost 1.1 J
 /// against 5.9e-7 J of rocking energy (17,000 rad/s and 0.27 J at dt = 0.05 sqrt(m/k)). The
-/// cure is the plates' one carried over to pairs: an effective overlap that is a smooth norm
-/// of the overlap lens's thickness at its corners and edge crossings.
+/// cure is a pair contact spread over the overlap, as the plates' vertex norm is (sphero-
+/// polyhedron sub-contacts, or a potential of the overlap volume).
 #[test]
 #[ignore = "known defect: face-to-face grain pairs rock unstably (see the docs)"]
 fn stacked_cubes_rock_without_gaining_energy() {
-    for safety in [0.2, 0.05] {
-        let (residual, rocking, top, spin) = rock(2, safety);
-        eprintln!(
-            "safety {safety}: residual {residual:.3e} J of {rocking:.3e} J, top spin {top:.1}"
-        );
-        assert!(
-            residual.abs() < 1e-3 * rocking,
-            "safety {safety}: residual {residual:e}"
-        );
-        assert!(top < 2.0 * spin, "safety {safety}: spin grew to {top}");
-    }
+    assert_rocks_without_gaining_energy(2);
 }

@@ -235,6 +235,19 @@ fn touch<A: SupportMap, B: SupportMap>(
     (best.1 > 0.0).then_some(best)
 }
 
+/// [`touch`] of a wall body `a` at `pa` with a grain hull `h` at `grain` (B); wall contacts
+/// keep no separating-axis cache.
+fn touch_grain<A: SupportMap>(
+    pa: &Isometry<f64>,
+    a: &A,
+    grain: &Isometry<f64>,
+    h: &Scaled,
+    hint: V3,
+    axes: &Axes,
+) -> Option<(V3, f64, V3)> {
+    touch(pa, a, grain, h, hint, axes, &mut V3::zeros())
+}
+
 /// A contact at world point `c` between bodies centred at `xa` and `xb`.
 #[inline]
 fn geom(n: V3, delta: f64, c: V3, xa: &V3, xb: &V3) -> Geom {
@@ -323,6 +336,7 @@ impl Shape for Polyhedra {
         }
         let h = self.hull(g, i);
         let at = V3::new(0.0, 0.0, wall.z);
+        let grain = iso(x, &g.q[i]);
         // the grain is body B: its face normals point towards the wall
         let grain_axes = |f: &mut dyn FnMut(V3)| {
             for n in &h.t.normals {
@@ -340,15 +354,7 @@ impl Shape for Polyhedra {
                     half: 2.0 * g.r[i],
                 };
                 let pa = iso(&V3::new(0.0, 0.0, x.z), &Quat::identity());
-                let (n, delta, mid) = touch(
-                    &pa,
-                    &seg,
-                    &iso(x, &g.q[i]),
-                    &h,
-                    hint,
-                    &grain_axes,
-                    &mut V3::zeros(),
-                )?;
+                let (n, delta, mid) = touch_grain(&pa, &seg, &grain, &h, hint, &grain_axes)?;
                 // the rod touches along its generator at the normal's azimuth: a segment
                 let radial = V3::new(n.x, n.y, 0.0);
                 let p0 = radial / radial.norm().max(1e-300) * r.radius + V3::new(0.0, 0.0, x.z);
@@ -362,15 +368,7 @@ impl Shape for Polyhedra {
                 let centre = at + V3::new(0.0, 0.0, s.offset);
                 let pa = iso(&centre, &Quat::identity());
                 let ball = Ball::new(s.radius);
-                let (n, delta, mid) = touch(
-                    &pa,
-                    &ball,
-                    &iso(x, &g.q[i]),
-                    &h,
-                    hint,
-                    &grain_axes,
-                    &mut V3::zeros(),
-                )?;
+                let (n, delta, mid) = touch_grain(&pa, &ball, &grain, &h, hint, &grain_axes)?;
                 // a point contact at the sphere's surface
                 Some(self.patch_geom(&[centre + n * s.radius], &h, g, i, n, delta, mid))
             }
@@ -378,15 +376,7 @@ impl Shape for Polyhedra {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
                 let pa = iso(&centre, &Quat::identity());
                 let cube = Cuboid::new(V3::repeat(b.half));
-                let (n, delta, mid) = touch(
-                    &pa,
-                    &cube,
-                    &iso(x, &g.q[i]),
-                    &h,
-                    hint,
-                    &grain_axes,
-                    &mut V3::zeros(),
-                )?;
+                let (n, delta, mid) = touch_grain(&pa, &cube, &grain, &h, hint, &grain_axes)?;
                 // flat faces: the patch centre, as between two grains
                 let mut corners = [V3::zeros(); 8];
                 for (k, c) in corners.iter_mut().enumerate() {
