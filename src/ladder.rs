@@ -207,14 +207,15 @@ fn table_and_plot(
          at p = 1 MPa, u0 = 60 mm. Reference: `{}` ({}). Errors are of the cycle-1 peak force F+ \
          and the cycle-1 input work (= energy dissipated in the cycle) against the reference. \
          Wall times are those in each run.json (this machine, 1 thread, other work sharing the \
-         two cores), grain-steps the machine-independent cost.\n",
+         two cores), grain-steps the machine-independent cost. The ledger closure is |W_in - dE - \
+         dissipation| / W_in: 1e-4 for spheres; a run far above it is not trustworthy.\n",
         env!("CARGO_PKG_VERSION"),
         reference.0.name,
         reference.0.what
     );
     let _ = writeln!(
         md,
-        "| variant | what | grains | steps | grain-steps | wall s | F+ per cycle kN | E per cycle kJ | F+1 error | E1 error |\n|---|---|---|---|---|---|---|---|---|---|"
+        "| variant | what | grains | steps | grain-steps | wall s | ledger closure | F+ per cycle kN | E per cycle kJ | F+1 error | E1 error |\n|---|---|---|---|---|---|---|---|---|---|---|"
     );
     let mut series = Vec::new();
     for (k, (v, r)) in rows.iter().enumerate() {
@@ -224,13 +225,14 @@ fn table_and_plot(
         let gs = r.num("grains") * r.num("steps");
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.2e} | {:.0} | {} | {} | {:+.1}% | {:+.1}% |",
+            "| {} | {} | {} | {} | {:.2e} | {:.0} | {:.1e} | {} | {} | {:+.1}% | {:+.1}% |",
             v.name,
             v.what,
             r.num("grains"),
             r.num("steps"),
             gs,
             r.num("wall_s"),
+            r.num("energy_closure"),
             pk.iter()
                 .map(|c| format!("{:.1}", c.1))
                 .collect::<Vec<_>>()
