@@ -30,7 +30,8 @@ pub trait Shape: Send + Sync + 'static {
     /// spin needs neither.
     const ORIENTED: bool;
     /// What a grain pair keeps from one step to the next to find its contact faster (a
-    /// sphere needs nothing: `()`); it never changes the answer, only how fast it is found.
+    /// sphere needs nothing: `()`). It must change no contact, only how fast one is found: the
+    /// polyhedra keep an axis, and a separating axis proves a pair apart.
     type PairCache: Copy + Default + Send + Sync;
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;

@@ -437,17 +437,18 @@ pub const VERTEX_NORM: i32 = 8;
 /// The housing's normals differ from vertex to vertex (they are radial): one force through
 /// one point then carries the torque to O(grain size / housing radius).
 fn vertex_contact(world: &[V3], x: &V3, surface: impl Fn(&V3) -> (f64, V3)) -> Option<Geom> {
-    let deepest = world
-        .iter()
-        .map(|p| -surface(p).0)
-        .fold(f64::NEG_INFINITY, f64::max);
+    let mut at = [(0.0, V3::zeros()); MAX_VERTICES];
+    let mut deepest = f64::NEG_INFINITY;
+    for (a, p) in at.iter_mut().zip(world) {
+        *a = surface(p);
+        deepest = deepest.max(-a.0);
+    }
     if deepest <= 0.0 {
         return None;
     }
     // powers of depth / deepest, so nothing under- or overflows
     let (mut s8, mut wn, mut wp, mut w) = (0.0, V3::zeros(), V3::zeros(), 0.0);
-    for p in world {
-        let (d, n) = surface(p);
+    for (&(d, n), p) in at.iter().zip(world) {
         if d < 0.0 {
             let r = -d / deepest;
             let r7 = r.powi(VERTEX_NORM - 1);
