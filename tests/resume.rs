@@ -1,6 +1,8 @@
 //! Checkpoint and restart: a run interrupted by SIGINT (clean stop with a checkpoint) and then
 //! killed with SIGKILL while resuming, resumed again, ends with the same trace, zones and
-//! measurement files, byte for byte, as an uninterrupted run.
+//! measurement files, byte for byte, as an uninterrupted run: for the sphere `ci` damper, and
+//! for the polyhedron `ci-poly` one over two cycles (interrupted before its last cycle, whose
+//! peaks are not yet reached).
 
 mod common;
 use common::{bin, tmp};
@@ -42,15 +44,27 @@ fn spawn(args: &[&str]) -> Child {
 
 #[test]
 fn interrupted_and_killed_run_resumes_bit_for_bit() {
-    let (a, b) = (tmp("straight"), tmp("broken"));
-    common::simulate_ci(&a, "2", &[]);
+    resumes_bit_for_bit("ci", &[]);
+}
+
+#[test]
+fn interrupted_polyhedron_run_resumes_bit_for_bit() {
+    resumes_bit_for_bit("ci-poly", &["--cycles", "2"]);
+}
+
+fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
+    let (a, b) = (
+        tmp(&format!("straight-{preset}")),
+        tmp(&format!("broken-{preset}")),
+    );
+    common::simulate_preset(preset, &a, "2", extra);
 
     let bs = b.to_str().unwrap();
     let every = "0.005"; // minutes: a checkpoint every 0.3 s
-    let mut child = spawn(&[
+    let mut args = vec![
         "simulate",
         "--preset",
-        "ci",
+        preset,
         "--quiet",
         "--threads",
         "2",
@@ -58,7 +72,9 @@ fn interrupted_and_killed_run_resumes_bit_for_bit() {
         every,
         "--out",
         bs,
-    ]);
+    ];
+    args.extend(extra);
+    let mut child = spawn(&args);
     wait_for_checkpoint(&mut child, &b, None);
     // SIGINT: the run writes a checkpoint and stops with exit code 130
     let st = Command::new("kill")

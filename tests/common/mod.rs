@@ -19,11 +19,16 @@ pub fn tmp(name: &str) -> PathBuf {
 
 /// Run the `ci` preset into `out` on `threads` threads with `extra` arguments; panics on failure.
 pub fn simulate_ci(out: &std::path::Path, threads: &str, extra: &[&str]) {
+    simulate_preset("ci", out, threads, extra);
+}
+
+/// Run `preset` into `out` on `threads` threads with `extra` arguments; panics on failure.
+pub fn simulate_preset(preset: &str, out: &std::path::Path, threads: &str, extra: &[&str]) {
     let st = bin()
         .args([
             "simulate",
             "--preset",
-            "ci",
+            preset,
             "--quiet",
             "--threads",
             threads,
@@ -33,5 +38,5 @@ pub fn simulate_ci(out: &std::path::Path, threads: &str, extra: &[&str]) {
         .arg(out)
         .status()
         .unwrap();
-    assert!(st.success(), "psd-fit simulate --preset ci failed");
+    assert!(st.success(), "psd-fit simulate --preset {preset} failed");
 }
