@@ -21,9 +21,9 @@ pub fn data_dir() -> PathBuf {
 
 /// The reference DEM set `calibrate` uses by default: one resolution (data/dem/README.md says
 /// why this one), every finished run in it.
-pub const DEFAULT_RUNS: &str = "dem/coarse-3";
+pub const DEFAULT_RUNS: &str = "dem/k1.5";
 
-/// The default calibration data: every finished run under data/dem/coarse-3.
+/// The default calibration data: every finished run under data/dem/k1.5.
 fn default_runs() -> Vec<PathBuf> {
     let mut runs = Vec::new();
     let root = data_dir().join(DEFAULT_RUNS);
@@ -68,7 +68,7 @@ pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
 #[derive(clap::Args)]
 pub struct CalibrateArgs {
     /// simulate output directories and digitized loop CSVs; none: the committed reference runs
-    /// in data/dem/coarse-3 and the published peaks.
+    /// in data/dem/k1.5 and the published peaks.
     inputs: Vec<PathBuf>,
     /// Where to write the law.
     #[arg(long)]
