@@ -1,6 +1,6 @@
 //! Polyhedral grains through the whole damper protocol, on the `ci-poly` preset (100 mm
 //! housing, 130 coarse polyhedra, one 3 mm cycle at 200 Hz: about 20 s on one core): outputs
-//! are byte-identical on 1 and 2 threads, as for spheres; the ledger closure is the known defect.
+//! are byte-identical on 1 and 2 threads, as for spheres, and the energy ledger closes.
 
 mod common;
 use common::{bin, tmp};
@@ -46,19 +46,9 @@ fn polyhedra_are_deterministic_across_thread_counts() {
         assert!(a == b, "{f} differs between 1 and 2 threads");
     }
     assert_eq!(j["energy_closure"], run_json(&outs[1])["energy_closure"]);
-}
-
-/// KNOWN DEFECT, so ignored (`cargo test --release --test poly_cli -- --ignored`): the ledger
-/// of a polyhedron damper does not close to 1 %. Measured on this damper: 0.053. On the
-/// 140 mm test damper (data/poly-test-damper.toml, one 6 mm cycle at 100 Hz): 0.079, and 0.034
-/// since plates and housing act through a smooth vertex norm; the dissipated work exceeds the
-/// input, i.e. the dynamics makes energy. The cause left is the grain-pair contact at its
-/// deepest feature: two faces pressed together have a V-shaped rocking potential that the
-/// leapfrog pumps (dem/tests/polyhedra.rs, `stacked_cubes_rock_without_gaining_energy`).
-#[test]
-#[ignore = "known defect: the polyhedron ledger does not close (see the docs)"]
-fn polyhedra_close_the_ledger() {
-    let j = run_json(&run("poly-ledger", "1"));
+    // Measured 1.1e-4 (2026-12-15), as for spheres; 0.053 with the deepest-feature (EPA)
+    // contact, whose face-on-face rocking the leapfrog pumped. The bound leaves a factor of
+    // ten for round-off-level changes, not for a contact that makes energy.
     let closure = j["energy_closure"].as_f64().unwrap();
-    assert!(closure < 0.01, "closure {closure}");
+    assert!(closure < 1e-3, "ledger closure {closure}");
 }

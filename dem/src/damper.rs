@@ -143,7 +143,8 @@ pub struct PrepReport {
     pub relax_steps: u64,
     pub servo_steps: u64,
     pub servo_converged: bool,
-    /// Largest grain-grain overlap over the smaller radius at the end of preparation.
+    /// Largest grain-grain overlap over its limit (`Shape::overlap_limit`: the smaller radius
+    /// of two spheres) at the end of preparation.
     pub max_overlap_ratio: f64,
     pub plate_gap_mm: f64,
 }
@@ -625,7 +626,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             .filter_map(|(i, j, _)| {
                 let geom = self.sys.shape.pair(g, i, j)?;
                 let shape = &self.sys.shape;
-                Some(geom.delta / shape.volume_radius(g, i).min(shape.volume_radius(g, j)))
+                Some(geom.delta / shape.overlap_limit(g, i, j))
             })
             .fold(0.0, f64::max)
     }
@@ -790,8 +791,9 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
 
     /// Stop a run that has gone unphysical, with a message that says what to change: a
     /// non-finite position, a grain outside the housing or beyond a plate, or an overlap as
-    /// large as the smaller radius (one centre at the other's surface: the spring law has lost
-    /// its meaning). Overlaps of tens of percent do occur without blow-up in coarse samples
+    /// large as `Shape::overlap_limit` (spheres: the smaller radius, one centre at the other's
+    /// surface; polyhedra: the two roundings, where the cores meet): the spring law has lost
+    /// its meaning. Overlaps of tens of percent do occur without blow-up in coarse samples
     /// under the piston's full thrust (a 1e7 N/m spring carrying tens of kN), so the
     /// limit sits at the radius, not below it.
     fn blow_up_check(&self, t: f64) -> Result<(), SceneError> {
@@ -821,8 +823,9 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let worst = self.max_overlap_ratio();
         if worst > 1.0 {
             return Err(SceneError(format!(
-                "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of the smaller \
-                 radius: {fix}",
+                "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of what their \
+                 contact allows (the smaller radius of two spheres, the two roundings of two \
+                 polyhedra): {fix}",
                 100.0 * worst
             )));
         }

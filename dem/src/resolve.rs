@@ -160,11 +160,13 @@ fn polyhedra(s: &Scene, materials: [&ContactParams; 4]) -> Result<TemplateSpec, 
         in_range(&format!("grains.polyhedron.aspect[{k}]"), *a, 0.2, 1.0)?;
     }
     let roughness = in_range("grains.polyhedron.roughness", p.roughness, 0.0, 0.3)?;
+    let rounding = in_range("grains.polyhedron.rounding", p.rounding, 0.01, 0.3)?;
     Ok(TemplateSpec {
         count: p.templates,
         vertices: [p.vertices_min, p.vertices_max],
         aspect: p.aspect,
         roughness,
+        rounding,
         seed: s.seed,
     })
 }

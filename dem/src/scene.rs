@@ -106,6 +106,11 @@ pub struct PolyhedronSpec {
     pub aspect: [f64; 3],
     /// Relative radial scatter of the hull points (0: points on the ellipsoid itself).
     pub roughness: f64,
+    /// Rounding radius over the equivalent radius: a grain touches as its hull's core swept
+    /// by a sphere of this radius (`dem::poly::sphero`). Two grains' cores meet at an overlap
+    /// of the two roundings, where the contact model ends; coarse grains under a piston's
+    /// thrust overlap by tens of percent of a radius.
+    pub rounding: f64,
 }
 
 impl Default for PolyhedronSpec {
@@ -116,6 +121,7 @@ impl Default for PolyhedronSpec {
             vertices_max: 20,
             aspect: [1.0, 0.8, 0.6],
             roughness: 0.1,
+            rounding: 0.15,
         }
     }
 }

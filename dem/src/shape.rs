@@ -23,6 +23,11 @@ pub struct Geom {
     pub arm_a: V3,
     /// From B's centre to the contact point.
     pub arm_b: V3,
+    /// Torque on B (and minus it on A) over the normal stiffness k that the normal spring
+    /// force adds to its moment through the contact point: a contact of several sub-contacts
+    /// whose lines of action do not meet in one point (`poly::sphero`). Zero, and not read
+    /// (`Shape::COUPLED`), for spheres.
+    pub couple: V3,
 }
 
 pub trait Shape: Send + Sync + 'static {
@@ -33,6 +38,8 @@ pub trait Shape: Send + Sync + 'static {
     /// sphere needs nothing: `()`). It must change no contact, only how fast one is found: the
     /// polyhedra keep an axis, and a separating axis proves a pair apart.
     type PairCache: Copy + Default + Send + Sync;
+    /// Contacts carry a couple ([`Geom::couple`]).
+    const COUPLED: bool;
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
     /// [`Shape::pair`] for a pair of the neighbour list, with its cache.
@@ -56,6 +63,11 @@ pub trait Shape: Send + Sync + 'static {
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
         g.r[i]
     }
+    /// Overlap of grains i and j at which the contact model no longer holds (a run that gets
+    /// there has blown up): the smaller radius for spheres.
+    fn overlap_limit(&self, g: &Grains, i: usize, j: usize) -> f64 {
+        self.volume_radius(g, i).min(self.volume_radius(g, j))
+    }
     /// System radius scale at which grains inserted at `s` times their equivalent radius
     /// have bounding spheres no larger than that.
     fn insertion_scale(&self, s: f64) -> f64 {
@@ -76,6 +88,7 @@ pub struct Spheres;
 impl Shape for Spheres {
     const ORIENTED: bool = false;
     type PairCache = ();
+    const COUPLED: bool = false;
 
     #[inline(always)]
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
@@ -94,6 +107,7 @@ impl Shape for Spheres {
             gain: 1.0,
             arm_a: n * (g.r[i] - 0.5 * delta),
             arm_b: n * -(g.r[j] - 0.5 * delta),
+            couple: V3::zeros(),
         })
     }
 
@@ -110,6 +124,7 @@ impl Shape for Spheres {
             gain: 1.0,
             arm_a: V3::zeros(),
             arm_b: n * -(g.r[i] - 0.5 * delta),
+            couple: V3::zeros(),
         })
     }
 }

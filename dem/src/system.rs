@@ -519,6 +519,11 @@ impl<S: Shape, R: Rolling> System<S, R> {
                     let mut e = law.energy;
                     let (mut ti, mut tj) =
                         (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
+                    if S::COUPLED {
+                        let c = geom.couple * p.kn;
+                        ti -= c;
+                        tj += c;
+                    }
                     if roll_on {
                         let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                         let (m, s, st) = h.roll.update(
@@ -577,6 +582,11 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         let wi = bits.trailing_zeros() as usize;
                         bits &= bits - 1;
                         let geom = shape.wall(g, gi, &walls[wi]);
+                        if S::COUPLED {
+                            if let Some(c) = &geom {
+                                t += c.couple * walls[wi].params.kn;
+                            }
+                        }
                         let (df, dtq) = wall_contact(
                             &walls[wi],
                             wi,

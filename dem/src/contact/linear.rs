@@ -52,7 +52,8 @@ pub fn rotate_into_plane(v: &mut V3, n: &V3) {
 /// Evaluate the law for one step.
 ///
 /// `n`: unit normal from A to B; `delta`: overlap (> 0); `gain`: normal spring force over
-/// k_n delta (1 for a single-feature contact, see [`crate::shape::Geom::gain`]); `vrel`: velocity of B relative to A at the
+/// k_n delta (1 for a single-feature contact, see [`crate::shape::Geom::gain`]; the normal
+/// dashpot is c_n gain); `vrel`: velocity of B relative to A at the
 /// contact point; `shear`: the shear-spring force on B carried from the previous step (updated in
 /// place); `cn`, `cs`: the normal and shear dashpot coefficients of this pair (see
 /// [`ContactParams::normal_dashpot`] and [`ContactParams::shear_dashpot_ratio`]); `dt`: the step.
@@ -72,7 +73,9 @@ pub fn evaluate(
     let vn = vrel.dot(n);
     let vt = *vrel - *n * vn;
     let fn_spring = p.kn * gain * delta;
-    let fn_dash = -cn * vn;
+    // the dashpot scales with the gain as the stiffness k gain^2 of a multi-feature contact
+    // does, so that its damping ratio is the scene's
+    let fn_dash = -cn * gain * vn;
 
     rotate_into_plane(shear, n);
     let old = *shear;
@@ -95,7 +98,7 @@ pub fn evaluate(
         fs_dash = vt * (-cs);
         energy.dashpot = cs * vt.norm_squared() * dt;
     }
-    energy.dashpot += cn * vn * vn * dt;
+    energy.dashpot += cn * gain * vn * vn * dt;
     energy.strain = 0.5 * (p.kn * delta * delta + shear.norm_squared() / p.ks);
     LawOutput {
         force: *n * (fn_spring + fn_dash) + *shear + fs_dash,

@@ -3,26 +3,27 @@
 //! Each grain is one of a library of templates ([`template`]) scaled to its equivalent-volume
 //! radius and turned by its own orientation; it rotates as a rigid body with its principal
 //! inertia ([`rigid`]). The neighbour list runs on bounding spheres (`Grains::r` is the
-//! bounding radius); a pair whose bounding spheres overlap goes to GJK, and to EPA when the
-//! hulls interpenetrate (parry3d-f64), which give the penetration depth, the normal and a
-//! witness point on each hull.
+//! bounding radius).
 //!
-//! Contact point: the centre of the contact patch ([`manifold`]), which for the small
-//! overlaps of a DEM is the centroid of the overlap volume the reference uses. EPA's witness
-//! points alone would put a face-to-face contact at an arbitrary point of the patch, with a
-//! spurious lever arm (measured: two aligned cubes hitting face to face spun up to 3.7 rad/s
-//! with witness points; with the patch centre they do not spin).
+//! Contacts: a grain touches as a sphero-polyhedron, its hull's core (scaled by
+//! `Template::core`) rounded by `Template::rounding` of its radius
+//! (`grains.polyhedron.rounding`), which lies inside the hull and keeps its nearest face. Grain pairs, the rod, the piston spheres and cubes go
+//! through [`sphero`]: every vertex-face and edge-edge pair of features closer than the two
+//! roundings is a sub-contact, and all of them act through one smooth effective overlap, so
+//! that the contact energy is a smooth function of the poses and the forces are its exact
+//! gradient. A contact at the deepest feature alone (EPA's penetration depth) has a V-shaped
+//! rocking potential where two faces meet, and the leapfrog pumps energy into it (measured
+//! with EPA: a cube rocking on a cube spun up from 32 to 34,000 rad/s in 10 ms).
+//! A pair that does not touch is proved apart by a separating axis, cached from step to step;
+//! GJK (parry3d-f64) gives the first axis and a contact normal to cull features with.
 //!
-//! Walls: plates and the housing are evaluated at the hull's vertices, which is exact for them
-//! (the depth below a plane, and the distance beyond a cylinder from inside, are convex
-//! functions of position and so peak at a vertex). Every vertex below the wall acts through
-//! one effective overlap, a smooth norm of the vertex depths ([`vertex_contact`]), so that a
-//! face on a plate has a smooth rocking potential.
-//! The rod, piston spheres and cubes are convex obstacles the hull can straddle without a
-//! vertex inside: they go through GJK/EPA like a grain pair.
+//! Plates and the housing: every core vertex within the rounding of the wall acts through
+//! the same vertex norm ([`vertex_contact`]); that is exact for them, since the distance to
+//! a plane, and beyond a cylinder from inside, are convex functions of position and so are
+//! extreme at a vertex.
 
-pub mod manifold;
 pub mod rigid;
+pub mod sphero;
 pub mod template;
 
 use crate::grains::Grains;
@@ -30,13 +31,12 @@ use crate::math::V3;
 use crate::shape::{Geom, Shape};
 use crate::walls::{Wall, WallShape};
 use nalgebra::Unit;
-use parry3d_f64::math::{Isometry, Point};
-use parry3d_f64::query::epa::EPA;
+use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::shape::{Ball, Cuboid, SupportMap};
+use parry3d_f64::shape::SupportMap;
 use rigid::Quat;
-use std::cell::RefCell;
-use template::{Scaled, Template};
+use sphero::Posed;
+use template::{Scaled, Template, Topology};
 
 /// The polyhedron shape: the template library every grain refers to.
 pub struct Polyhedra {
@@ -44,26 +44,43 @@ pub struct Polyhedra {
     /// Largest template bounding ratio (bounding radius over equivalent radius).
     pub max_bound: f64,
     seed: u64,
+    /// The features of a piston cube (corners at +-1), of a point and of a segment.
+    cube: Template,
+    point: Topology,
+    segment: Topology,
 }
 
 impl Polyhedra {
     pub fn new(templates: Vec<Template>, seed: u64) -> Self {
         let max_bound = templates.iter().map(|t| t.bound).fold(1.0, f64::max);
+        let corners: Vec<V3> = (0..8)
+            .map(|k| {
+                let s = |bit: usize| if k >> bit & 1 == 1 { 1.0 } else { -1.0 };
+                V3::new(s(0), s(1), s(2))
+            })
+            .collect();
         Polyhedra {
             templates,
             max_bound,
             seed,
+            cube: Template::from_convex(&corners, 0.0).expect("a cube is a convex hull"),
+            point: Topology::point(),
+            segment: Topology::segment(),
         }
     }
 
-    /// Template and scale of grain i.
+    /// Contact core of grain i as a support map, and its rounding radius.
     #[inline]
-    fn hull<'a>(&'a self, g: &Grains, i: usize) -> Scaled<'a> {
+    fn core<'a>(&'a self, g: &Grains, i: usize) -> (Scaled<'a>, f64) {
         let t = &self.templates[g.tmpl[i] as usize];
-        Scaled {
-            t,
-            s: g.r[i] / t.bound,
-        }
+        let r_eq = g.r[i] / t.bound;
+        (
+            Scaled {
+                t,
+                s: r_eq * t.core,
+            },
+            r_eq * t.rounding,
+        )
     }
 
     /// Template of new grain k and its orientation: a hash of the seed and k, so that the
@@ -89,25 +106,6 @@ impl Polyhedra {
 #[inline]
 fn iso(x: &V3, q: &Quat) -> Isometry<f64> {
     Isometry::from_parts((*x).into(), *q)
-}
-
-/// A z-aligned cylinder segment: the rod near one grain.
-struct ZCylinder {
-    radius: f64,
-    half: f64,
-}
-
-impl SupportMap for ZCylinder {
-    #[inline]
-    fn local_support_point(&self, d: &V3) -> Point<f64> {
-        let h = (d.x * d.x + d.y * d.y).sqrt();
-        let (x, y) = if h > 0.0 {
-            (self.radius * d.x / h, self.radius * d.y / h)
-        } else {
-            (0.0, 0.0)
-        };
-        Point::new(x, y, self.half.copysign(d.z))
-    }
 }
 
 /// Most hull vertices (the template generator's limit).
@@ -137,153 +135,38 @@ impl WorldVertices {
     }
 }
 
-thread_local! {
-    /// EPA keeps its polytope in vectors: one per worker thread, reused, so that a contact
-    /// query allocates nothing once warm.
-    static EPA_WORK: RefCell<EPA> = RefCell::new(EPA::new());
-}
-
 /// World support point of support map `m` at `p` in direction `d`.
 #[inline]
 fn support<M: SupportMap>(p: &Isometry<f64>, m: &M, d: &V3) -> V3 {
     (p * m.local_support_point(&p.inverse_transform_vector(d))).coords
 }
 
-/// Lists candidate separating axes (A to B) by calling the given function on each.
-type Axes<'a> = dyn Fn(&mut dyn FnMut(V3)) + 'a;
+/// Gap between cores `a` at `pa` and `b` at `pb` along n (A to B): B's lowest support point
+/// above A's highest. A gap of at least the two roundings proves them apart.
+#[inline]
+fn gap(pa: &Isometry<f64>, a: &Scaled, pb: &Isometry<f64>, b: &Scaled, n: &V3) -> f64 {
+    support(pb, b, &-n).dot(n) - support(pa, a, n).dot(n)
+}
 
-/// Contact of support map `a` at `pa` with `b` at `pb`: normal (A to B), depth and a point
-/// in the middle of the overlap along the normal; None when they are apart.
-///
-/// GJK decides whether they touch; EPA gives the normal. The depth is the overlap of the
-/// supports along that normal (the separating-axis measure, equal to EPA's depth when EPA is
-/// right). EPA fails on degenerate configurations (aligned cubes: a body diagonal as normal
-/// with a third of the depth, or no answer): when its normal's overlap disagrees with its own
-/// depth, or it gives none, the other candidates are `hint` (the line of centres, or the wall
-/// normal) and the face normals `axes` lists (the separating-axis test over faces, exact for
-/// vertex-face contacts), and the smallest overlap wins (any axis overestimates the true
-/// depth, so the smallest is the best bound).
-///
-/// `axis` is the pair's cache: the last axis that separated the two, or the last contact
-/// normal (zero: none yet). Pairs in the neighbour list that do not touch mostly stay apart
-/// along the same axis from step to step, so testing it first (two support points) spares GJK;
-/// a separating axis proves the bodies apart, so the cache never changes the answer.
-fn touch<A: SupportMap, B: SupportMap>(
-    pa: &Isometry<f64>,
-    a: &A,
-    pb: &Isometry<f64>,
-    b: &B,
-    hint: V3,
-    axes: &Axes,
-    axis: &mut V3,
-) -> Option<(V3, f64, V3)> {
-    let overlap = |n: V3| {
-        let (sa, sb) = (support(pa, a, &n).dot(&n), support(pb, b, &-n).dot(&n));
-        (sa - sb, 0.5 * (sa + sb))
-    };
-    if *axis != V3::zeros() && overlap(*axis).0 <= 0.0 {
-        return None;
-    }
-    // then the line of centres: most pairs whose bounding spheres overlap are apart along it
-    let (hint_depth, hint_h) = overlap(hint);
-    if hint_depth <= 0.0 {
-        *axis = hint;
-        return None;
-    }
+/// A good axis (A to B) for cores `a` and `b`: GJK's direction of their nearest points, or
+/// its separating direction; `fallback` when the cores intersect.
+fn gjk_axis(pa: &Isometry<f64>, a: &Scaled, pb: &Isometry<f64>, b: &Scaled, fallback: V3) -> V3 {
     let pab = pa.inv_mul(pb);
     let dir = Unit::try_new(pab.translation.vector, 1e-300).unwrap_or(V3::x_axis());
     let mut simplex = VoronoiSimplex::new();
     simplex.reset(CSOPoint::from_shapes(&pab, a, b, &dir));
-    let epa = match gjk::closest_points(&pab, a, b, 0.0, true, &mut simplex) {
-        GJKResult::Intersection => {
-            EPA_WORK.with(|e| e.borrow_mut().closest_points(&pab, a, b, &simplex))
-        }
-        GJKResult::ClosestPoints(p1, p2, n) => Some((p1, p2, n)),
-        GJKResult::NoIntersection(d) | GJKResult::Proximity(d) => {
-            // GJK's separating direction, with whichever sign separates
-            let d = pa * d.into_inner();
-            *axis = if overlap(d).0 <= 0.0 { d } else { -d };
-            return None;
-        }
-    };
-    let lateral = |p: V3, n: &V3, h: f64| p + n * (h - p.dot(n));
-    let mut best = None;
-    if let Some((p1, p2, n)) = epa {
-        let claimed = (p1 - p2).dot(&n);
-        let n = pa * n.into_inner();
-        let (depth, h) = overlap(n);
-        let mid = lateral(pa * ((p1.coords + p2.coords) * 0.5), &n, h);
-        *axis = n;
-        if depth <= claimed.max(0.0) * (1.0 + 1e-6) + 1e-12 {
-            return (depth > 0.0).then_some((n, depth, mid));
-        }
-        best = Some((n, depth, mid));
-    }
-    let centre = (pa.translation.vector + pb.translation.vector) * 0.5;
-    if best.is_none_or(|b: (V3, f64, V3)| hint_depth < b.1) {
-        best = Some((hint, hint_depth, lateral(centre, &hint, hint_h)));
-    }
-    let mut consider = |n: V3| {
-        let (depth, h) = overlap(n);
-        if best.is_none_or(|b: (V3, f64, V3)| depth < b.1) {
-            best = Some((n, depth, lateral(centre, &n, h)));
-        }
-    };
-    axes(&mut consider);
-    let best = best?;
-    *axis = best.0;
-    (best.1 > 0.0).then_some(best)
-}
-
-/// [`touch`] of a wall body `a` at `pa` with a grain hull `h` at `grain` (B); wall contacts
-/// keep no separating-axis cache.
-fn touch_grain<A: SupportMap>(
-    pa: &Isometry<f64>,
-    a: &A,
-    grain: &Isometry<f64>,
-    h: &Scaled,
-    hint: V3,
-    axes: &Axes,
-) -> Option<(V3, f64, V3)> {
-    touch(pa, a, grain, h, hint, axes, &mut V3::zeros())
-}
-
-/// A contact at world point `c` between bodies centred at `xa` and `xb`.
-#[inline]
-fn geom(n: V3, delta: f64, c: V3, xa: &V3, xb: &V3) -> Geom {
-    Geom {
-        n,
-        delta,
-        gain: 1.0,
-        arm_a: c - xa,
-        arm_b: c - xb,
-    }
-}
-
-impl Polyhedra {
-    /// A wall contact acting at the centre of the patch between the wall's feature `wall`
-    /// (world points) and grain i's hull.
-    #[allow(clippy::too_many_arguments)]
-    fn patch_geom(
-        &self,
-        wall: &[V3],
-        h: &Scaled,
-        g: &Grains,
-        i: usize,
-        n: V3,
-        delta: f64,
-        mid: V3,
-    ) -> Geom {
-        let hull = WorldVertices::of(h, &g.x[i], &g.q[i]);
-        let c = manifold::patch_centre(wall, hull.as_slice(), &n, mid, g.r[i]);
-        wall_geom(n, delta, c, &g.x[i])
+    match gjk::closest_points(&pab, a, b, f64::MAX, true, &mut simplex) {
+        GJKResult::ClosestPoints(_, _, n) => pa * n.into_inner(),
+        GJKResult::NoIntersection(d) | GJKResult::Proximity(d) => pa * d.into_inner(),
+        GJKResult::Intersection => fallback,
     }
 }
 
 impl Shape for Polyhedra {
     const ORIENTED: bool = true;
-    /// The pair's last separating axis or contact normal, A to B (see [`touch`]).
+    /// The pair's last separating axis or contact normal, A to B.
     type PairCache = V3;
+    const COUPLED: bool = true;
 
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
         self.pair_cached(g, i, j, &mut V3::zeros())
@@ -293,6 +176,10 @@ impl Shape for Polyhedra {
         -axis
     }
 
+    /// The cached axis is tried first (a separating axis proves the pair apart: two support
+    /// points), then the line of centres; a touching pair's features are culled along the
+    /// cached contact normal, or GJK's axis for a new contact. The cache changes no contact,
+    /// only how fast it is found.
     #[inline]
     fn pair_cached(&self, g: &Grains, i: usize, j: usize, axis: &mut V3) -> Option<Geom> {
         let d = g.x[j] - g.x[i];
@@ -300,32 +187,50 @@ impl Shape for Polyhedra {
         if d.norm_squared() >= reach * reach {
             return None;
         }
-        let (hi, hj) = (self.hull(g, i), self.hull(g, j));
-        let (n, delta, mid) = touch(
-            &iso(&g.x[i], &g.q[i]),
-            &hi,
-            &iso(&g.x[j], &g.q[j]),
-            &hj,
-            d / d.norm(),
-            &|f: &mut dyn FnMut(V3)| {
-                // A's faces point from A to B; B's the other way
-                for n in &hi.t.normals {
-                    f(g.q[i].transform_vector(n));
-                }
-                for n in &hj.t.normals {
-                    f(-g.q[j].transform_vector(n));
-                }
-            },
-            axis,
-        )?;
-        let c = manifold::patch_centre(
-            WorldVertices::of(&hi, &g.x[i], &g.q[i]).as_slice(),
-            WorldVertices::of(&hj, &g.x[j], &g.q[j]).as_slice(),
-            &n,
-            mid,
-            g.r[i].min(g.r[j]),
+        let ((ci, ri), (cj, rj)) = (self.core(g, i), self.core(g, j));
+        let round = ri + rj;
+        let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
+        if *axis != V3::zeros() && gap(&pi, &ci, &pj, &cj, axis) >= round {
+            return None;
+        }
+        let centres = d / d.norm();
+        if gap(&pi, &ci, &pj, &cj, &centres) >= round {
+            *axis = centres;
+            return None;
+        }
+        if *axis == V3::zeros() {
+            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres).normalize();
+            if gap(&pi, &ci, &pj, &cj, axis) >= round {
+                return None;
+            }
+        }
+        let (wi, wj) = (
+            WorldVertices::of(&ci, &g.x[i], &g.q[i]),
+            WorldVertices::of(&cj, &g.x[j], &g.q[j]),
         );
-        Some(geom(n, delta, c, &g.x[i], &g.x[j]))
+        let a = Posed {
+            topo: &ci.t.topo,
+            v: wi.as_slice(),
+            q: &g.q[i],
+            round: ri,
+        };
+        let b = Posed {
+            topo: &cj.t.topo,
+            v: wj.as_slice(),
+            q: &g.q[j],
+            round: rj,
+        };
+        match sphero::contact(&a, &b, axis, &g.x[i], &g.x[j]) {
+            Some(c) => {
+                *axis = c.n;
+                Some(c)
+            }
+            None => {
+                // close but apart: an axis that proves it next time
+                *axis = gjk_axis(&pi, &ci, &pj, &cj, centres).normalize();
+                None
+            }
+        }
     }
 
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom> {
@@ -334,62 +239,61 @@ impl Shape for Polyhedra {
         if d >= g.r[i] {
             return None;
         }
-        let h = self.hull(g, i);
+        let (core, round) = self.core(g, i);
+        let world = WorldVertices::of(&core, x, &g.q[i]);
+        let grain = Posed {
+            topo: &core.t.topo,
+            v: world.as_slice(),
+            q: &g.q[i],
+            round,
+        };
         let at = V3::new(0.0, 0.0, wall.z);
-        let grain = iso(x, &g.q[i]);
-        // the grain is body B: its face normals point towards the wall
-        let grain_axes = |f: &mut dyn FnMut(V3)| {
-            for n in &h.t.normals {
-                f(-g.q[i].transform_vector(n));
-            }
+        let one = Quat::identity();
+        // the wall is body A, posed by its world vertices
+        let obstacle = |topo: &Topology, v: &[V3], r: f64, centre: V3| {
+            let a = Posed {
+                topo,
+                v,
+                q: &one,
+                round: r,
+            };
+            sphero::contact(&a, &grain, &hint, &centre, x)
         };
         match &wall.shape {
             WallShape::Housing(_) | WallShape::Plate(_) => {
-                let world = WorldVertices::of(&h, x, &g.q[i]);
-                vertex_contact(world.as_slice(), x, |p| wall.surface(p))
+                vertex_contact(world.as_slice(), x, |p| {
+                    let (d, n) = wall.surface(p);
+                    (d - round, n)
+                })
             }
             WallShape::Rod(r) => {
-                let seg = ZCylinder {
-                    radius: r.radius,
-                    half: 2.0 * g.r[i],
-                };
-                let pa = iso(&V3::new(0.0, 0.0, x.z), &Quat::identity());
-                let (n, delta, mid) = touch_grain(&pa, &seg, &grain, &h, hint, &grain_axes)?;
-                // the rod touches along its generator at the normal's azimuth: a segment
-                let radial = V3::new(n.x, n.y, 0.0);
-                let p0 = radial / radial.norm().max(1e-300) * r.radius + V3::new(0.0, 0.0, x.z);
-                let line = [
-                    p0 - V3::new(0.0, 0.0, seg.half),
-                    p0 + V3::new(0.0, 0.0, seg.half),
-                ];
-                Some(self.patch_geom(&line, &h, g, i, n, delta, mid))
+                // the axis over the grain's reach
+                let h = 2.0 * g.r[i];
+                let axis = [V3::new(0.0, 0.0, x.z - h), V3::new(0.0, 0.0, x.z + h)];
+                obstacle(&self.segment, &axis, r.radius, V3::new(0.0, 0.0, x.z))
             }
             WallShape::Sphere(s) => {
                 let centre = at + V3::new(0.0, 0.0, s.offset);
-                let pa = iso(&centre, &Quat::identity());
-                let ball = Ball::new(s.radius);
-                let (n, delta, mid) = touch_grain(&pa, &ball, &grain, &h, hint, &grain_axes)?;
-                // a point contact at the sphere's surface
-                Some(self.patch_geom(&[centre + n * s.radius], &h, g, i, n, delta, mid))
+                obstacle(&self.point, &[centre], s.radius, centre)
             }
             WallShape::Cube(b) => {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
-                let pa = iso(&centre, &Quat::identity());
-                let cube = Cuboid::new(V3::repeat(b.half));
-                let (n, delta, mid) = touch_grain(&pa, &cube, &grain, &h, hint, &grain_axes)?;
-                // flat faces: the patch centre, as between two grains
                 let mut corners = [V3::zeros(); 8];
-                for (k, c) in corners.iter_mut().enumerate() {
-                    let s = |bit: usize| if k >> bit & 1 == 1 { b.half } else { -b.half };
-                    *c = centre + V3::new(s(0), s(1), s(2));
+                for (c, v) in corners.iter_mut().zip(&self.cube.vertices) {
+                    *c = centre + v * b.half;
                 }
-                Some(self.patch_geom(&corners, &h, g, i, n, delta, mid))
+                obstacle(&self.cube.topo, &corners, 0.0, centre)
             }
         }
     }
 
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
         g.r[i] / self.templates[g.tmpl[i] as usize].bound
+    }
+
+    /// The cores meet when a sub-contact's overlap reaches the two roundings.
+    fn overlap_limit(&self, g: &Grains, i: usize, j: usize) -> f64 {
+        self.core(g, i).1 + self.core(g, j).1
     }
 
     fn insertion_scale(&self, s: f64) -> f64 {
@@ -420,15 +324,17 @@ impl Shape for Polyhedra {
 /// Exponent of the vertex norm of [`vertex_contact`].
 pub const VERTEX_NORM: i32 = 8;
 
-/// Contact of a hull (world vertices, centre `x`) with a smooth surface given by its signed
-/// distance and inward normal at each point (`surface`, as [`Wall::surface`]).
+/// Contact of a core (world vertices, centre `x`) with a smooth surface given by its signed
+/// distance less the rounding and its inward normal at each point (`surface`, as
+/// [`Wall::surface`]).
 ///
 /// Every vertex below the surface acts, through one effective overlap, the vertex norm
 /// delta_e = (sum delta_v^8)^(1/8): the contact energy 1/2 k delta_e^2 is then a smooth
 /// function of the grain's pose, and the force and the contact point are its exact gradient
 /// (force k delta_e sum w_v n_v, w_v = (delta_v / delta_e)^7; the point is the w-weighted
 /// centroid of the vertices). A lone vertex acts at its own depth, as the single-spring law
-/// wants; a face flat on a plate (N vertices level) is stiffer by N^(1/4) (1.41 for four).
+/// wants; a face flat on a plate (N vertices level) is stiffer by N^(1/4) (1.41 for four;
+/// the normal dashpot follows, `Geom::gain`).
 /// Why not the deepest vertex alone: under pressure its rocking potential is V-shaped, and
 /// the leapfrog pumps energy into a grain rocking on a face at every crossing of the kink
 /// (measured: a cube squeezed between two plates gained 1e6 times its energy in 10 ms at
@@ -478,5 +384,6 @@ fn wall_geom(n: V3, delta: f64, c: V3, x: &V3) -> Geom {
         gain: 1.0,
         arm_a: V3::zeros(),
         arm_b: c - x,
+        couple: V3::zeros(),
     }
 }

@@ -23,6 +23,8 @@ pub struct TemplateSpec {
     pub aspect: [f64; 3],
     /// Relative radial perturbation of each point, uniform in [-roughness, roughness].
     pub roughness: f64,
+    /// Rounding radius over the equivalent radius ([`Template::rounding`]).
+    pub rounding: f64,
     pub seed: u64,
 }
 
@@ -32,16 +34,144 @@ pub struct Template {
     pub vertices: Vec<V3>,
     /// Triangles of the hull (for snapshots).
     pub faces: Vec<[u32; 3]>,
-    /// Outward unit normals of the hull's faces (coplanar triangles merged): the candidate
-    /// separating axes when EPA fails.
-    pub normals: Vec<V3>,
+    /// Polygonal faces and edges: what the sub-contacts of [`super::sphero`] run over.
+    pub topo: Topology,
     /// Largest vertex distance from the centroid: the bounding radius at equivalent radius 1.
     pub bound: f64,
+    /// The contact core's scale: the grain touches as its hull scaled by `core` about the
+    /// centroid and rounded by `rounding` (both at equivalent radius 1), which keeps the
+    /// nearest face plane where it is and every other point inside the hull.
+    pub core: f64,
+    pub rounding: f64,
     /// Principal moments of inertia at equivalent radius 1 and unit density.
     pub inertia: V3,
 }
 
+/// The features of a convex body: polygonal faces (coplanar triangles merged), counter-
+/// clockwise about their outward normals, and the edges between them. A point is one face of
+/// one vertex; a segment one face of two vertices and one edge.
+#[derive(Clone, Debug, Default)]
+pub struct Topology {
+    /// Face f has vertices `face_verts[face_start[f]..face_start[f + 1]]`.
+    pub face_start: Vec<u16>,
+    pub face_verts: Vec<u16>,
+    /// Outward unit normals of the faces, body frame (zero for a point or a segment).
+    pub normals: Vec<V3>,
+    pub edges: Vec<[u16; 2]>,
+}
+
+impl Topology {
+    /// A single point (a piston sphere's centre).
+    pub fn point() -> Self {
+        Topology {
+            face_start: vec![0, 1],
+            face_verts: vec![0],
+            normals: vec![V3::zeros()],
+            edges: vec![],
+        }
+    }
+
+    /// A segment from vertex 0 to vertex 1 (the rod's axis).
+    pub fn segment() -> Self {
+        Topology {
+            face_start: vec![0, 2],
+            face_verts: vec![0, 1],
+            normals: vec![V3::zeros()],
+            edges: vec![[0, 1]],
+        }
+    }
+
+    /// The faces and edges of the convex hull `hull` of `points` (`points` in hull order).
+    fn of_hull(points: &[V3], hull: &ConvexPolyhedron) -> Self {
+        let mut t = Topology::default();
+        let adj = hull.vertices_adj_to_face();
+        t.face_start.push(0);
+        for f in hull.faces() {
+            let n = f.normal.into_inner();
+            let first = f.first_vertex_or_edge as usize;
+            let mut ids: Vec<u16> = adj[first..first + f.num_vertices_or_edges as usize]
+                .iter()
+                .map(|&k| k as u16)
+                .collect();
+            // counter-clockwise about n: sort by angle around the face's centroid
+            let c: V3 = ids.iter().map(|&k| points[k as usize]).sum::<V3>() / ids.len() as f64;
+            let u = (points[ids[0] as usize] - c).normalize();
+            let w = n.cross(&u);
+            let angle = |k: &u16| {
+                let d = points[*k as usize] - c;
+                d.dot(&w).atan2(d.dot(&u))
+            };
+            ids.sort_by(|a, b| angle(a).total_cmp(&angle(b)));
+            for (k, &a) in ids.iter().enumerate() {
+                let b = ids[(k + 1) % ids.len()];
+                let e = [a.min(b), a.max(b)];
+                if !t.edges.contains(&e) {
+                    t.edges.push(e);
+                }
+            }
+            t.face_verts.extend(&ids);
+            t.face_start.push(t.face_verts.len() as u16);
+            t.normals.push(n);
+        }
+        t
+    }
+
+    pub fn face_count(&self) -> usize {
+        self.normals.len()
+    }
+
+    /// Vertex indices of face f.
+    #[inline]
+    pub fn face(&self, f: usize) -> &[u16] {
+        &self.face_verts[self.face_start[f] as usize..self.face_start[f + 1] as usize]
+    }
+}
+
 impl Template {
+    /// The template of the convex hull of `points` as given (no normalization), rounded by
+    /// `rounding` (over the equivalent radius 1): a test's cube, or a normalized point set
+    /// from [`library`]. None if the hull is degenerate or too thin for the rounding.
+    pub fn from_convex(points: &[V3], rounding: f64) -> Option<Template> {
+        let pts: Vec<Point<f64>> = points.iter().map(|p| Point::from(*p)).collect();
+        let hull = ConvexPolyhedron::from_convex_hull(&pts)?;
+        let vertices: Vec<V3> = hull.points().iter().map(|p| p.coords).collect();
+        let (v, idx) = hull.to_trimesh();
+        let mp = MassProperties::from_convex_polyhedron(1.0, &v, &idx);
+        if mp.mass().is_nan() || mp.mass() <= 0.0 {
+            return None;
+        }
+        let index_of = |p: &Point<f64>| hull.points().iter().position(|q| q == p);
+        let faces = idx
+            .iter()
+            .filter_map(|t| {
+                Some([
+                    index_of(&v[t[0] as usize])? as u32,
+                    index_of(&v[t[1] as usize])? as u32,
+                    index_of(&v[t[2] as usize])? as u32,
+                ])
+            })
+            .collect();
+        let topo = Topology::of_hull(&vertices, &hull);
+        // distance of the nearest face plane from the centroid (the origin here)
+        let inradius = (0..topo.face_count())
+            .map(|f| topo.normals[f].dot(&vertices[topo.face(f)[0] as usize]))
+            .fold(f64::INFINITY, f64::min);
+        if inradius <= 2.0 * rounding {
+            return None;
+        }
+        let bound = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
+        let inertia = mp.reconstruct_inertia_matrix().diagonal();
+        Some(Template {
+            vertices,
+            faces,
+            topo,
+            bound,
+            core: 1.0 - rounding / inradius,
+            rounding,
+            inertia,
+        })
+    }
+
     /// Vertex of largest projection on `dir` (body frame, unit size).
     #[inline]
     pub fn support(&self, dir: &V3) -> V3 {
@@ -135,39 +265,7 @@ fn one(spec: &TemplateSpec, n: usize, rng: &mut Rng) -> Option<Template> {
         .iter()
         .map(|p| frame.inverse_transform_vector(&(p - mp.local_com)) * scale)
         .collect();
-    // inertia scales as density * length^5; density 1 here
-    let inertia = mp.principal_inertia() * scale.powi(5);
-    let bound = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
-    let index_of = |p: &Point<f64>| hull.points().iter().position(|q| q == p);
-    let faces = idx
-        .iter()
-        .filter_map(|t| {
-            Some([
-                index_of(&v[t[0] as usize])? as u32,
-                index_of(&v[t[1] as usize])? as u32,
-                index_of(&v[t[2] as usize])? as u32,
-            ])
-        })
-        .collect();
-    let mut normals: Vec<V3> = Vec::new();
-    let faces: Vec<[u32; 3]> = faces;
-    for f in &faces {
-        let [a, b, c] = f.map(|k| vertices[k as usize]);
-        let n = (b - a).cross(&(c - a));
-        if n.norm() > 0.0 {
-            let n = n.normalize() * n.dot(&a).signum();
-            if !normals.iter().any(|m| m.dot(&n) > 1.0 - 1e-9) {
-                normals.push(n);
-            }
-        }
-    }
-    Some(Template {
-        vertices,
-        faces,
-        normals,
-        bound,
-        inertia,
-    })
+    Template::from_convex(&vertices, spec.rounding)
 }
 
 #[cfg(test)]
@@ -180,6 +278,7 @@ mod tests {
             vertices: [12, 20],
             aspect: [1.0, 0.8, 0.6],
             roughness: 0.1,
+            rounding: 0.15,
             seed: 7,
         }
     }

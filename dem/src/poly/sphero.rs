@@ -1,0 +1,340 @@
+//! Contact of two sphero-polytopes: convex cores swept by spheres (Alonso-Marroquin 2008,
+//! Galindo-Torres and Pedroso 2010), with one smooth contact energy.
+//!
+//! A grain touches as its core (the hull scaled by `Template::core`) rounded by
+//! `Template::rounding`; the rod is a segment rounded by its radius, a piston sphere a point
+//! rounded by its radius, a piston cube a polytope with no rounding. Between bodies A and B,
+//! rounded by r_a and r_b, every feature pair closer than r = r_a + r_b is a sub-contact of
+//! overlap r - d: each vertex against each face of the other body (the distance to the face
+//! polygon, edges and corners included) and each edge against each edge (the segment
+//! distance, weighted by sigma = s^2 / (s^2 + S0^2), s the sine of the angle between the
+//! edges). Each of these is a continuously differentiable function of the two poses: the
+//! distance from a point to a convex polygon, and between two segments that are not parallel,
+//! is, and the weight takes away the kink of two parallel edges, where the nearest points
+//! jump from one end to the other (the vertex-face terms hold that contact).
+//!
+//! The sub-contacts act through one effective overlap, the vertex norm of the walls
+//! (`VERTEX_NORM` = 8):
+//! delta_e = (sum e_i^8)^(1/8), e_i = sigma_i (r - d_i), energy 1/2 k delta_e^2. The force and
+//! torques are its exact gradient, so the contact neither makes nor loses energy whatever
+//! face meets whatever face: no kink where the deepest feature changes, which is what pumped
+//! energy into a face on a face with the deepest-feature contact (EPA). The force is
+//! returned as one force through one point, along its own direction, plus the couple that the
+//! sub-contacts' lines of action leave over (`Geom::couple`).
+//!
+//! The features considered are culled by the body's extent along a trial normal n: a vertex of
+//! B that lies more than r - h beyond B's nearest point along n (h the gap of the supports
+//! along n) is farther than r from all of A, and so is every face and edge all of whose
+//! vertices are; the culling is exact for any n, and a good n (the last contact normal, or
+//! the nearest-point direction) keeps it to the few features at the contact.
+
+use super::template::Topology;
+use super::{MAX_VERTICES, VERTEX_NORM};
+use crate::math::V3;
+use crate::shape::Geom;
+use nalgebra::UnitQuaternion;
+
+/// Angle weight of edge-edge sub-contacts: sine at which sigma = 1/2 (about 6 degrees).
+const S0: f64 = 0.1;
+
+/// A body posed for one query: its features, its world vertices, the rotation that takes its
+/// body-frame normals to the world, its rounding radius.
+pub struct Posed<'a> {
+    pub topo: &'a Topology,
+    pub v: &'a [V3],
+    pub q: &'a UnitQuaternion<f64>,
+    pub round: f64,
+}
+
+/// Sums of the sub-contacts (overlaps relative to r, so that nothing underflows).
+struct Sums {
+    r: f64,
+    origin: V3,
+    /// sum of e^8
+    s8: f64,
+    /// sum of w n, w = e^7 sigma
+    wn: V3,
+    /// sum of w (p - origin) x n
+    moment: V3,
+    /// sum of w (p - origin) and of w
+    wp: V3,
+    w: f64,
+    /// sum of e^7 (r - d) dsigma/dtheta_B (r - d in metres): the weight's own torque
+    twist: V3,
+}
+
+impl Sums {
+    /// A sub-contact at distance d between A's point `pa` and B's point `pb` (n from A to B),
+    /// weighted by sigma, whose derivative with respect to B's rotation is `dsigma`.
+    #[inline]
+    fn add(&mut self, pa: &V3, pb: &V3, d: f64, sigma: f64, dsigma: V3) {
+        let gap = 1.0 - d / self.r;
+        let e = sigma * gap;
+        if e < 1e-30 {
+            return;
+        }
+        let n = (pb - pa) / d;
+        let e7 = e.powi(VERTEX_NORM - 1);
+        let w = e7 * sigma;
+        let p = (pa + pb) * 0.5 - self.origin;
+        self.s8 += e7 * e;
+        self.wn += n * w;
+        self.moment += p.cross(&n) * w;
+        self.wp += p * w;
+        self.w += w;
+        self.twist += dsigma * (e7 * gap * self.r);
+    }
+}
+
+/// Nearest point of the segment a-b to p.
+#[inline]
+fn on_segment(p: &V3, a: &V3, b: &V3) -> V3 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    a + ab * t
+}
+
+/// Nearest point to p of the convex polygon `poly` (world vertices, counter-clockwise about
+/// the outward normal `n`; one vertex: a point, two: a segment).
+#[inline]
+fn on_polygon(p: &V3, poly: &[V3], n: &V3) -> V3 {
+    match poly.len() {
+        1 => return poly[0],
+        2 => return on_segment(p, &poly[0], &poly[1]),
+        _ => {}
+    }
+    let q = p - n * n.dot(&(p - poly[0]));
+    let mut best: Option<(f64, V3)> = None;
+    for k in 0..poly.len() {
+        let (a, b) = (&poly[k], &poly[(k + 1) % poly.len()]);
+        if (b - a).cross(&(q - a)).dot(n) < 0.0 {
+            // outside this edge: the nearest point is on the boundary
+            let c = on_segment(p, a, b);
+            let d = (p - c).norm_squared();
+            if best.is_none_or(|(bd, _)| d < bd) {
+                best = Some((d, c));
+            }
+        }
+    }
+    best.map_or(q, |(_, c)| c)
+}
+
+/// Nearest points of segments p0-p1 and q0-q1 (Ericson 2005, 5.1.9).
+#[inline]
+fn segments(p0: &V3, p1: &V3, q0: &V3, q1: &V3) -> (V3, V3) {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
+    let c = d1.dot(&r);
+    let b = d1.dot(&d2);
+    let denom = a * e - b * b;
+    let mut s = if denom > 0.0 {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    (p0 + d1 * s, q0 + d2 * t)
+}
+
+/// Which vertices of `v` lie within `band` of the extreme `at` along `n` (`sign` +1: at the
+/// top, -1: at the bottom).
+#[inline]
+fn near(v: &[V3], n: &V3, at: f64, band: f64, sign: f64) -> [bool; MAX_VERTICES] {
+    let mut f = [false; MAX_VERTICES];
+    for (k, p) in v.iter().enumerate() {
+        f[k] = sign * (p.dot(n) - at) >= -band;
+    }
+    f
+}
+
+/// Vertex-face sub-contacts of the flagged vertices of `pts` against the flagged faces of
+/// `faces`; `pts_is_b`: the vertices are B's (the normal runs from the face to the vertex).
+#[inline]
+fn vertex_face(
+    s: &mut Sums,
+    pts: &Posed,
+    pf: &[bool; MAX_VERTICES],
+    faces: &Posed,
+    ff: &[bool; MAX_VERTICES],
+    pts_is_b: bool,
+) {
+    let r2 = s.r * s.r;
+    let mut poly = [V3::zeros(); MAX_VERTICES];
+    for f in 0..faces.topo.face_count() {
+        let ids = faces.topo.face(f);
+        if !ids.iter().any(|&k| ff[k as usize]) {
+            continue;
+        }
+        for (o, &k) in poly.iter_mut().zip(ids) {
+            *o = faces.v[k as usize];
+        }
+        let poly = &poly[..ids.len()];
+        let n = faces.q.transform_vector(&faces.topo.normals[f]);
+        for (k, p) in pts.v.iter().enumerate() {
+            if !pf[k] {
+                continue;
+            }
+            let c = on_polygon(p, poly, &n);
+            let d2 = (p - c).norm_squared();
+            if d2 < r2 && d2 > 0.0 {
+                let d = d2.sqrt();
+                if pts_is_b {
+                    s.add(&c, p, d, 1.0, V3::zeros());
+                } else {
+                    s.add(p, &c, d, 1.0, V3::zeros());
+                }
+            }
+        }
+    }
+}
+
+/// Edge-edge sub-contacts of the flagged edges of A and B.
+#[inline]
+fn edge_edge(
+    s: &mut Sums,
+    a: &Posed,
+    fa: &[bool; MAX_VERTICES],
+    b: &Posed,
+    fb: &[bool; MAX_VERTICES],
+) {
+    let r2 = s.r * s.r;
+    for ea in &a.topo.edges {
+        let (a0, a1) = (ea[0] as usize, ea[1] as usize);
+        if !(fa[a0] || fa[a1]) {
+            continue;
+        }
+        let (p0, p1) = (&a.v[a0], &a.v[a1]);
+        let da = (p1 - p0).normalize();
+        for eb in &b.topo.edges {
+            let (b0, b1) = (eb[0] as usize, eb[1] as usize);
+            if !(fb[b0] || fb[b1]) {
+                continue;
+            }
+            let (q0, q1) = (&b.v[b0], &b.v[b1]);
+            let db = (q1 - q0).normalize();
+            let cross = da.cross(&db);
+            let s2 = cross.norm_squared();
+            if s2 < 1e-24 {
+                continue;
+            }
+            let (pa, pb) = segments(p0, p1, q0, q1);
+            let d2 = (pb - pa).norm_squared();
+            if d2 >= r2 || d2 == 0.0 {
+                continue;
+            }
+            // sigma = s2 / (s2 + S0^2); d(s2)/d(theta_B) = 2 (da.db) (da x db)
+            let k = S0 * S0;
+            let sigma = s2 / (s2 + k);
+            let dsigma = cross * (2.0 * da.dot(&db) * k / ((s2 + k) * (s2 + k)));
+            s.add(&pa, &pb, d2.sqrt(), sigma, dsigma);
+        }
+    }
+}
+
+/// The contact of A and B, tried along the unit normal `n` (A to B), with `origin` a point
+/// near both (the moments are taken about it); None when no sub-contact overlaps. The
+/// returned arms are from `xa` and `xb`, the bodies' centres; `Geom::couple` is per unit
+/// normal stiffness.
+pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
+    let r = a.round + b.round;
+    let top =
+        a.v.iter()
+            .map(|p| p.dot(n))
+            .fold(f64::NEG_INFINITY, f64::max);
+    let bottom = b.v.iter().map(|p| p.dot(n)).fold(f64::INFINITY, f64::min);
+    let band = r - (bottom - top);
+    if band <= 0.0 {
+        return None;
+    }
+    let fa = near(a.v, n, top, band, 1.0);
+    let fb = near(b.v, n, bottom, band, -1.0);
+    let origin = (xa + xb) * 0.5;
+    let mut s = Sums {
+        r,
+        origin,
+        s8: 0.0,
+        wn: V3::zeros(),
+        moment: V3::zeros(),
+        wp: V3::zeros(),
+        w: 0.0,
+        twist: V3::zeros(),
+    };
+    vertex_face(&mut s, b, &fb, a, &fa, true);
+    vertex_face(&mut s, a, &fa, b, &fb, false);
+    edge_edge(&mut s, a, &fa, b, &fb);
+    if s.s8 <= 0.0 || s.w <= 0.0 {
+        return None;
+    }
+    // delta_e = r s8^(1/8); force over k = delta_e sum (e_i / delta_e)^7 sigma_i n_i
+    let norm = s.s8.powf(1.0 / VERTEX_NORM as f64);
+    let delta = r * norm;
+    let scale = r / norm.powi(VERTEX_NORM - 2);
+    let f = s.wn * scale;
+    let f_norm = f.norm();
+    if f_norm <= 0.0 {
+        return None;
+    }
+    let c = s.wp / s.w;
+    // torque on B over k: scale (moment - twist) about the origin; the force through c
+    // carries c x f of it
+    let couple = (s.moment - s.twist) * scale - c.cross(&f);
+    let c = c + origin;
+    Some(Geom {
+        n: f / f_norm,
+        delta,
+        gain: f_norm / delta,
+        arm_a: c - xa,
+        arm_b: c - xb,
+        couple,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nearest_points_of_segments_and_polygons() {
+        let (a, b) = segments(
+            &V3::new(0.0, 0.0, 0.0),
+            &V3::new(2.0, 0.0, 0.0),
+            &V3::new(1.0, -1.0, 0.5),
+            &V3::new(1.0, 1.0, 0.5),
+        );
+        assert!((a - V3::new(1.0, 0.0, 0.0)).norm() < 1e-15);
+        assert!((b - V3::new(1.0, 0.0, 0.5)).norm() < 1e-15);
+        // beyond an end
+        let (a, b) = segments(
+            &V3::zeros(),
+            &V3::x(),
+            &V3::new(3.0, 1.0, 0.0),
+            &V3::new(3.0, 2.0, 0.0),
+        );
+        assert!((a - V3::x()).norm() < 1e-15 && (b - V3::new(3.0, 1.0, 0.0)).norm() < 1e-15);
+        let square = [
+            V3::new(0.0, 0.0, 0.0),
+            V3::new(1.0, 0.0, 0.0),
+            V3::new(1.0, 1.0, 0.0),
+            V3::new(0.0, 1.0, 0.0),
+        ];
+        let z = V3::z();
+        let inside = on_polygon(&V3::new(0.3, 0.6, 2.0), &square, &z);
+        assert!((inside - V3::new(0.3, 0.6, 0.0)).norm() < 1e-15);
+        let edge = on_polygon(&V3::new(1.5, 0.5, 1.0), &square, &z);
+        assert!((edge - V3::new(1.0, 0.5, 0.0)).norm() < 1e-15);
+        let corner = on_polygon(&V3::new(-1.0, -2.0, -1.0), &square, &z);
+        assert!(corner.norm() < 1e-15);
+    }
+}
