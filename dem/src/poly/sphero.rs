@@ -148,33 +148,66 @@ fn segments(p0: &V3, p1: &V3, q0: &V3, q1: &V3) -> (V3, V3) {
     (p0 + d1 * s, q0 + d2 * t)
 }
 
-/// Which vertices of `v` lie within `band` of the extreme `at` along `n` (`sign` +1: at the
-/// top, -1: at the bottom).
-#[inline]
-fn near(v: &[V3], n: &V3, at: f64, band: f64, sign: f64) -> [bool; MAX_VERTICES] {
-    let mut f = [false; MAX_VERTICES];
-    for (k, p) in v.iter().enumerate() {
-        f[k] = sign * (p.dot(n) - at) >= -band;
-    }
-    f
+/// The vertices of one body within the band of its extreme along the trial normal, as
+/// flags and as a list, and the edges with a flagged end.
+struct Near {
+    flag: [bool; MAX_VERTICES],
+    verts: [u8; MAX_VERTICES],
+    n_verts: usize,
+    edges: [u16; MAX_EDGES],
+    n_edges: usize,
 }
 
-/// Vertex-face sub-contacts of the flagged vertices of `pts` against the flagged faces of
-/// `faces`; `pts_is_b`: the vertices are B's (the normal runs from the face to the vertex).
+/// Most edges of a hull (3 V - 6).
+const MAX_EDGES: usize = 3 * MAX_VERTICES - 6;
+
+impl Near {
+    /// The vertices of `body` within `band` of the extreme `at` along `n` (`sign` +1: at the
+    /// top, -1: at the bottom).
+    #[inline]
+    fn of(body: &Posed, n: &V3, at: f64, band: f64, sign: f64) -> Near {
+        let mut o = Near {
+            flag: [false; MAX_VERTICES],
+            verts: [0; MAX_VERTICES],
+            n_verts: 0,
+            edges: [0; MAX_EDGES],
+            n_edges: 0,
+        };
+        for (k, p) in body.v.iter().enumerate() {
+            if sign * (p.dot(n) - at) >= -band {
+                o.flag[k] = true;
+                o.verts[o.n_verts] = k as u8;
+                o.n_verts += 1;
+            }
+        }
+        for (k, e) in body.topo.edges.iter().enumerate() {
+            if o.flag[e[0] as usize] || o.flag[e[1] as usize] {
+                o.edges[o.n_edges] = k as u16;
+                o.n_edges += 1;
+            }
+        }
+        o
+    }
+
+    fn verts(&self) -> &[u8] {
+        &self.verts[..self.n_verts]
+    }
+
+    fn edges(&self) -> &[u16] {
+        &self.edges[..self.n_edges]
+    }
+}
+
+/// Vertex-face sub-contacts of the near vertices of `pts` against the faces of `faces` with
+/// a near vertex; `pts_is_b`: the vertices are B's (the normal runs from the face to the
+/// vertex).
 #[inline]
-fn vertex_face(
-    s: &mut Sums,
-    pts: &Posed,
-    pf: &[bool; MAX_VERTICES],
-    faces: &Posed,
-    ff: &[bool; MAX_VERTICES],
-    pts_is_b: bool,
-) {
+fn vertex_face(s: &mut Sums, pts: &Posed, pn: &Near, faces: &Posed, fnear: &Near, pts_is_b: bool) {
     let r2 = s.r * s.r;
     let mut poly = [V3::zeros(); MAX_VERTICES];
     for f in 0..faces.topo.face_count() {
         let ids = faces.topo.face(f);
-        if !ids.iter().any(|&k| ff[k as usize]) {
+        if !ids.iter().any(|&k| fnear.flag[k as usize]) {
             continue;
         }
         for (o, &k) in poly.iter_mut().zip(ids) {
@@ -182,8 +215,10 @@ fn vertex_face(
         }
         let poly = &poly[..ids.len()];
         let n = faces.q.transform_vector(&faces.topo.normals[f]);
-        for (k, p) in pts.v.iter().enumerate() {
-            if !pf[k] {
+        for &k in pn.verts() {
+            let p = &pts.v[k as usize];
+            // a point at least r above the face's plane is at least r from the face
+            if ids.len() > 2 && n.dot(&(p - poly[0])) >= s.r {
                 continue;
             }
             let c = on_polygon(p, poly, &n);
@@ -200,33 +235,23 @@ fn vertex_face(
     }
 }
 
-/// Edge-edge sub-contacts of the flagged edges of A and B.
+/// Edge-edge sub-contacts of the near edges of A and B.
 #[inline]
-fn edge_edge(
-    s: &mut Sums,
-    a: &Posed,
-    fa: &[bool; MAX_VERTICES],
-    b: &Posed,
-    fb: &[bool; MAX_VERTICES],
-) {
+fn edge_edge(s: &mut Sums, a: &Posed, na: &Near, b: &Posed, nb: &Near) {
     let r2 = s.r * s.r;
-    for ea in &a.topo.edges {
-        let (a0, a1) = (ea[0] as usize, ea[1] as usize);
-        if !(fa[a0] || fa[a1]) {
-            continue;
-        }
-        let (p0, p1) = (&a.v[a0], &a.v[a1]);
+    for &ea in na.edges() {
+        let ea = a.topo.edges[ea as usize];
+        let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
         let da = (p1 - p0).normalize();
-        for eb in &b.topo.edges {
-            let (b0, b1) = (eb[0] as usize, eb[1] as usize);
-            if !(fb[b0] || fb[b1]) {
-                continue;
-            }
-            let (q0, q1) = (&b.v[b0], &b.v[b1]);
+        for &eb in nb.edges() {
+            let eb = b.topo.edges[eb as usize];
+            let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
             let db = (q1 - q0).normalize();
             let cross = da.cross(&db);
             let s2 = cross.norm_squared();
-            if s2 < 1e-24 {
+            // the segments are no nearer than their lines: |(p0 - q0).(da x db)| / |da x db|
+            let w = (p0 - q0).dot(&cross);
+            if s2 < 1e-24 || w * w >= r2 * s2 {
                 continue;
             }
             let (pa, pb) = segments(p0, p1, q0, q1);
@@ -258,8 +283,8 @@ pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
     if band <= 0.0 {
         return None;
     }
-    let fa = near(a.v, n, top, band, 1.0);
-    let fb = near(b.v, n, bottom, band, -1.0);
+    let na = Near::of(a, n, top, band, 1.0);
+    let nb = Near::of(b, n, bottom, band, -1.0);
     let origin = (xa + xb) * 0.5;
     let mut s = Sums {
         r,
@@ -271,9 +296,9 @@ pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
         w: 0.0,
         twist: V3::zeros(),
     };
-    vertex_face(&mut s, b, &fb, a, &fa, true);
-    vertex_face(&mut s, a, &fa, b, &fb, false);
-    edge_edge(&mut s, a, &fa, b, &fb);
+    vertex_face(&mut s, b, &nb, a, &na, true);
+    vertex_face(&mut s, a, &na, b, &nb, false);
+    edge_edge(&mut s, a, &na, b, &nb);
     if s.s8 <= 0.0 || s.w <= 0.0 {
         return None;
     }
