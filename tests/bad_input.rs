@@ -152,6 +152,16 @@ const SCENES: &[(&str, &str, &str)] = &[
         "grains.polyhedron.roughness",
     ),
     (
+        "poly-rounding",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\nrounding = 0.5\n",
+        "grains.polyhedron.rounding",
+    ),
+    (
+        "poly-too-flat",
+        "[grains]\nshape = \"polyhedron\"\n[grains.polyhedron]\naspect = [1.0, 0.8, 0.2]\nrounding = 0.3\n",
+        "grains.polyhedron.rounding",
+    ),
+    (
         "memory",
         "[grains]\nradius_min_mm = 0.05\nradius_max_mm = 0.1\n",
         "grains",

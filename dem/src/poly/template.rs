@@ -214,8 +214,10 @@ pub fn library(spec: &TemplateSpec) -> Result<Vec<Template>, TemplateError> {
         tries += 1;
         if tries > 100 * spec.count + 100 {
             return Err(TemplateError(format!(
-                "grains.polyhedron: could not make hulls with {}-{} vertices from these points; \
-                 widen grains.polyhedron.vertices or lower grains.polyhedron.roughness",
+                "grains.polyhedron: could not make hulls with {}-{} vertices from these points, \
+                 each at least four roundings thick; widen grains.polyhedron.vertices, lower \
+                 grains.polyhedron.roughness or grains.polyhedron.rounding, or make \
+                 grains.polyhedron.aspect less flat",
                 spec.vertices[0], spec.vertices[1]
             )));
         }
