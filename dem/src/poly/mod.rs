@@ -33,7 +33,6 @@ use crate::walls::{Wall, WallShape};
 use nalgebra::Unit;
 use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::shape::SupportMap;
 use rigid::Quat;
 use sphero::Posed;
 use template::{Scaled, Template, Topology};
@@ -135,17 +134,13 @@ impl WorldVertices {
     }
 }
 
-/// World support point of support map `m` at `p` in direction `d`.
-#[inline]
-fn support<M: SupportMap>(p: &Isometry<f64>, m: &M, d: &V3) -> V3 {
-    (p * m.local_support_point(&p.inverse_transform_vector(d))).coords
-}
-
 /// Gap between cores `a` at `pa` and `b` at `pb` along n (A to B): B's lowest support point
 /// above A's highest. A gap of at least the two roundings proves them apart.
 #[inline]
 fn gap(pa: &Isometry<f64>, a: &Scaled, pb: &Isometry<f64>, b: &Scaled, n: &V3) -> f64 {
-    support(pb, b, &-n).dot(n) - support(pa, a, n).dot(n)
+    let top = a.s * a.t.extent(&pa.inverse_transform_vector(n));
+    let bottom = -b.s * b.t.extent(&pb.inverse_transform_vector(&-n));
+    (pb.translation.vector - pa.translation.vector).dot(n) + bottom - top
 }
 
 /// A good axis (A to B) for cores `a` and `b`: GJK's direction of their nearest points, or

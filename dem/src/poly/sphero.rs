@@ -242,16 +242,20 @@ fn edge_edge(s: &mut Sums, a: &Posed, na: &Near, b: &Posed, nb: &Near) {
     for &ea in na.edges() {
         let ea = a.topo.edges[ea as usize];
         let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
-        let da = (p1 - p0).normalize();
+        let (la, da) = (p1 - p0, (p1 - p0).normalize());
         for &eb in nb.edges() {
             let eb = b.topo.edges[eb as usize];
             let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
+            // the segments are no nearer than their lines: |(p0 - q0).(a x b)| / |a x b|
+            let c = la.cross(&(q1 - q0));
+            let w = (p0 - q0).dot(&c);
+            if w * w >= r2 * c.norm_squared() {
+                continue;
+            }
             let db = (q1 - q0).normalize();
             let cross = da.cross(&db);
             let s2 = cross.norm_squared();
-            // the segments are no nearer than their lines: |(p0 - q0).(da x db)| / |da x db|
-            let w = (p0 - q0).dot(&cross);
-            if s2 < 1e-24 || w * w >= r2 * s2 {
+            if s2 < 1e-24 {
                 continue;
             }
             let (pa, pb) = segments(p0, p1, q0, q1);

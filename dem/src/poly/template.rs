@@ -186,6 +186,15 @@ impl Template {
         }
         best
     }
+
+    /// Largest projection of a vertex on `dir` (body frame, unit size).
+    #[inline]
+    pub fn extent(&self, dir: &V3) -> f64 {
+        self.vertices
+            .iter()
+            .map(|v| v.dot(dir))
+            .fold(f64::NEG_INFINITY, f64::max)
+    }
 }
 
 /// A template scaled to one grain, as a support map for GJK/EPA (body frame).
