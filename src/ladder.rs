@@ -64,9 +64,14 @@ fn rolling(k: f64) -> Scene {
     s
 }
 
+/// Polyhedra rounded by 0.3 of their radius: coarse grains under the piston's thrust overlap
+/// by tens of percent of a radius (a 1e7 N/m contact carrying kN), and at the default rounding
+/// 0.15 the cores of two K = 4 grains met within the second cycle (k4-poly blew up at
+/// t = 0.054 s).
 fn poly(k: f64) -> Scene {
     let mut s = base(k, 20.0, 3);
     s.grains.shape = Shape::Polyhedron;
+    s.grains.polyhedron.rounding = 0.3;
     s
 }
 
@@ -104,7 +109,7 @@ pub fn variants() -> Vec<Variant> {
         },
         Variant {
             name: "k3-poly",
-            what: "polyhedra, K = 3",
+            what: "polyhedra (rounding 0.3), K = 3",
             scene: poly(3.0),
         },
         Variant {
@@ -114,7 +119,7 @@ pub fn variants() -> Vec<Variant> {
         },
         Variant {
             name: "k4-poly",
-            what: "polyhedra, K = 4",
+            what: "polyhedra (rounding 0.3), K = 4",
             scene: poly(4.0),
         },
         Variant {

@@ -825,7 +825,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             return Err(SceneError(format!(
                 "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of what their \
                  contact allows (the smaller radius of two spheres, the two roundings of two \
-                 polyhedra): {fix}",
+                 polyhedra): {fix}; for polyhedra, raise grains.polyhedron.rounding",
                 100.0 * worst
             )));
         }
