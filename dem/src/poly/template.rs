@@ -197,7 +197,7 @@ impl Template {
     }
 }
 
-/// A template scaled to one grain, as a support map for GJK/EPA (body frame).
+/// A template scaled (to a grain's contact core), as a support map for GJK (body frame).
 pub struct Scaled<'a> {
     pub t: &'a Template,
     pub s: f64,
