@@ -7,8 +7,8 @@
 //!
 //! Contacts: a grain touches as a sphero-polyhedron, its hull's core (scaled by
 //! `Template::core`) rounded by `Template::rounding` of its radius
-//! (`grains.polyhedron.rounding`), which lies inside the hull and keeps its nearest face. Grain pairs, the rod, the piston spheres and cubes go
-//! through [`sphero`]: every vertex-face and edge-edge pair of features closer than the two
+//! (`grains.polyhedron.rounding`), which lies inside the hull and keeps its nearest face.
+//! Grain pairs, the rod, the piston spheres and cubes go through [`sphero`]: every vertex-face and edge-edge pair of features closer than the two
 //! roundings is a sub-contact, and all of them act through one smooth effective overlap, so
 //! that the contact energy is a smooth function of the poses and the forces are its exact
 //! gradient. A contact at the deepest feature alone (EPA's penetration depth) has a V-shaped
@@ -143,9 +143,26 @@ fn gap(pa: &Isometry<f64>, a: &Scaled, pb: &Isometry<f64>, b: &Scaled, n: &V3) -
     (pb.translation.vector - pa.translation.vector).dot(n) + bottom - top
 }
 
-/// A good axis (A to B) for cores `a` and `b`: GJK's direction of their nearest points, or
-/// its separating direction; `fallback` when the cores intersect.
+/// A good unit axis (A to B) for cores `a` and `b`: GJK's direction of their nearest points,
+/// or its separating direction, with the sign that separates more; `fallback` when the cores
+/// intersect.
 fn gjk_axis(pa: &Isometry<f64>, a: &Scaled, pb: &Isometry<f64>, b: &Scaled, fallback: V3) -> V3 {
+    let n = gjk_direction(pa, a, pb, b, fallback).normalize();
+    if gap(pa, a, pb, b, &n) >= gap(pa, a, pb, b, &-n) {
+        n
+    } else {
+        -n
+    }
+}
+
+/// GJK's direction between cores `a` and `b` (any sign, any length), `fallback` if they meet.
+fn gjk_direction(
+    pa: &Isometry<f64>,
+    a: &Scaled,
+    pb: &Isometry<f64>,
+    b: &Scaled,
+    fallback: V3,
+) -> V3 {
     let pab = pa.inv_mul(pb);
     let dir = Unit::try_new(pab.translation.vector, 1e-300).unwrap_or(V3::x_axis());
     let mut simplex = VoronoiSimplex::new();
@@ -194,7 +211,7 @@ impl Shape for Polyhedra {
             return None;
         }
         if *axis == V3::zeros() {
-            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres).normalize();
+            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
             if gap(&pi, &ci, &pj, &cj, axis) >= round {
                 return None;
             }
@@ -222,7 +239,7 @@ impl Shape for Polyhedra {
             }
             None => {
                 // close but apart: an axis that proves it next time
-                *axis = gjk_axis(&pi, &ci, &pj, &cj, centres).normalize();
+                *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
                 None
             }
         }
