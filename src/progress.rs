@@ -45,10 +45,7 @@ impl Observer for Bar {
     }
 
     fn interrupted(&self) -> bool {
-        self.checkpoints
-            .as_ref()
-            .map(|c| c.stop.load(std::sync::atomic::Ordering::SeqCst))
-            .unwrap_or(false)
+        self.checkpoints.is_some() && crate::simulate::stop_requested()
     }
 
     fn checkpoint(&mut self, bytes: &[u8]) {

@@ -5,7 +5,7 @@ use dem::damper::Snapshot;
 use dem::scene::{Scene, PRESETS};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::Once;
 use std::time::Instant;
 
 #[derive(clap::Args)]
@@ -281,26 +281,35 @@ pub fn print_scene(preset: Option<&str>) -> Result<(), String> {
     }
 }
 
-/// Checkpoint timing and the SIGINT/SIGTERM flag.
+/// Set by SIGINT/SIGTERM. One flag for the process, since a process has one handler: every
+/// run in it (`ladder` makes several) sees the signal.
+static STOP: AtomicBool = AtomicBool::new(false);
+
+/// Whether SIGINT or SIGTERM has come (the handler is installed on the first call).
+pub fn stop_requested() -> bool {
+    static HANDLER: Once = Once::new();
+    HANDLER.call_once(|| {
+        // a failure leaves the default action (the process ends at once, no checkpoint)
+        let _ = ctrlc::set_handler(|| STOP.store(true, Ordering::SeqCst));
+    });
+    STOP.load(Ordering::SeqCst)
+}
+
+/// Checkpoint timing.
 pub struct Checkpoints {
     path: PathBuf,
     every_s: f64,
     last: Instant,
-    pub stop: Arc<AtomicBool>,
     pub error: Option<String>,
 }
 
 impl Checkpoints {
     fn new(path: PathBuf, minutes: f64) -> Checkpoints {
-        let stop = Arc::new(AtomicBool::new(false));
-        let flag = stop.clone();
-        // one handler per process; a second registration (tests) keeps the first
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
+        stop_requested();
         Checkpoints {
             path,
             every_s: minutes * 60.0,
             last: Instant::now(),
-            stop,
             error: None,
         }
     }

@@ -146,3 +146,34 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
     let _ = std::fs::remove_dir_all(a);
     let _ = std::fs::remove_dir_all(b);
 }
+
+/// SIGINT in preparation, which keeps no checkpoint, stops the run at once with exit code 130
+/// and leaves neither a checkpoint nor a run.json (the coarse-4 damper prepares for seconds).
+#[test]
+fn interrupted_preparation_stops_without_a_checkpoint() {
+    let dir = tmp("prep-interrupted");
+    let child = spawn(&[
+        "simulate",
+        "--preset",
+        "coarse-4",
+        "--quiet",
+        "--threads",
+        "1",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    // past the start-up, where the handler is installed; well before loading begins
+    std::thread::sleep(Duration::from_millis(1500));
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    assert!(err.contains("in preparation"), "{err}");
+    assert!(!dir.join("checkpoint.bin").exists());
+    assert!(!dir.join("run.json").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}

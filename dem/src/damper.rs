@@ -54,7 +54,8 @@ pub trait Observer {
     fn checkpoint_due(&mut self) -> bool {
         false
     }
-    /// Asked every 100 loading steps: stop now (after a checkpoint)?
+    /// Asked every 100 loading steps (stop after a checkpoint) and every 500 preparation
+    /// steps (stop at once): stop now?
     fn interrupted(&self) -> bool {
         false
     }
@@ -71,6 +72,29 @@ pub trait Observer {
 /// An observer that does nothing.
 pub struct Silent;
 impl Observer for Silent {}
+
+/// Report preparation progress, and stop on the observer's request: preparation keeps no
+/// checkpoint, so an interrupted one is started over.
+fn prep_progress(
+    obs: &mut dyn Observer,
+    phase: Phase,
+    step: u64,
+    total: u64,
+) -> Result<(), SceneError> {
+    if obs.interrupted() {
+        return Err(SceneError(format!(
+            "{INTERRUPTED} in preparation ({phase:?} step {step}); preparation keeps no \
+             checkpoint: run the scene again to start over"
+        )));
+    }
+    obs.progress(&Progress {
+        phase,
+        step,
+        total,
+        force_kn: 0.0,
+    });
+    Ok(())
+}
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct TraceRow {
@@ -631,7 +655,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             .fold(0.0, f64::max)
     }
 
-    fn prepare(&mut self, obs: &mut dyn Observer) -> PrepReport {
+    fn prepare(&mut self, obs: &mut dyn Observer) -> Result<PrepReport, SceneError> {
         // the grains start at radius scale lambda (below the scene's insertion scale for
         // polyhedra, whose bounding spheres are larger than their volume)
         let lambda = self.sys.radius_scale();
@@ -651,12 +675,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             }
             self.sys.step(false, None);
             if k % 500 == 0 {
-                obs.progress(&Progress {
-                    phase: Phase::Growth,
-                    step: k,
-                    total,
-                    force_kn: 0.0,
-                });
+                prep_progress(obs, Phase::Growth, k, total)?;
             }
         }
         let (gb, gt, gh) = self.pressures();
@@ -664,13 +683,13 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         // reaches the target porosity): release it without friction, so that the stress falls
         // isotropically (a frictional sample would keep the radial stress), then consolidate to
         // the target with the scene's friction.
-        let relax_steps = self.relax_locked_stress(obs);
+        let relax_steps = self.relax_locked_stress(obs)?;
         self.set_friction(None);
-        let (servo_steps, converged) = self.servo_until_converged(obs);
+        let (servo_steps, converged) = self.servo_until_converged(obs)?;
         // one more step to refresh the ledger's stored energies
         self.sys.step(true, None);
         let (pb, pt, ph) = self.pressures();
-        PrepReport {
+        Ok(PrepReport {
             grains: self.seed_grains,
             porosity_filled,
             porosity_final: self.porosity(),
@@ -685,12 +704,12 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             servo_converged: converged,
             max_overlap_ratio: self.max_overlap_ratio(),
             plate_gap_mm: self.plate_gap() * 1e3,
-        }
+        })
     }
 
     /// Frictionless servo while the mean plate pressure is above the target (at most the servo
     /// time limit). Returns the steps taken.
-    fn relax_locked_stress(&mut self, obs: &mut dyn Observer) -> u64 {
+    fn relax_locked_stress(&mut self, obs: &mut dyn Observer) -> Result<u64, SceneError> {
         let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
         let mut k = 0;
         while k < max_steps {
@@ -702,20 +721,15 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             self.sys.step(false, None);
             k += 1;
             if k % 500 == 0 {
-                obs.progress(&Progress {
-                    phase: Phase::Servo,
-                    step: k,
-                    total: max_steps,
-                    force_kn: 0.0,
-                });
+                prep_progress(obs, Phase::Servo, k, max_steps)?;
             }
         }
-        k
+        Ok(k)
     }
 
     /// Servo the plates until both pressures stay within half the tolerance for 500 steps, or
     /// the servo time limit passes. Returns the steps taken and whether it converged.
-    fn servo_until_converged(&mut self, obs: &mut dyn Observer) -> (u64, bool) {
+    fn servo_until_converged(&mut self, obs: &mut dyn Observer) -> Result<(u64, bool), SceneError> {
         let max_servo = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
         let window = 500u64;
         let tol = self.res.tolerance / 2.0;
@@ -727,19 +741,14 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             if (pb - target).abs().max((pt - target).abs()) > tol * target {
                 window_start = k;
             } else if k - window_start >= window {
-                return (k, true);
+                return Ok((k, true));
             }
             self.servo();
             if k % 500 == 0 {
-                obs.progress(&Progress {
-                    phase: Phase::Servo,
-                    step: k,
-                    total: max_servo,
-                    force_kn: 0.0,
-                });
+                prep_progress(obs, Phase::Servo, k, max_servo)?;
             }
         }
-        (max_servo, false)
+        Ok((max_servo, false))
     }
 
     fn piston_force(&self) -> f64 {
@@ -764,7 +773,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
 
     fn run(mut self, obs: &mut dyn Observer, stop: Option<u64>) -> Result<RunResult, SceneError> {
         let start = Instant::now();
-        let preparation = self.prepare(obs);
+        let preparation = self.prepare(obs)?;
         let prep_steps = self.sys.steps;
         self.sys.local_damping = 0.0;
         self.sys.ledger.reset();
