@@ -22,16 +22,20 @@
 //! returned as one force through one point, along its own direction, plus the couple that the
 //! sub-contacts' lines of action leave over (`Geom::couple`).
 //!
-//! The features considered are culled by the body's extent along a trial normal n: a vertex of
-//! B that lies more than r - h beyond B's nearest point along n (h the gap of the supports
-//! along n) is farther than r from all of A, and so is every face and edge all of whose
-//! vertices are; the culling is exact for any n, and a good n (the last contact normal, or
-//! the nearest-point direction) keeps it to the few features at the contact.
+//! The features considered are culled along a trial normal n: a point of A at depth t_a below
+//! A's extreme along n and a point of B at depth t_b above B's are at least
+//! (r - band) + t_a + t_b apart, band = r - h (h the gap of the supports along n), so the
+//! nearest points of two features within r both lie within the band. Only vertices in the
+//! band, the faces that hold them and the edges that reach it are visited, and a pair whose
+//! parts in the band (as balls) are r apart is skipped. The culling is exact for any n
+//! (tested against the sum over every feature pair); a good n (the last contact normal, or GJK's axis) keeps
+//! it to the few features at the contact.
 
 use super::template::Topology;
 use super::{MAX_VERTICES, VERTEX_NORM};
 use crate::math::V3;
 use crate::shape::Geom;
+use arrayvec::ArrayVec;
 use nalgebra::UnitQuaternion;
 
 /// Angle weight of edge-edge sub-contacts: sine at which sigma = 1/2 (about 6 degrees).
@@ -148,14 +152,54 @@ fn segments(p0: &V3, p1: &V3, q0: &V3, q1: &V3) -> (V3, V3) {
     (p0 + d1 * s, q0 + d2 * t)
 }
 
+/// A ball holding a feature's part within the band.
+#[derive(Clone, Copy)]
+struct Ball {
+    c: V3,
+    r: f64,
+}
+
+/// Whether balls `a` and `b` are at least `r` apart (with a relative slack of 1e-12 against
+/// rounding, so that the cull stays exact: what it keeps in error has overlaps of 1e-12 r).
+#[inline]
+fn apart(a: &Ball, b: &Ball, r: f64) -> bool {
+    let reach = (a.r + b.r + r) * (1.0 + 1e-12);
+    (a.c - b.c).norm_squared() >= reach * reach
+}
+
+/// The part of the segment p0-p1 (end depths t0, t1) within depth `band`, as a ball (None:
+/// none of it).
+#[inline]
+fn clip_ball(p0: &V3, p1: &V3, t0: f64, t1: f64, band: f64) -> Ball {
+    let clip = |t: f64, tx: f64, px: &V3, p: &V3| {
+        // the end p (depth t) is out of the band: move it to where depth = band
+        if t <= band {
+            *p
+        } else {
+            px + (p - px) * ((band - tx) / (t - tx))
+        }
+    };
+    let (a, b) = (clip(t0, t1, p1, p0), clip(t1, t0, p0, p1));
+    Ball {
+        c: (a + b) * 0.5,
+        r: (b - a).norm() * 0.5,
+    }
+}
+
 /// The vertices of one body within the band of its extreme along the trial normal, as
-/// flags and as a list, and the edges with a flagged end.
+/// depths below the extreme (every vertex) and as a list, and the edges with an end in it,
+/// with balls round their parts in the band.
+///
+/// This culls exactly: a point of A at depth t_a and a point of B at depth t_b are at least
+/// (r - band) + t_a + t_b apart along the normal, so the nearest points of two features
+/// within r of each other both lie in the band, and features whose parts in the band are
+/// r apart have no sub-contact.
 struct Near {
-    flag: [bool; MAX_VERTICES],
-    verts: [u8; MAX_VERTICES],
-    n_verts: usize,
-    edges: [u16; MAX_EDGES],
-    n_edges: usize,
+    depth: ArrayVec<f64, MAX_VERTICES>,
+    verts: ArrayVec<u8, MAX_VERTICES>,
+    /// The faces with a vertex in the band, as bits.
+    faces: u128,
+    edges: ArrayVec<(u16, Ball), MAX_EDGES>,
 }
 
 /// Most edges of a hull (3 V - 6).
@@ -167,34 +211,57 @@ impl Near {
     #[inline]
     fn of(body: &Posed, n: &V3, at: f64, band: f64, sign: f64) -> Near {
         let mut o = Near {
-            flag: [false; MAX_VERTICES],
-            verts: [0; MAX_VERTICES],
-            n_verts: 0,
-            edges: [0; MAX_EDGES],
-            n_edges: 0,
+            depth: ArrayVec::new(),
+            verts: ArrayVec::new(),
+            faces: 0,
+            edges: ArrayVec::new(),
         };
         for (k, p) in body.v.iter().enumerate() {
-            if sign * (p.dot(n) - at) >= -band {
-                o.flag[k] = true;
-                o.verts[o.n_verts] = k as u8;
-                o.n_verts += 1;
+            let depth = sign * (at - p.dot(n));
+            o.depth.push(depth);
+            if depth <= band {
+                o.verts.push(k as u8);
+                o.faces |= body.topo.vertex_faces[k];
             }
         }
         for (k, e) in body.topo.edges.iter().enumerate() {
-            if o.flag[e[0] as usize] || o.flag[e[1] as usize] {
-                o.edges[o.n_edges] = k as u16;
-                o.n_edges += 1;
+            let (t0, t1) = (o.depth[e[0] as usize], o.depth[e[1] as usize]);
+            if t0.min(t1) <= band {
+                let (p0, p1) = (&body.v[e[0] as usize], &body.v[e[1] as usize]);
+                o.edges.push((k as u16, clip_ball(p0, p1, t0, t1, band)));
             }
         }
         o
     }
 
-    fn verts(&self) -> &[u8] {
-        &self.verts[..self.n_verts]
+    /// The part of face `ids` (vertex indices, in order round it) within the band, as the
+    /// ball round its bounding box (a face with a vertex in the band).
+    #[inline]
+    fn face_ball(&self, body: &Posed, ids: &[u16], band: f64) -> Ball {
+        let (mut lo, mut hi) = (V3::repeat(f64::INFINITY), V3::repeat(f64::NEG_INFINITY));
+        let mut take = |p: &V3| {
+            lo = lo.inf(p);
+            hi = hi.sup(p);
+        };
+        for (j, &k) in ids.iter().enumerate() {
+            let next = ids[(j + 1) % ids.len()];
+            let (t, tn) = (self.depth[k as usize], self.depth[next as usize]);
+            let (p, pn) = (&body.v[k as usize], &body.v[next as usize]);
+            if t <= band {
+                take(p);
+            }
+            if (t <= band) != (tn <= band) {
+                take(&(p + (pn - p) * ((band - t) / (tn - t))));
+            }
+        }
+        Ball {
+            c: (lo + hi) * 0.5,
+            r: (hi - lo).norm() * 0.5,
+        }
     }
 
-    fn edges(&self) -> &[u16] {
-        &self.edges[..self.n_edges]
+    fn verts(&self) -> &[u8] {
+        &self.verts
     }
 }
 
@@ -202,21 +269,38 @@ impl Near {
 /// a near vertex; `pts_is_b`: the vertices are B's (the normal runs from the face to the
 /// vertex).
 #[inline]
-fn vertex_face(s: &mut Sums, pts: &Posed, pn: &Near, faces: &Posed, fnear: &Near, pts_is_b: bool) {
+fn vertex_face(
+    s: &mut Sums,
+    band: f64,
+    pts: &Posed,
+    pn: &Near,
+    faces: &Posed,
+    fnear: &Near,
+    pts_is_b: bool,
+) {
     let r2 = s.r * s.r;
     let mut poly = [V3::zeros(); MAX_VERTICES];
-    for f in 0..faces.topo.face_count() {
+    let mut todo = fnear.faces;
+    while todo != 0 {
+        let f = todo.trailing_zeros() as usize;
+        todo &= todo - 1;
         let ids = faces.topo.face(f);
-        if !ids.iter().any(|&k| fnear.flag[k as usize]) {
-            continue;
-        }
-        for (o, &k) in poly.iter_mut().zip(ids) {
-            *o = faces.v[k as usize];
-        }
-        let poly = &poly[..ids.len()];
-        let n = faces.q.transform_vector(&faces.topo.normals[f]);
+        let ball = fnear.face_ball(faces, ids, band);
+        let mut poly_set = false;
+        let mut n = V3::zeros();
         for &k in pn.verts() {
             let p = &pts.v[k as usize];
+            if apart(&Ball { c: *p, r: 0.0 }, &ball, s.r) {
+                continue;
+            }
+            if !poly_set {
+                for (o, &k) in poly.iter_mut().zip(ids) {
+                    *o = faces.v[k as usize];
+                }
+                n = faces.q.transform_vector(&faces.topo.normals[f]);
+                poly_set = true;
+            }
+            let poly = &poly[..ids.len()];
             // a point at least r above the face's plane is at least r from the face
             if ids.len() > 2 && n.dot(&(p - poly[0])) >= s.r {
                 continue;
@@ -239,12 +323,15 @@ fn vertex_face(s: &mut Sums, pts: &Posed, pn: &Near, faces: &Posed, fnear: &Near
 #[inline]
 fn edge_edge(s: &mut Sums, a: &Posed, na: &Near, b: &Posed, nb: &Near) {
     let r2 = s.r * s.r;
-    for &ea in na.edges() {
-        let ea = a.topo.edges[ea as usize];
+    for (ea, ball_a) in &na.edges {
+        let ea = a.topo.edges[*ea as usize];
         let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
         let (la, da) = (p1 - p0, (p1 - p0).normalize());
-        for &eb in nb.edges() {
-            let eb = b.topo.edges[eb as usize];
+        for (eb, ball_b) in &nb.edges {
+            if apart(ball_a, ball_b, s.r) {
+                continue;
+            }
+            let eb = b.topo.edges[*eb as usize];
             let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
             // the segments are no nearer than their lines: |(p0 - q0).(a x b)| / |a x b|
             let c = la.cross(&(q1 - q0));
@@ -287,6 +374,22 @@ pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
     if band <= 0.0 {
         return None;
     }
+    in_band(a, b, n, top, bottom, band, xa, xb)
+}
+
+/// The contact of A and B from the features within `band` of A's top and B's bottom along n.
+#[allow(clippy::too_many_arguments)]
+fn in_band(
+    a: &Posed,
+    b: &Posed,
+    n: &V3,
+    top: f64,
+    bottom: f64,
+    band: f64,
+    xa: &V3,
+    xb: &V3,
+) -> Option<Geom> {
+    let r = a.round + b.round;
     let na = Near::of(a, n, top, band, 1.0);
     let nb = Near::of(b, n, bottom, band, -1.0);
     let origin = (xa + xb) * 0.5;
@@ -300,8 +403,8 @@ pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
         w: 0.0,
         twist: V3::zeros(),
     };
-    vertex_face(&mut s, b, &nb, a, &na, true);
-    vertex_face(&mut s, a, &na, b, &nb, false);
+    vertex_face(&mut s, band, b, &nb, a, &na, true);
+    vertex_face(&mut s, band, a, &na, b, &nb, false);
     edge_edge(&mut s, a, &na, b, &nb);
     if s.s8 <= 0.0 || s.w <= 0.0 {
         return None;
@@ -332,7 +435,134 @@ pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::template::{library, Template, TemplateSpec};
     use super::*;
+    use crate::math::Rng;
+
+    /// Culling is exact: along trial normals from the contact's own to half a radian off it,
+    /// the contact is the one that takes every feature pair (an infinite band), for random
+    /// pairs of sand grains at overlaps from 1 % to 150 % of the two roundings; and the
+    /// tight normals do cull (fewer near vertices than all).
+    #[test]
+    fn culling_along_a_trial_normal_keeps_every_sub_contact() {
+        let lib = library(&TemplateSpec {
+            count: 6,
+            vertices: [12, 20],
+            aspect: [1.0, 0.8, 0.6],
+            roughness: 0.1,
+            rounding: 0.15,
+            seed: 11,
+        })
+        .unwrap();
+        let mut rng = Rng::new(4);
+        let rot = |rng: &mut Rng| {
+            UnitQuaternion::from_euler_angles(
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+            )
+        };
+        let (mut compared, mut culled) = (0, 0);
+        for _ in 0..100 {
+            let (ta, tb) = (
+                &lib[rng.next_u64() as usize % 6],
+                &lib[rng.next_u64() as usize % 6],
+            );
+            let (qa, qb) = (rot(&mut rng), rot(&mut rng));
+            let dir = V3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            )
+            .normalize();
+            let world = |t: &Template, q: &UnitQuaternion<f64>, x: V3| -> Vec<V3> {
+                t.vertices
+                    .iter()
+                    .map(|v| x + q.transform_vector(&(v * t.core)))
+                    .collect()
+            };
+            let va = world(ta, &qa, V3::zeros());
+            let a = Posed {
+                topo: &ta.topo,
+                v: &va,
+                q: &qa,
+                round: ta.rounding,
+            };
+            let all = |sep: f64| {
+                let vb = world(tb, &qb, dir * sep);
+                let b = Posed {
+                    topo: &tb.topo,
+                    v: &vb,
+                    q: &qb,
+                    round: tb.rounding,
+                };
+                in_band(
+                    &a,
+                    &b,
+                    &dir,
+                    0.0,
+                    0.0,
+                    f64::INFINITY,
+                    &V3::zeros(),
+                    &(dir * sep),
+                )
+            };
+            // bisect for the separation of the target overlap
+            let r = ta.rounding + tb.rounding;
+            let target = r * rng.range(0.01, 1.5);
+            let (mut lo, mut hi) = (0.0, 2.0 * (ta.bound + tb.bound));
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                match all(mid) {
+                    Some(g) if g.delta > target => lo = mid,
+                    _ => hi = mid,
+                }
+            }
+            let Some(full) = all(hi) else { continue };
+            let vb = world(tb, &qb, dir * hi);
+            let b = Posed {
+                topo: &tb.topo,
+                v: &vb,
+                q: &qb,
+                round: tb.rounding,
+            };
+            for tilt in [0.0, 1e-3, 1e-2, 0.1, 0.5] {
+                let side = full
+                    .n
+                    .cross(&V3::new(rng.range(-1.0, 1.0), 1.0, 0.3))
+                    .normalize();
+                let n = (full.n + side * tilt).normalize();
+                let c = contact(&a, &b, &n, &V3::zeros(), &(dir * hi)).expect("a contact");
+                let close = |x: &V3, y: &V3, scale: f64| (x - y).norm() <= 1e-12 * scale;
+                assert!(
+                    (c.delta - full.delta).abs() <= 1e-12 * full.delta,
+                    "{c:?} {full:?}"
+                );
+                assert!((c.gain - full.gain).abs() <= 1e-12 * full.gain);
+                assert!(close(&c.n, &full.n, 1.0) && close(&c.arm_a, &full.arm_a, ta.bound));
+                assert!(close(
+                    &c.couple,
+                    &full.couple,
+                    full.couple.norm() + full.delta
+                ));
+                compared += 1;
+                let top = va
+                    .iter()
+                    .map(|p| p.dot(&n))
+                    .fold(f64::NEG_INFINITY, f64::max);
+                let bottom = vb.iter().map(|p| p.dot(&n)).fold(f64::INFINITY, f64::min);
+                let band = r - (bottom - top);
+                if tilt < 0.05 && Near::of(&a, &n, top, band, 1.0).verts.len() < va.len() {
+                    culled += 1;
+                }
+            }
+        }
+        assert!(compared >= 400, "{compared} contacts compared");
+        assert!(
+            culled >= 250,
+            "the tight normals culled only {culled} times"
+        );
+    }
 
     #[test]
     fn nearest_points_of_segments_and_polygons() {

@@ -58,6 +58,9 @@ pub struct Topology {
     /// Outward unit normals of the faces, body frame (zero for a point or a segment).
     pub normals: Vec<V3>,
     pub edges: Vec<[u16; 2]>,
+    /// Per vertex, the faces that hold it, as bits (a hull of 64 vertices has at most 124
+    /// faces): the sub-contacts visit only the faces of vertices near the contact.
+    pub vertex_faces: Vec<u128>,
 }
 
 impl Topology {
@@ -68,6 +71,7 @@ impl Topology {
             face_verts: vec![0],
             normals: vec![V3::zeros()],
             edges: vec![],
+            vertex_faces: vec![1],
         }
     }
 
@@ -78,6 +82,7 @@ impl Topology {
             face_verts: vec![0, 1],
             normals: vec![V3::zeros()],
             edges: vec![[0, 1]],
+            vertex_faces: vec![1, 1],
         }
     }
 
@@ -113,6 +118,14 @@ impl Topology {
             t.face_start.push(t.face_verts.len() as u16);
             t.normals.push(n);
         }
+        assert!(t.face_count() <= 128, "a hull of at most 64 vertices");
+        let mut vertex_faces = vec![0; points.len()];
+        for f in 0..t.face_count() {
+            for &k in t.face(f) {
+                vertex_faces[k as usize] |= 1 << f;
+            }
+        }
+        t.vertex_faces = vertex_faces;
         t
     }
 
