@@ -30,6 +30,7 @@ use crate::grains::Grains;
 use crate::math::V3;
 use crate::shape::{Geom, Shape};
 use crate::walls::{Wall, WallShape};
+use arrayvec::ArrayVec;
 use nalgebra::Unit;
 use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
@@ -111,26 +112,21 @@ fn iso(x: &V3, q: &Quat) -> Isometry<f64> {
 pub const MAX_VERTICES: usize = 64;
 
 /// World positions of a hull's vertices, on the stack.
-struct WorldVertices {
-    v: [V3; MAX_VERTICES],
-    n: usize,
-}
+struct WorldVertices(ArrayVec<V3, MAX_VERTICES>);
 
 impl WorldVertices {
     #[inline]
     fn of(h: &Scaled, x: &V3, q: &Quat) -> Self {
-        let mut w = WorldVertices {
-            v: [V3::zeros(); MAX_VERTICES],
-            n: h.t.vertices.len(),
-        };
-        for (o, v) in w.v.iter_mut().zip(&h.t.vertices) {
-            *o = x + q.transform_vector(&(v * h.s));
-        }
-        w
+        WorldVertices(
+            h.t.vertices
+                .iter()
+                .map(|v| x + q.transform_vector(&(v * h.s)))
+                .collect(),
+        )
     }
 
     fn as_slice(&self) -> &[V3] {
-        &self.v[..self.n]
+        &self.0
     }
 }
 
