@@ -10,7 +10,7 @@
 //! evaluation time against the same reference.
 
 use crate::fitcli::{data_dir, read_law};
-use crate::plots::{self, Chart, Series, PALETTE};
+use crate::plots::{self, Chart, Series};
 use crate::rundata::Run;
 use dem::output::write_atomic;
 use dem::scene::{Scene, Shape};
@@ -252,7 +252,7 @@ fn table_and_plot(
         series.push(Series::markers(
             format!("{} peak", v.name),
             vec![(r.num("wall_s"), 100.0 * pe.abs())],
-            PALETTE[k % 8],
+            plots::color(k),
         ));
     }
     // the law against the reference run: error and evaluation time
@@ -283,10 +283,10 @@ fn table_and_plot(
     ));
     for (k, (v, r)) in rows.iter().enumerate() {
         let ee = (r.energy_per_cycle()?[0] - ref_e) / ref_e;
-        let mut s = Series::markers(
+        let mut s = Series::rings(
             format!("{} energy", v.name),
             vec![(r.num("wall_s"), 100.0 * ee.abs())],
-            PALETTE[k % 8],
+            plots::color(k),
         );
         s.name.clear(); // one legend entry per variant
         series.push(s);
@@ -302,7 +302,7 @@ fn table_and_plot(
             log_x: true,
         },
     )?;
-    let _ = writeln!(md, "![pareto](pareto.png)\n\nEach variant's point is its peak-force error; energy errors are drawn in the same colour without a legend entry.\n");
+    let _ = writeln!(md, "![pareto](pareto.png)\n\nEach variant's dot is its peak-force error, the ring in its colour its energy error.\n");
     write_atomic(&out.join("ladder.md"), md.as_bytes())
         .map_err(|e| format!("writing {}: {e}", out.display()))?;
     eprintln!(

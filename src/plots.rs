@@ -10,8 +10,8 @@ use std::sync::Once;
 const FONT: &[u8] = include_bytes!("assets/DejaVuSans.ttf");
 const SIZE: (u32, u32) = (900, 600);
 
-/// A colour per series index (cycles, runs), distinguishable in print.
-pub const PALETTE: [RGBColor; 8] = [
+/// Colours for series (cycles, runs), distinguishable in print; [`color`] cycles through them.
+pub const PALETTE: [RGBColor; 12] = [
     RGBColor(31, 119, 180),
     RGBColor(214, 39, 40),
     RGBColor(44, 160, 44),
@@ -20,15 +20,33 @@ pub const PALETTE: [RGBColor; 8] = [
     RGBColor(140, 86, 75),
     RGBColor(227, 119, 194),
     RGBColor(23, 190, 207),
+    RGBColor(188, 189, 34),
+    RGBColor(127, 127, 127),
+    RGBColor(0, 0, 128),
+    RGBColor(128, 0, 0),
 ];
+
+/// The colour of series `k`.
+pub fn color(k: usize) -> RGBColor {
+    PALETTE[k % PALETTE.len()]
+}
 
 /// One line (or marker set) of a chart.
 pub struct Series {
     pub name: String,
     pub points: Vec<(f64, f64)>,
     pub color: RGBColor,
-    /// Markers instead of a line.
-    pub markers: bool,
+    pub draw: Draw,
+}
+
+/// How a series is drawn.
+#[derive(Clone, Copy, PartialEq)]
+pub enum Draw {
+    Line,
+    /// Filled circles.
+    Dots,
+    /// Open circles: a second quantity of a series drawn as dots, in its colour.
+    Rings,
 }
 
 impl Series {
@@ -37,13 +55,20 @@ impl Series {
             name: name.into(),
             points,
             color,
-            markers: false,
+            draw: Draw::Line,
         }
     }
 
     pub fn markers(name: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
         Series {
-            markers: true,
+            draw: Draw::Dots,
+            ..Series::line(name, points, color)
+        }
+    }
+
+    pub fn rings(name: impl Into<String>, points: Vec<(f64, f64)>, color: RGBColor) -> Self {
+        Series {
+            draw: Draw::Rings,
             ..Series::line(name, points, color)
         }
     }
@@ -120,14 +145,16 @@ where
             for s in &c.series {
                 let color = s.color;
                 let style = ShapeStyle::from(&color).stroke_width(2);
-                let ann = if s.markers {
-                    chart
+                let ann = match s.draw {
+                    Draw::Dots => chart
                         .draw_series(s.points.iter().map(|p| Circle::new(*p, 5, color.filled())))
-                        .map_err(err)?
-                } else {
-                    chart
+                        .map_err(err)?,
+                    Draw::Rings => chart
+                        .draw_series(s.points.iter().map(|p| Circle::new(*p, 6, style)))
+                        .map_err(err)?,
+                    Draw::Line => chart
                         .draw_series(LineSeries::new(s.points.iter().cloned(), style))
-                        .map_err(err)?
+                        .map_err(err)?,
                 };
                 if !s.name.is_empty() {
                     ann.label(s.name.clone()).legend(move |(x, y)| {

@@ -150,7 +150,7 @@ fn run_section(
         series.push(Series::line(
             format!("DEM cycle {}", c + 1),
             pts,
-            PALETTE[c % 8],
+            plots::color(c),
         ));
     }
     // the law applies to one-sphere pistons only (read_run_dir refuses the others)
@@ -290,7 +290,7 @@ fn run_section(
             shear.push(Series::line(
                 format!("sphere {q}"),
                 pts,
-                PALETTE[(q - 1) % 8],
+                plots::color(q - 1),
             ));
         }
         plots::lines(
@@ -388,7 +388,7 @@ fn summary_plots(
             series.push(Series::markers(
                 format!("DEM u0 {u0} mm, {label}"),
                 pts,
-                PALETTE[k % 8],
+                plots::color(k),
             ));
             k += 1;
         }
@@ -401,7 +401,7 @@ fn summary_plots(
             series.push(Series::markers(
                 format!("published u0 {u0} mm"),
                 published,
-                PALETTE[(k + 4) % 8],
+                plots::color(k + 4),
             ));
         }
         if let Some(l) = law {
@@ -423,7 +423,7 @@ fn summary_plots(
             series.push(Series::line(
                 format!("law u0 {u0} mm"),
                 pts,
-                PALETTE[(k + 5) % 8],
+                plots::color(k + 5),
             ));
         }
     }
