@@ -547,6 +547,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     }
     // peak against p: R^2 of a line, per amplitude
     let _ = writeln!(md, "\n### Peak force against pressure\n");
+    let mut fitted = false;
     for u0 in [40.0, 60.0] {
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
             let pts: Vec<(f64, f64)> = runs
@@ -558,6 +559,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
                 })
                 .collect();
             if pts.len() >= 3 {
+                fitted = true;
                 let (a, b, r2) = line_fit(&pts);
                 let _ = writeln!(
                     md,
@@ -566,6 +568,13 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
                 );
             }
         }
+    }
+    if !fitted {
+        let _ = writeln!(
+            md,
+            "No line: it needs base-configuration runs at three or more pressures with one u0 \
+             (40 or 60 mm)."
+        );
     }
     // configurations against the base run of the same p, u0 and grains
     let _ = writeln!(
