@@ -13,7 +13,7 @@ use crate::fitcli::{data_dir, read_law};
 use crate::plots::{self, Chart, Series};
 use crate::rundata::Run;
 use dem::output::write_atomic;
-use dem::scene::{Scene, Shape};
+use dem::scene::{Consolidation, Scene, Shape};
 use std::fmt::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -121,6 +121,15 @@ pub fn variants() -> Vec<Variant> {
             name: "k4-poly",
             what: "polyhedra (rounding 0.3), K = 4",
             scene: poly(4.0),
+        },
+        Variant {
+            name: "k4-poly-iso",
+            what: "polyhedra (rounding 0.3), K = 4, consolidated without friction",
+            scene: {
+                let mut s = poly(4.0);
+                s.preparation.consolidation = Consolidation::Frictionless;
+                s
+            },
         },
         Variant {
             name: "k3-f10",

@@ -10,7 +10,7 @@ use crate::math::{Rng, V3};
 use crate::measure::{self, ProbeSample};
 use crate::poly::{template, Polyhedra};
 use crate::resolve::Resolved;
-use crate::scene::{PlateMode, Scene, SceneError};
+use crate::scene::{Consolidation, PlateMode, Scene, SceneError};
 use crate::shape::{Shape, Spheres};
 use crate::system::{Diagnostics, System};
 use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
@@ -165,6 +165,9 @@ pub struct PrepReport {
     pub growth_steps: u64,
     /// Steps of the frictionless servo stage that releases the stress the growth locked in.
     pub relax_steps: u64,
+    /// Servo steps at the growth friction (`preparation.consolidation = "frictionless"`).
+    #[serde(default)]
+    pub frictionless_servo_steps: u64,
     pub servo_steps: u64,
     pub servo_converged: bool,
     /// Largest grain-grain overlap over its limit (`Shape::overlap_limit`: the smaller radius
@@ -684,6 +687,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         // isotropically (a frictional sample would keep the radial stress), then consolidate to
         // the target with the scene's friction.
         let relax_steps = self.relax_locked_stress(obs)?;
+        let frictionless_servo_steps = match self.prep.consolidation {
+            Consolidation::Frictional => 0,
+            Consolidation::Frictionless => self.servo_until_converged(obs)?.0,
+        };
         self.set_friction(None);
         let (servo_steps, converged) = self.servo_until_converged(obs)?;
         // one more step to refresh the ledger's stored energies
@@ -700,6 +707,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             grown_housing_mpa: gh / 1e6,
             growth_steps,
             relax_steps,
+            frictionless_servo_steps,
             servo_steps,
             servo_converged: converged,
             max_overlap_ratio: self.max_overlap_ratio(),

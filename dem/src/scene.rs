@@ -225,6 +225,29 @@ pub struct Preparation {
     pub max_plate_speed_m_s: f64,
     /// Longest servo stage before the run gives up waiting for the pressure (s).
     pub max_servo_time_s: f64,
+    /// How the plates bring a sample that did not jam in growth to the pressure.
+    #[serde(skip_serializing_if = "Consolidation::is_frictional")]
+    pub consolidation: Consolidation,
+}
+
+/// How the servo consolidates the grown sample to the target pressure.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Consolidation {
+    /// With the scene's friction: a sample that did not jam in growth is squeezed to the
+    /// pressure by the plates, and friction keeps the housing below it (K0 < 1; measured:
+    /// 0.44 MPa at 1 MPa for the K = 4 polyhedron damper).
+    #[default]
+    Frictional,
+    /// At the growth friction first (the stress becomes isotropic, as in a sample that jammed
+    /// in growth and was relaxed), then with the scene's friction to the pressure again.
+    Frictionless,
+}
+
+impl Consolidation {
+    fn is_frictional(&self) -> bool {
+        *self == Consolidation::Frictional
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -347,6 +370,7 @@ impl Default for Preparation {
             servo_gain: 0.2,
             max_plate_speed_m_s: 1.0,
             max_servo_time_s: 0.2,
+            consolidation: Consolidation::Frictional,
         }
     }
 }

@@ -655,3 +655,37 @@ fn stacked_cubes_rock_without_gaining_energy() {
         assert_rocks_without_gaining_energy(&[2.0, 1.0], mu);
     }
 }
+
+/// `preparation.consolidation`: a polyhedron sample does not jam in growth (its rounded cores
+/// lie inside the hulls whose volume sets the porosity), so the plates squeeze it to the
+/// pressure. With the scene's friction the housing then carries well under the plate pressure
+/// (K0 < 1); consolidated at the growth friction (0) first, the stress is near isotropic, as in
+/// a sphere sample that jammed in growth and was relaxed. Measured on `ci-poly` at 1 MPa:
+/// housing 0.43 and 0.84 MPa; the bounds sit between them with room on either side.
+#[test]
+fn frictionless_consolidation_confines_a_polyhedron_sample_isotropically() {
+    use dem::damper::{run, RunLimits, Silent};
+    use dem::scene::{Consolidation, Scene};
+    let prepare = |c: Consolidation| {
+        let mut s = Scene::preset("ci-poly").unwrap();
+        s.preparation.consolidation = c;
+        let limits = RunLimits {
+            cycles: None,
+            loading_steps: Some(1),
+        };
+        run(&s, limits, &mut Silent).unwrap().preparation
+    };
+    let (fr, fl) = (
+        prepare(Consolidation::Frictional),
+        prepare(Consolidation::Frictionless),
+    );
+    for p in [&fr, &fl] {
+        assert!(p.grown_plate_mpa < 0.1, "jammed in growth: {p:?}");
+        assert!(p.servo_converged, "{p:?}");
+        assert!((p.pressure_bottom_mpa - 1.0).abs() < 0.01, "{p:?}");
+    }
+    assert_eq!(fr.frictionless_servo_steps, 0);
+    assert!(fl.frictionless_servo_steps > 0);
+    assert!(fr.housing_radial_mpa < 0.6, "frictional: {fr:?}");
+    assert!(fl.housing_radial_mpa > 0.75, "frictionless: {fl:?}");
+}
