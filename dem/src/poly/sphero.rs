@@ -28,8 +28,8 @@
 //! nearest points of two features within r both lie within the band. Only vertices in the
 //! band, the faces that hold them and the edges that reach it are visited, and a pair whose
 //! parts in the band (as balls) are r apart is skipped. The culling is exact for any n
-//! (tested against the sum over every feature pair); a good n (the last contact normal, or GJK's axis) keeps
-//! it to the few features at the contact.
+//! (tested against the sum over every feature pair); a good n (the last contact normal, or
+//! GJK's axis) keeps it to the few features at the contact.
 
 use super::template::Topology;
 use super::{MAX_VERTICES, VERTEX_NORM};
@@ -167,8 +167,8 @@ fn apart(a: &Ball, b: &Ball, r: f64) -> bool {
     (a.c - b.c).norm_squared() >= reach * reach
 }
 
-/// The part of the segment p0-p1 (end depths t0, t1) within depth `band`, as a ball (None:
-/// none of it).
+/// The part of the segment p0-p1 (end depths t0, t1, one of them within `band`) within
+/// depth `band`, as a ball.
 #[inline]
 fn clip_ball(p0: &V3, p1: &V3, t0: f64, t1: f64, band: f64) -> Ball {
     let clip = |t: f64, tx: f64, px: &V3, p: &V3| {
@@ -279,33 +279,29 @@ fn vertex_face(
     pts_is_b: bool,
 ) {
     let r2 = s.r * s.r;
-    let mut poly = [V3::zeros(); MAX_VERTICES];
+    let mut poly: ArrayVec<V3, MAX_VERTICES> = ArrayVec::new();
     let mut todo = fnear.faces;
     while todo != 0 {
         let f = todo.trailing_zeros() as usize;
         todo &= todo - 1;
         let ids = faces.topo.face(f);
         let ball = fnear.face_ball(faces, ids, band);
-        let mut poly_set = false;
+        poly.clear();
         let mut n = V3::zeros();
         for &k in pn.verts() {
             let p = &pts.v[k as usize];
             if apart(&Ball { c: *p, r: 0.0 }, &ball, s.r) {
                 continue;
             }
-            if !poly_set {
-                for (o, &k) in poly.iter_mut().zip(ids) {
-                    *o = faces.v[k as usize];
-                }
+            if poly.is_empty() {
+                poly.extend(ids.iter().map(|&k| faces.v[k as usize]));
                 n = faces.q.transform_vector(&faces.topo.normals[f]);
-                poly_set = true;
             }
-            let poly = &poly[..ids.len()];
             // a point at least r above the face's plane is at least r from the face
             if ids.len() > 2 && n.dot(&(p - poly[0])) >= s.r {
                 continue;
             }
-            let c = on_polygon(p, poly, &n);
+            let c = on_polygon(p, &poly, &n);
             let d2 = (p - c).norm_squared();
             if d2 < r2 && d2 > 0.0 {
                 let d = d2.sqrt();
