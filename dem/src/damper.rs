@@ -685,7 +685,9 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         // Growth may lock in more stress than the target (a coarse sample jams before it
         // reaches the target porosity): release it without friction, so that the stress falls
         // isotropically (a frictional sample would keep the radial stress), then consolidate to
-        // the target with the scene's friction.
+        // the target with the scene's friction. A sample that did not jam is squeezed by the
+        // plates, and with friction the housing then carries less than they do: consolidation
+        // "frictionless" servos it at the growth friction first.
         let relax_steps = self.relax_locked_stress(obs)?;
         let frictionless_servo_steps = match self.prep.consolidation {
             Consolidation::Frictional => 0,
