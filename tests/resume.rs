@@ -33,6 +33,19 @@ fn wait_for_checkpoint(child: &mut Child, dir: &Path, after: Option<std::time::S
     }
 }
 
+/// SIGINT the child and wait for it: it must exit with code 130. Returns its stderr.
+fn interrupt(child: Child) -> String {
+    let st = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    err
+}
+
 fn spawn(args: &[&str]) -> Child {
     bin()
         .args(args)
@@ -77,14 +90,7 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
     let mut child = spawn(&args);
     wait_for_checkpoint(&mut child, &b, None);
     // SIGINT: the run writes a checkpoint and stops with exit code 130
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    let err = interrupt(child);
     assert!(err.contains("--resume"), "{err}");
     assert!(b.join("checkpoint.bin").exists());
     assert!(
@@ -164,14 +170,7 @@ fn interrupted_preparation_stops_without_a_checkpoint() {
     ]);
     // past the start-up, where the handler is installed; well before loading begins
     std::thread::sleep(Duration::from_millis(1500));
-    let st = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(st.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
+    let err = interrupt(child);
     assert!(err.contains("in preparation"), "{err}");
     assert!(!dir.join("checkpoint.bin").exists());
     assert!(!dir.join("run.json").exists());
