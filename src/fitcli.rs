@@ -21,7 +21,7 @@ pub fn data_dir() -> PathBuf {
 
 /// The reference DEM set `calibrate` uses by default: one resolution (data/dem/README.md says
 /// why this one), every finished run in it.
-pub const DEFAULT_RUNS: &str = "dem/k1.5";
+pub const DEFAULT_RUNS: &str = "dem/legacy/k1.5";
 
 /// The default calibration data: every finished run under data/dem/k1.5.
 fn default_runs() -> Vec<PathBuf> {

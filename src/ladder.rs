@@ -35,6 +35,11 @@ pub struct LadderArgs {
     /// Law to score against the reference run; default data/law/default.json.
     #[arg(long)]
     law: Option<PathBuf>,
+    /// Write the scene of each chosen variant that has no finished run into its directory and
+    /// print one `psd-fit simulate` line per run (for GNU parallel, a Slurm array or nohup),
+    /// then stop.
+    #[arg(long)]
+    print_commands: bool,
     /// Output directory of the table and the Pareto plot.
     #[arg(long, default_value = "reports/ladder")]
     out: PathBuf,
@@ -47,14 +52,16 @@ pub struct Variant {
     pub scene: Scene,
 }
 
+/// The base damper at grain-radius scale K, at the porosity its grains can reach
+/// (`dem::scene::coarse_porosity`: 0.41 at K = 4, 0.40 finer).
 fn base(k: f64, freq: f64, cycles: u32) -> Scene {
     let mut s = Scene::default();
     s.grains.radius_min_mm = 2.0 * k;
     s.grains.radius_max_mm = 4.0 * k;
+    s.grains.porosity = dem::scene::coarse_porosity(k);
     s.loading.amplitude_mm = 60.0;
     s.loading.frequency_hz = freq;
     s.loading.cycles = cycles;
-    s.numerics.sample_interval_s = Some(1.0 / freq / 100.0);
     s
 }
 
@@ -144,6 +151,13 @@ pub fn variants() -> Vec<Variant> {
     ]
 }
 
+/// Write a variant's scene to DIR/scene.toml (with a header line saying what made it).
+fn write_scene(dir: &Path, scene: &Scene) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    write_atomic(&dir.join("scene.toml"), scene.to_toml().as_bytes())
+        .map_err(|e| format!("writing {}: {e}", dir.display()))
+}
+
 /// The finished run of exactly this scene in `dir`, if there is one.
 fn finished(dir: &Path, scene: &Scene) -> Option<Run> {
     let run = Run::read(dir).ok()?;
@@ -173,6 +187,15 @@ pub fn run_ladder(a: LadderArgs) -> Result<(), String> {
             rows.push((v, r));
             continue;
         }
+        if a.print_commands {
+            write_scene(&dir, &v.scene)?;
+            let threads = a.threads.map(|t| format!(" --threads {t}")).unwrap_or_default();
+            println!(
+                "psd-fit simulate {0}/scene.toml --out {0} --quiet{threads}",
+                dir.display()
+            );
+            continue;
+        }
         if !a.run {
             eprintln!(
                 "ladder: {}: no finished run in {} (add --run to make it)",
@@ -181,12 +204,13 @@ pub fn run_ladder(a: LadderArgs) -> Result<(), String> {
             );
             continue;
         }
-        std::fs::create_dir_all(&dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
-        write_atomic(&dir.join("scene.toml"), v.scene.to_toml().as_bytes())
-            .map_err(|e| format!("writing {}: {e}", dir.display()))?;
+        write_scene(&dir, &v.scene)?;
         eprintln!("ladder: running {} ({})", v.name, v.what);
         crate::simulate::simulate_scene(&v.scene, &dir, a.threads, true)?;
         rows.push((v, Run::read(&dir)?));
+    }
+    if a.print_commands {
+        return Ok(());
     }
     if rows.is_empty() {
         return Err("ladder: no finished runs to compare".into());

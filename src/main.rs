@@ -77,7 +77,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            if e.starts_with(dem::damper::INTERRUPTED) {
+            if e.starts_with(dem::protocol::INTERRUPTED) {
                 ExitCode::from(130)
             } else {
                 ExitCode::from(2)

@@ -1,7 +1,7 @@
 //! Progress bar on stderr: phase, ETA and the current piston force. Hidden when stderr is not a
 //! terminal or with --quiet.
 
-use dem::damper::{Observer, Phase, Progress, Snapshot};
+use dem::protocol::{Observer, Phase, Progress, Snapshot};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use std::io::IsTerminal;
 

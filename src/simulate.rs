@@ -1,7 +1,7 @@
 //! `psd-fit simulate`: run a scene (a preset or a TOML file) and write its outputs.
 
 use crate::progress::Bar;
-use dem::damper::Snapshot;
+use dem::protocol::Snapshot;
 use dem::scene::{Scene, PRESETS};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -73,11 +73,11 @@ pub fn run(a: Args) -> Result<(), String> {
         }
     }
     let mut bar = observer(&a, &out)?;
-    let limits = dem::damper::RunLimits {
+    let limits = dem::protocol::RunLimits {
         cycles: a.cycles,
         loading_steps: None,
     };
-    let result = pool.install(|| dem::damper::run(&scene, limits, &mut bar));
+    let result = pool.install(|| dem::protocol::run(&scene, limits, &mut bar));
     finish(bar, result, &out, threads)
 }
 
@@ -93,11 +93,11 @@ pub fn simulate_scene(
     let (threads, pool) = thread_pool(threads)?;
     let mut bar = Bar::new(quiet);
     bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
-    let limits = dem::damper::RunLimits {
+    let limits = dem::protocol::RunLimits {
         cycles: None,
         loading_steps: None,
     };
-    let result = pool.install(|| dem::damper::run(scene, limits, &mut bar));
+    let result = pool.install(|| dem::protocol::run(scene, limits, &mut bar));
     finish(bar, result, out, threads)
 }
 
@@ -150,14 +150,14 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
     })?;
     let (threads, pool) = thread_pool(a.threads)?;
     let mut bar = observer(a, dir)?;
-    let result = pool.install(|| dem::damper::resume(&bytes, &mut bar));
+    let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
     finish(bar, result, dir, threads)
 }
 
 /// Write the outputs of a finished run (or report an interruption) and drop its checkpoint.
 fn finish(
     mut bar: Bar,
-    result: Result<dem::damper::RunResult, dem::scene::SceneError>,
+    result: Result<dem::protocol::RunResult, dem::scene::SceneError>,
     out: &Path,
     threads: usize,
 ) -> Result<(), String> {
@@ -239,13 +239,13 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             .num_threads(threads)
             .build()
             .map_err(|e| format!("thread pool: {e}"))?;
-        let limits = dem::damper::RunLimits {
+        let limits = dem::protocol::RunLimits {
             cycles: None,
             loading_steps: Some(a.steps),
         };
         let mut bar = Bar::new(true);
         let r = pool
-            .install(|| dem::damper::run(&scene, limits, &mut bar))
+            .install(|| dem::protocol::run(&scene, limits, &mut bar))
             .map_err(|e| e.to_string())?;
         let line = serde_json::json!({
             "threads": threads,
@@ -259,6 +259,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             "pairs_per_grain": r.pairs_per_grain,
             "contacts_per_grain": r.contacts_per_grain,
             "rebuilds": r.diagnostics.rebuilds,
+            "preparation": r.preparation,
         });
         println!("{line}");
     }

@@ -10,8 +10,8 @@ fn report_on_committed_runs() {
     let o = bin()
         .args([
             "report",
-            "data/dem/coarse-3/p1-u60",
-            "data/dem/coarse-3/p2-u60",
+            "data/dem/legacy/coarse-3/p1-u60",
+            "data/dem/legacy/coarse-3/p2-u60",
             "--out",
         ])
         .arg(&out)

@@ -67,6 +67,21 @@ impl Grains {
         }
     }
 
+    /// Make scale `s` the full size: r_full s, m s^3, I s^5 (same density), r = r_full.
+    pub fn commit_radius_scale(&mut self, s: f64) {
+        let (s3, s5) = (s.powi(3), s.powi(5));
+        for i in 0..self.len() {
+            self.r_full[i] *= s;
+            self.r[i] = self.r_full[i];
+            self.m[i] *= s3;
+            self.inv_m[i] /= s3;
+            self.inv_i[i] /= s5;
+        }
+        for ib in &mut self.ib {
+            *ib *= s5;
+        }
+    }
+
     /// Reorder every array so that new index k holds old grain `perm[k]`.
     pub fn permute(&mut self, perm: &[u32], s: &mut Scratch) {
         let (s3, s1, su) = (&mut s.v3, &mut s.f64, &mut s.u32);

@@ -15,7 +15,7 @@
 
 pub mod checkpoint;
 pub mod contact;
-pub mod damper;
+pub mod protocol;
 pub mod grains;
 pub mod ledger;
 pub mod math;

@@ -1,7 +1,7 @@
 //! Run outputs: trace.csv, zones.csv, measure.csv and run.json, each written atomically (to a
 //! temporary name, then renamed), run.json last: a directory with a run.json holds a finished run.
 
-use crate::damper::RunResult;
+use crate::protocol::RunResult;
 use crate::ledger::N_ZONES;
 use crate::scene::Scene;
 use serde::Serialize;
@@ -131,11 +131,11 @@ pub struct RunJson<'a> {
     pub energy_closure: f64,
     pub dissipated_j: f64,
     pub input_work_j: f64,
-    pub peak_force_kn: &'a [crate::damper::CyclePeak],
+    pub peak_force_kn: &'a [crate::protocol::CyclePeak],
     pub rolling_resistance: bool,
     /// Slip plus dashpot work by contact class (J).
     pub dissipation_by_class_j: ClassSplit,
-    pub preparation: &'a crate::damper::PrepReport,
+    pub preparation: &'a crate::protocol::PrepReport,
     pub diagnostics: &'a crate::system::Diagnostics,
     pub scene: &'a Scene,
     pub resolved: &'a crate::resolve::Resolved,

@@ -36,6 +36,10 @@ pub struct BodySi {
     pub params: ContactParams,
 }
 
+/// Trace samples per loading cycle when `numerics.sample_interval_s` is not given (200 before
+/// 2026-12-16: the committed runs pin their interval).
+pub const SAMPLES_PER_CYCLE: f64 = 400.0;
+
 #[derive(Debug, Clone, Serialize)]
 pub struct Resolved {
     pub configuration: String,
@@ -458,7 +462,7 @@ impl Resolved {
         let period = 1.0 / frequency;
         let sample_interval = match n.sample_interval_s {
             Some(v) => in_range("numerics.sample_interval_s", v, dt, period)?,
-            None => period / 200.0,
+            None => period / SAMPLES_PER_CYCLE,
         };
 
         let p = &s.preparation;
@@ -469,6 +473,12 @@ impl Resolved {
         in_range("preparation.servo_gain", p.servo_gain, 1e-4, 1.0)?;
         positive("preparation.max_plate_speed_m_s", p.max_plate_speed_m_s)?;
         positive("preparation.max_servo_time_s", p.max_servo_time_s)?;
+        if let Some(mu) = p.consolidation_friction {
+            in_range("preparation.consolidation_friction", mu, 0.0, 10.0)?;
+        }
+        in_range("preparation.stress_tolerance", p.stress_tolerance, 1e-3, 1.0)?;
+        in_range("preparation.porosity_tolerance", p.porosity_tolerance, 1e-4, 0.5)?;
+        in_range("preparation.rest_ratio", p.rest_ratio, 1e-9, 1.0)?;
 
         let third = (rh - rr) / 3.0;
         let ring_edges = match s.zones.ring_edges_mm {

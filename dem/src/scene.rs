@@ -225,19 +225,35 @@ pub struct Preparation {
     pub max_plate_speed_m_s: f64,
     /// Longest servo stage before the run gives up waiting for the pressure (s).
     pub max_servo_time_s: f64,
-    /// How the plates bring a sample that did not jam in growth to the pressure.
-    #[serde(skip_serializing_if = "Consolidation::is_frictional")]
+    /// How the grown sample is brought to the pressure (see `Consolidation`). The committed
+    /// runs made before "isotropic" became the default (2026-12-16) pin "frictional" in their
+    /// scenes, so they still reproduce.
     pub consolidation: Consolidation,
+    /// Grain-grain friction of the isotropic radius expansion (none: the scene's grain-grain
+    /// friction; walls take the lesser of theirs and this). Lower it for a denser sample.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub consolidation_friction: Option<f64>,
+    /// Isotropic state: both plates and the housing's radial stress within this fraction of p.
+    pub stress_tolerance: f64,
+    /// Isotropic state: the porosity within this of `grains.porosity`.
+    pub porosity_tolerance: f64,
+    /// Isotropic state: kinetic energy at most this fraction of the strain energy (at rest).
+    pub rest_ratio: f64,
 }
 
-/// How the servo consolidates the grown sample to the target pressure.
+/// How the grown sample is consolidated to the target pressure.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum Consolidation {
+    /// Radius expansion with the plates held still, at the consolidation friction, to a mean
+    /// stress p; then the scene's friction and the plates hold p. The state is checked (stress
+    /// isotropic within `stress_tolerance`, porosity within `porosity_tolerance`, at rest) and a
+    /// miss stops the run (reference section 2: the sample is consolidated isotropically).
+    #[default]
+    Isotropic,
     /// With the scene's friction: a sample that did not jam in growth is squeezed to the
     /// pressure by the plates, and friction keeps the housing below it (K0 < 1; measured:
-    /// 0.44 MPa at 1 MPa for the K = 4 polyhedron damper).
-    #[default]
+    /// 0.44 MPa at 1 MPa for the K = 4 polyhedron damper). The default before 2026-12-16.
     Frictional,
     /// At the growth friction first (the stress becomes isotropic, as in a sample that jammed
     /// in growth and was relaxed), then with the scene's friction to the pressure again.
@@ -245,8 +261,13 @@ pub enum Consolidation {
 }
 
 impl Consolidation {
-    fn is_frictional(&self) -> bool {
-        *self == Consolidation::Frictional
+    /// The name a scene file uses.
+    pub fn name(self) -> &'static str {
+        match self {
+            Consolidation::Isotropic => "isotropic",
+            Consolidation::Frictional => "frictional",
+            Consolidation::Frictionless => "frictionless",
+        }
     }
 }
 
@@ -370,7 +391,11 @@ impl Default for Preparation {
             servo_gain: 0.2,
             max_plate_speed_m_s: 1.0,
             max_servo_time_s: 0.2,
-            consolidation: Consolidation::Frictional,
+            consolidation: Consolidation::Isotropic,
+            consolidation_friction: None,
+            stress_tolerance: 0.05,
+            porosity_tolerance: 0.01,
+            rest_ratio: 1e-2,
         }
     }
 }
@@ -406,6 +431,17 @@ pub const PRESETS: [&str; 9] = [
     "ci-poly",
 ];
 
+/// Porosity a sphere sample at grain-radius scale K can reach in the base housing under the
+/// isotropic preparation: 0.40 (the reference's) down to K = 3 (0.406 at 1 MPa, measured), 0.41
+/// at K = 4, whose grains (16-32 mm across a 74.5 mm annulus) jam in growth at 0.417.
+pub fn coarse_porosity(k: f64) -> f64 {
+    if k >= 4.0 {
+        0.41
+    } else {
+        0.40
+    }
+}
+
 impl Scene {
     /// `ci-poly`: the polyhedron engine end to end inside a CI budget. The `ci` damper with
     /// polyhedra (about 1,250 grains, `coarse-4-poly` with one cycle) takes about half an hour
@@ -420,6 +456,9 @@ impl Scene {
         s.grains.radius_min_mm = 10.0;
         s.grains.radius_max_mm = 18.0;
         s.grains.polyhedron.templates = 8;
+        // the contact bodies of 130 coarse polyhedra in a 100 mm housing pack no denser than
+        // 0.46 (0.460 measured without friction, 0.468 at the grain friction)
+        s.grains.porosity = 0.46;
         s.loading = Loading {
             amplitude_mm: 3.0,
             frequency_hz: 200.0,
@@ -457,10 +496,12 @@ impl Scene {
                 let k: f64 = name[7..].parse().unwrap();
                 s.grains.radius_min_mm *= k;
                 s.grains.radius_max_mm *= k;
+                s.grains.porosity = coarse_porosity(k);
             }
             "ci" => {
                 s.grains.radius_min_mm *= 4.0;
                 s.grains.radius_max_mm *= 4.0;
+                s.grains.porosity = coarse_porosity(4.0);
                 s.loading.cycles = 1;
             }
             _ => {

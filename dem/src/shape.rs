@@ -63,6 +63,11 @@ pub trait Shape: Send + Sync + 'static {
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
         g.r[i]
     }
+    /// Volume of grain i's contact body over its volume (1 for spheres; polyhedra touch as a
+    /// rounded core inside the hull, whose volume is the grain's).
+    fn contact_volume_ratio(&self, _g: &Grains, _i: usize) -> f64 {
+        1.0
+    }
     /// Overlap of grains i and j at which the contact model no longer holds (a run that gets
     /// there has blown up): the smaller radius for spheres.
     fn overlap_limit(&self, g: &Grains, i: usize, j: usize) -> f64 {

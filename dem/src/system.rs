@@ -247,10 +247,37 @@ impl<S: Shape, R: Rolling> System<S, R> {
             .sum()
     }
 
+    /// Solid volume of the grains' contact bodies at their current size (the solid volume for
+    /// spheres; for polyhedra the rounded cores, which lie inside the hulls).
+    pub fn contact_solid_volume(&self) -> f64 {
+        (0..self.grains.len())
+            .map(|i| {
+                4.0 / 3.0
+                    * std::f64::consts::PI
+                    * self.shape.volume_radius(&self.grains, i).powi(3)
+                    * self.shape.contact_volume_ratio(&self.grains, i)
+            })
+            .sum()
+    }
+
     /// Grow or shrink all grains to `s` times their full radius (sample preparation).
     pub fn set_radius_scale(&mut self, s: f64) {
         self.radius_scale = s;
         self.grains.set_radius_scale(s);
+    }
+
+    /// Make the present radius scale s the grains' full size: radii r_full s, masses s^3,
+    /// moments of inertia s^5 (the density stays the scene's), scale 1 from here on.
+    pub fn commit_radius_scale(&mut self) {
+        let s = self.radius_scale;
+        if s == 1.0 {
+            return;
+        }
+        self.grains.commit_radius_scale(s);
+        self.r_max *= s;
+        self.radius_scale = 1.0;
+        self.scale_ref = 1.0;
+        self.built = false;
     }
 
     pub fn radius_scale(&self) -> f64 {
@@ -344,7 +371,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
             lo = V3::zeros();
             hi = V3::zeros();
         }
-        let h = 2.0 * r_max + self.skin;
+        // grains expanded past their full size (isotropic preparation) reach further
+        let h = 2.0 * r_max * self.radius_scale.max(1.0) + self.skin;
         let grid = Grid::covering(lo, hi.add_scalar(1e-12), h, (8 * n).max(64));
         self.sort.sort(&self.grains.x, grid);
         let inv = &self.sort.inv;

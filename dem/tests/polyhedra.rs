@@ -664,7 +664,7 @@ fn stacked_cubes_rock_without_gaining_energy() {
 /// housing 0.43 and 0.84 MPa; the bounds sit between them with room on either side.
 #[test]
 fn frictionless_consolidation_confines_a_polyhedron_sample_isotropically() {
-    use dem::damper::{run, RunLimits, Silent};
+    use dem::protocol::{run, RunLimits, Silent};
     use dem::scene::{Consolidation, Scene};
     let prepare = |c: Consolidation| {
         let mut s = Scene::preset("ci-poly").unwrap();

@@ -275,7 +275,13 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
         .map_err(|e| format!("{d}/trace.csv: {e}"))?
         .clone();
     let col = |n: &str| field(&h, n).ok_or_else(|| format!("{d}/trace.csv: missing column {n}"));
-    let (ct, cu, cv, cf) = (col("t_s")?, col("u_mm")?, col("v_m_s")?, col("force_kn")?);
+    // the force averaged over each sample interval where the run has it (runs from
+    // 2026-12-16 on): the instantaneous force aliases the grain-scale chatter
+    let cf = match field(&h, "force_avg_kn") {
+        Some(c) => c,
+        None => col("force_kn")?,
+    };
+    let (ct, cu, cv) = (col("t_s")?, col("u_mm")?, col("v_m_s")?);
     let (mut t, mut u, mut v, mut f) = (vec![], vec![], vec![], vec![]);
     for (k, r) in rd.records().enumerate() {
         let r = r.map_err(|e| format!("{d}/trace.csv: row {}: {e}", k + 1))?;

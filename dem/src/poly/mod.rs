@@ -299,6 +299,10 @@ impl Shape for Polyhedra {
         g.r[i] / self.templates[g.tmpl[i] as usize].bound
     }
 
+    fn contact_volume_ratio(&self, g: &Grains, i: usize) -> f64 {
+        self.templates[g.tmpl[i] as usize].contact_volume / (4.0 / 3.0 * std::f64::consts::PI)
+    }
+
     /// The cores meet when a sub-contact's overlap reaches the two roundings.
     fn overlap_limit(&self, g: &Grains, i: usize, j: usize) -> f64 {
         self.core(g, i).1 + self.core(g, j).1

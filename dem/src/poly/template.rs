@@ -45,6 +45,11 @@ pub struct Template {
     pub rounding: f64,
     /// Principal moments of inertia at equivalent radius 1 and unit density.
     pub inertia: V3,
+    /// Volume of the contact body (the core rounded by `rounding`) at equivalent radius 1; the
+    /// hull's is 4/3 pi. Steiner's formula for a convex body K swept by a ball of radius rho:
+    /// V = V_K + S_K rho + M_K rho^2 + 4/3 pi rho^3, M_K = 1/2 sum over edges of length x
+    /// exterior angle; the core (the hull scaled by `core`) has c^3 V, c^2 S, c M.
+    pub contact_volume: f64,
 }
 
 /// The features of a convex body: polygonal faces (coplanar triangles merged), counter-
@@ -129,6 +134,32 @@ impl Topology {
         t
     }
 
+    /// Surface area and the edge term M = 1/2 sum_e L_e theta_e (theta_e the angle between the
+    /// normals of the edge's two faces) of the hull with these vertices.
+    fn area_and_edge_curvature(&self, points: &[V3]) -> (f64, f64) {
+        let area: f64 = (0..self.face_count())
+            .map(|f| {
+                let ids = self.face(f);
+                let p0 = points[ids[0] as usize];
+                let twice: V3 = (1..ids.len() - 1)
+                    .map(|k| (points[ids[k] as usize] - p0).cross(&(points[ids[k + 1] as usize] - p0)))
+                    .sum();
+                0.5 * twice.dot(&self.normals[f]).abs()
+            })
+            .sum();
+        let m: f64 = self
+            .edges
+            .iter()
+            .map(|&[a, b]| {
+                let both = self.vertex_faces[a as usize] & self.vertex_faces[b as usize];
+                let (f1, f2) = (both.trailing_zeros() as usize, 127 - both.leading_zeros() as usize);
+                let angle = self.normals[f1].dot(&self.normals[f2]).clamp(-1.0, 1.0).acos();
+                0.5 * (points[a as usize] - points[b as usize]).norm() * angle
+            })
+            .sum();
+        (area, m)
+    }
+
     pub fn face_count(&self) -> usize {
         self.normals.len()
     }
@@ -174,14 +205,21 @@ impl Template {
         }
         let bound = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
         let inertia = mp.reconstruct_inertia_matrix().diagonal();
+        let core = 1.0 - rounding / inradius;
+        let (area, mean_breadth) = topo.area_and_edge_curvature(&vertices);
+        let contact_volume = core.powi(3) * mp.mass()
+            + core.powi(2) * area * rounding
+            + core * mean_breadth * rounding.powi(2)
+            + 4.0 / 3.0 * PI * rounding.powi(3);
         Some(Template {
             vertices,
             faces,
             topo,
             bound,
-            core: 1.0 - rounding / inradius,
+            core,
             rounding,
             inertia,
+            contact_volume,
         })
     }
 
@@ -305,6 +343,31 @@ mod tests {
             rounding: 0.15,
             seed: 7,
         }
+    }
+
+    /// The contact body's volume of a rounded cube (edge 2, inradius 1, rounding rho: a core
+    /// cube of edge 2 (1 - rho)) by hand: core + six face slabs + twelve quarter cylinders +
+    /// eight ball octants.
+    #[test]
+    fn contact_volume_of_a_rounded_cube() {
+        let mut pts = Vec::new();
+        for k in 0..8 {
+            pts.push(V3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            ));
+        }
+        let rho = 0.2;
+        let t = Template::from_convex(&pts, rho).unwrap();
+        let e = 2.0 * (1.0 - rho);
+        let by_hand = e.powi(3)
+            + 6.0 * e * e * rho
+            + 12.0 * e * PI / 4.0 * rho * rho
+            + 4.0 / 3.0 * PI * rho.powi(3);
+        assert!((t.contact_volume - by_hand).abs() < 1e-12, "{} {by_hand}", t.contact_volume);
+        // inside the hull: smaller than the cube's 8
+        assert!(t.contact_volume < 8.0);
     }
 
     /// Templates are normalized: unit equivalent radius, centroid at the origin, inertia

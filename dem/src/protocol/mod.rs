@@ -1,0 +1,823 @@
+//! The damper protocol: build the system from a resolved scene, prepare the sample (fill, grow,
+//! servo to pressure), then drive the piston u(t) = u0 sin(2 pi f t) and record the trace, the
+//! zone energies and the measurement spheres.
+
+mod fill;
+mod preparation;
+mod servo;
+
+pub use preparation::PrepReport;
+
+use crate::checkpoint::{Reader, Writer};
+use crate::contact::rolling::{NoRolling, Rolling, RollingSpring};
+use crate::grains::Grains;
+use crate::ledger::ZoneEnergy;
+use crate::math::V3;
+use crate::measure::{self, ProbeSample};
+use crate::poly::{template, Polyhedra};
+use crate::resolve::Resolved;
+use crate::scene::{PlateMode, Scene, SceneError};
+use crate::shape::{Shape, Spheres};
+use crate::system::{Diagnostics, System};
+use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::PI;
+use std::time::Instant;
+
+/// How the error of an interrupted run begins (the CLI exits 130 on it).
+pub const INTERRUPTED: &str = "interrupted";
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Phase {
+    Growth,
+    Servo,
+    Loading,
+}
+
+#[derive(Clone, Debug)]
+pub struct Progress {
+    pub phase: Phase,
+    pub step: u64,
+    pub total: u64,
+    pub force_kn: f64,
+}
+
+/// Everything a snapshot writer needs about the present state.
+pub struct Snapshot<'a> {
+    pub time: f64,
+    pub x: &'a [V3],
+    pub v: &'a [V3],
+    pub r: &'a [f64],
+    pub force: Vec<f64>,
+    pub zone: Vec<u8>,
+    pub walls: &'a [Wall],
+    pub housing_length: (f64, f64),
+}
+
+/// Callbacks of a run: progress reports, grain snapshots and checkpoints (all optional).
+pub trait Observer {
+    /// Asked every 100 loading steps: write a checkpoint now?
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// Asked every 100 loading steps (stop after a checkpoint) and every 500 preparation
+    /// steps (stop at once): stop now?
+    fn interrupted(&self) -> bool {
+        false
+    }
+    /// Receives the checkpoint bytes (store them; [`resume`] continues from them).
+    fn checkpoint(&mut self, _bytes: &[u8]) {}
+    fn progress(&mut self, _p: &Progress) {}
+    /// Steps between snapshots during loading; None: no snapshots.
+    fn snapshot_every(&self) -> Option<u64> {
+        None
+    }
+    fn snapshot(&mut self, _s: &Snapshot) {}
+}
+
+/// An observer that does nothing.
+pub struct Silent;
+impl Observer for Silent {}
+
+/// Report preparation progress, and stop on the observer's request: preparation keeps no
+/// checkpoint, so an interrupted one is started over.
+fn prep_progress(
+    obs: &mut dyn Observer,
+    phase: Phase,
+    step: u64,
+    total: u64,
+) -> Result<(), SceneError> {
+    if obs.interrupted() {
+        return Err(SceneError(format!(
+            "{INTERRUPTED} in preparation ({phase:?} step {step}); preparation keeps no \
+             checkpoint: run the scene again to start over"
+        )));
+    }
+    obs.progress(&Progress {
+        phase,
+        step,
+        total,
+        force_kn: 0.0,
+    });
+    Ok(())
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct TraceRow {
+    pub t_s: f64,
+    pub u_mm: f64,
+    pub v_m_s: f64,
+    pub force_kn: f64,
+    /// The piston force averaged over the steps nearest this sample (a window of one sample
+    /// interval centred on it; the first and last windows are cut at the run's ends): the
+    /// instantaneous `force_kn` aliases the grain-scale chatter.
+    #[serde(default)]
+    pub force_avg_kn: f64,
+    pub z_plate_bottom_mm: f64,
+    pub z_plate_top_mm: f64,
+    pub p_bottom_mpa: f64,
+    pub p_top_mpa: f64,
+    pub housing_radial_mpa: f64,
+    pub w_piston_j: f64,
+    pub w_plate_bottom_j: f64,
+    pub w_plate_top_j: f64,
+    pub w_housing_j: f64,
+    pub w_in_j: f64,
+    pub e_kinetic_j: f64,
+    pub e_strain_j: f64,
+    pub e_slip_j: f64,
+    pub e_dashpot_j: f64,
+    pub residual_j: f64,
+    pub closure: f64,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct ZoneRow {
+    pub t_s: f64,
+    pub energy: ZoneEnergy,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct MeasureRow {
+    pub t_s: f64,
+    pub samples: Vec<ProbeSample>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct CyclePeak {
+    pub cycle: u32,
+    pub max_kn: f64,
+    pub min_kn: f64,
+}
+
+impl CyclePeak {
+    /// A cycle not reached yet. Its bounds are the finite extremes, not infinities: JSON has
+    /// no infinity, and a checkpoint written before the last cycle must read back.
+    pub fn unreached(cycle: u32) -> Self {
+        CyclePeak {
+            cycle,
+            max_kn: f64::MIN,
+            min_kn: f64::MAX,
+        }
+    }
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct RunResult {
+    /// The scene as run (cycles override applied), as TOML.
+    pub scene_toml: String,
+    pub resolved: Resolved,
+    pub preparation: PrepReport,
+    pub trace: Vec<TraceRow>,
+    pub zones: Vec<ZoneRow>,
+    pub measure: Vec<MeasureRow>,
+    pub peaks: Vec<CyclePeak>,
+    pub prep_steps: u64,
+    pub loading_steps: u64,
+    pub grain_steps: f64,
+    pub dissipated_j: f64,
+    pub energy_closure: f64,
+    pub diagnostics: Diagnostics,
+    pub wall_s: f64,
+    /// Wall time and grain-steps of the loading stage alone.
+    pub loading_wall_s: f64,
+    pub loading_grain_steps: f64,
+    /// Grain-grain pairs in the neighbour list and in contact at the end, per grain.
+    pub pairs_per_grain: f64,
+    pub contacts_per_grain: f64,
+    pub rolling: bool,
+    /// Slip plus dashpot work by contact class (grain-grain, grain-piston, grain-housing and
+    /// plates), J.
+    pub dissipation_by_class_j: [f64; 3],
+}
+
+/// How far a run goes.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct RunLimits {
+    /// Override the scene's number of loading cycles.
+    pub cycles: Option<u32>,
+    /// Stop after this many loading steps (benchmarks).
+    pub loading_steps: Option<u64>,
+}
+
+/// Run a scene: preparation, then loading for the scene's cycles (or as `limits` says).
+pub fn run(
+    scene: &Scene,
+    limits: RunLimits,
+    obs: &mut dyn Observer,
+) -> Result<RunResult, SceneError> {
+    let cycles = limits.cycles;
+    let mut scene = scene.clone();
+    if let Some(c) = cycles {
+        scene.loading.cycles = c;
+    }
+    let res = Resolved::new(&scene)?;
+    dispatch(
+        res,
+        NewRun {
+            scene: &scene,
+            obs,
+            stop: limits.loading_steps,
+        },
+    )
+}
+
+/// A run to start with the shape and rolling model a scene asks for: a sphere scene compiles
+/// no polyhedron code and a scene without rolling resistance no rolling state.
+trait Job {
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError>;
+}
+
+fn dispatch(res: Resolved, job: impl Job) -> Result<RunResult, SceneError> {
+    if let Some(spec) = &res.polyhedra {
+        let lib = template::library(spec).map_err(|e| SceneError(e.0))?;
+        let shape = Polyhedra::new(lib, spec.seed);
+        return job.go::<Polyhedra, NoRolling>(res, shape);
+    }
+    if uses_rolling(&res) {
+        job.go::<Spheres, RollingSpring>(res, Spheres)
+    } else {
+        job.go::<Spheres, NoRolling>(res, Spheres)
+    }
+}
+
+struct NewRun<'a, 'o> {
+    scene: &'a Scene,
+    obs: &'o mut dyn Observer,
+    stop: Option<u64>,
+}
+
+impl Job for NewRun<'_, '_> {
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError> {
+        Protocol::<S, R>::new(self.scene, res, shape)?.run(self.obs, self.stop)
+    }
+}
+
+struct Resume<'a, 'o> {
+    scene: &'a Scene,
+    state: LoadingState,
+    reader: Reader<'a>,
+    obs: &'o mut dyn Observer,
+}
+
+impl Job for Resume<'_, '_> {
+    fn go<S: Shape, R: Rolling>(
+        mut self,
+        res: Resolved,
+        shape: S,
+    ) -> Result<RunResult, SceneError> {
+        let bad = |e: String| SceneError(format!("checkpoint: {e}"));
+        Protocol::<S, R>::restore(self.scene, res, shape, &mut self.reader)
+            .map_err(bad)?
+            .load(self.state, 0.0, self.obs, None)
+    }
+}
+
+/// What the loading loop has produced so far (saved in checkpoints).
+#[derive(Serialize, Deserialize)]
+struct LoadingState {
+    /// Next loading step.
+    k: u64,
+    trace: Vec<TraceRow>,
+    zones: Vec<ZoneRow>,
+    measure: Vec<MeasureRow>,
+    peaks: Vec<CyclePeak>,
+    preparation: PrepReport,
+    prep_steps: u64,
+    /// Wall time spent so far, all of it and in loading.
+    elapsed_s: f64,
+    loading_elapsed_s: f64,
+    /// The force average of the trace row `avg_row` so far: sum of the piston force (N) over
+    /// `avg_steps` steps.
+    #[serde(default)]
+    avg_sum_n: f64,
+    #[serde(default)]
+    avg_steps: u64,
+    #[serde(default)]
+    avg_row: Option<usize>,
+}
+
+impl LoadingState {
+    /// Close the force window of the row waiting for its average.
+    fn close_force_window(&mut self) {
+        if let Some(i) = self.avg_row.take() {
+            self.trace[i].force_avg_kn = self.avg_sum_n / self.avg_steps.max(1) as f64 / 1e3;
+        }
+        self.avg_sum_n = 0.0;
+        self.avg_steps = 0;
+    }
+}
+
+/// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]).
+pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+    let bad = |e: String| SceneError(format!("checkpoint: {e}"));
+    let mut r = Reader::new(bytes).map_err(bad)?;
+    let scene = Scene::from_toml(&r.str().map_err(bad)?)?;
+    let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
+        .map_err(|e| bad(format!("loading state: {e}")))?;
+    let res = Resolved::new(&scene)?;
+    dispatch(
+        res,
+        Resume {
+            scene: &scene,
+            state,
+            reader: r,
+            obs,
+        },
+    )
+}
+
+fn uses_rolling(res: &Resolved) -> bool {
+    [
+        res.grain_grain,
+        res.grain_housing,
+        res.grain_plate,
+        res.grain_rod,
+    ]
+    .iter()
+    .chain(res.bodies.iter().map(|b| &b.params))
+    .any(|p| p.rolling_friction > 0.0)
+}
+
+struct Protocol<S: Shape, R: Rolling> {
+    scene: Scene,
+    res: Resolved,
+    sys: System<S, R>,
+    seed_grains: usize,
+    growth_friction: f64,
+    prep: crate::scene::Preparation,
+    plate_area: f64,
+    bottom: usize,
+    top: usize,
+    housing: usize,
+}
+
+fn wall(
+    name: &str,
+    shape: WallShape,
+    group: Group,
+    class: ContactClass,
+    p: crate::contact::ContactParams,
+    z: f64,
+) -> Wall {
+    Wall {
+        name: name.into(),
+        shape,
+        group,
+        class,
+        params: p,
+        z,
+        vz: 0.0,
+    }
+}
+
+/// Walls of the damper: housing, bottom and top plates, rod, then the piston bodies.
+pub fn damper_walls(res: &Resolved) -> Vec<Wall> {
+    let half = res.length / 2.0;
+    let mut walls = vec![
+        wall(
+            "housing",
+            WallShape::Housing(cylinder::Housing {
+                radius: res.housing_radius,
+            }),
+            Group::Fixed,
+            ContactClass::GrainHousing,
+            res.grain_housing,
+            0.0,
+        ),
+        wall(
+            "plate_bottom",
+            WallShape::Plate(plate::Plate { up: true }),
+            Group::PlateBottom,
+            ContactClass::GrainHousing,
+            res.grain_plate,
+            -half,
+        ),
+        wall(
+            "plate_top",
+            WallShape::Plate(plate::Plate { up: false }),
+            Group::PlateTop,
+            ContactClass::GrainHousing,
+            res.grain_plate,
+            half,
+        ),
+        wall(
+            "rod",
+            WallShape::Rod(cylinder::Rod {
+                radius: res.rod_radius,
+            }),
+            Group::Piston,
+            ContactClass::GrainPiston,
+            res.grain_rod,
+            0.0,
+        ),
+    ];
+    for (k, b) in res.bodies.iter().enumerate() {
+        walls.push(wall(
+            &format!("body{k}"),
+            b.shape,
+            Group::Piston,
+            ContactClass::GrainPiston,
+            b.params,
+            0.0,
+        ));
+    }
+    walls
+}
+
+impl<S: Shape, R: Rolling> Protocol<S, R> {
+    fn new(scene: &Scene, res: Resolved, shape: S) -> Result<Self, SceneError> {
+        let walls = damper_walls(&res);
+        let prep = scene.preparation.clone();
+        let insertion = shape.insertion_scale(prep.insertion_scale);
+        let grains = fill::fill(&res, &walls, scene.seed, insertion, &shape)?;
+        let seed_grains = grains.len();
+        let mut sys = System::new(
+            shape,
+            grains,
+            walls,
+            res.grain_grain,
+            res.zones,
+            res.dt,
+            res.skin,
+        );
+        sys.set_radius_scale(insertion);
+        Ok(Protocol::assemble(scene, res, sys, seed_grains))
+    }
+
+    /// A protocol around a system restored from a checkpoint (no sample preparation).
+    fn restore(scene: &Scene, res: Resolved, shape: S, r: &mut Reader) -> Result<Self, String> {
+        let walls = damper_walls(&res);
+        let mut sys = System::new(
+            shape,
+            Grains::default(),
+            walls,
+            res.grain_grain,
+            res.zones,
+            res.dt,
+            res.skin,
+        );
+        sys.restore(r)?;
+        if !r.finished() {
+            return Err("trailing bytes after the system state".into());
+        }
+        let n = sys.grains.len();
+        Ok(Protocol::assemble(scene, res, sys, n))
+    }
+
+    fn assemble(scene: &Scene, res: Resolved, sys: System<S, R>, seed_grains: usize) -> Self {
+        let prep = scene.preparation.clone();
+        let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
+        Protocol {
+            scene: scene.clone(),
+            growth_friction: prep.growth_friction,
+            prep,
+            res,
+            sys,
+            seed_grains,
+            plate_area,
+            bottom: 1,
+            top: 2,
+            housing: 0,
+        }
+    }
+
+    fn plate_gap(&self) -> f64 {
+        self.sys.walls[self.top].z - self.sys.walls[self.bottom].z
+    }
+
+    /// Volume between the plates, housing, rod and piston bodies (m^3).
+    fn free_volume(&self) -> f64 {
+        let bodies: f64 = self
+            .sys
+            .walls
+            .iter()
+            .map(|w| w.body_volume_outside_rod(self.res.rod_radius))
+            .sum();
+        self.plate_area * self.plate_gap() - bodies
+    }
+
+    fn porosity(&self) -> f64 {
+        1.0 - self.sys.solid_volume() / self.free_volume()
+    }
+
+    fn pressures(&self) -> (f64, f64, f64) {
+        let s = &self.sys;
+        let side = 2.0 * PI * self.res.housing_radius * self.plate_gap();
+        (
+            s.wall_normal[self.bottom] / self.plate_area,
+            s.wall_normal[self.top] / self.plate_area,
+            s.wall_normal[self.housing] / side,
+        )
+    }
+
+
+    fn max_overlap_ratio(&self) -> f64 {
+        let g = &self.sys.grains;
+        self.sys
+            .touching_pairs()
+            .filter_map(|(i, j, _)| {
+                let geom = self.sys.shape.pair(g, i, j)?;
+                let shape = &self.sys.shape;
+                Some(geom.delta / shape.overlap_limit(g, i, j))
+            })
+            .fold(0.0, f64::max)
+    }
+
+    fn piston_force(&self) -> f64 {
+        self.sys
+            .walls
+            .iter()
+            .zip(&self.sys.wall_force)
+            .filter(|(w, _)| w.group == Group::Piston)
+            .map(|(_, f)| f.z)
+            .sum()
+    }
+
+    fn group_work(&self, g: Group) -> f64 {
+        self.sys
+            .walls
+            .iter()
+            .zip(&self.sys.ledger.wall_work)
+            .filter(|(w, _)| w.group == g)
+            .map(|(_, e)| e)
+            .sum()
+    }
+
+    fn run(mut self, obs: &mut dyn Observer, stop: Option<u64>) -> Result<RunResult, SceneError> {
+        let start = Instant::now();
+        let preparation = self.prepare(obs)?;
+        let prep_steps = self.sys.steps;
+        self.sys.local_damping = 0.0;
+        self.sys.ledger.reset();
+        let dt = self.sys.dt;
+        let u0 = self.piston_position(0.0);
+        self.sys
+            .place_group(Group::Piston, u0, (u0 - self.piston_position(-dt)) / dt);
+        let state = LoadingState {
+            k: 0,
+            trace: Vec::new(),
+            zones: Vec::new(),
+            measure: Vec::new(),
+            peaks: (0..self.res.cycles)
+                .map(|c| CyclePeak::unreached(c + 1))
+                .collect(),
+            preparation,
+            prep_steps,
+            elapsed_s: 0.0,
+            loading_elapsed_s: 0.0,
+            avg_sum_n: 0.0,
+            avg_steps: 0,
+            avg_row: None,
+        };
+        let prep_s = start.elapsed().as_secs_f64();
+        self.load(state, prep_s, obs, stop)
+    }
+
+    /// Stop a run that has gone unphysical, with a message that says what to change: a
+    /// non-finite position, a grain outside the housing or beyond a plate, or an overlap as
+    /// large as `Shape::overlap_limit` (spheres: the smaller radius, one centre at the other's
+    /// surface; polyhedra: the two roundings, where the cores meet): the spring law has lost
+    /// its meaning. Overlaps of tens of percent do occur without blow-up in coarse samples
+    /// under the piston's full thrust (a 1e7 N/m spring carrying tens of kN), so the
+    /// limit sits at the radius, not below it.
+    fn blow_up_check(&self, t: f64) -> Result<(), SceneError> {
+        let g = &self.sys.grains;
+        let fix = "lower numerics.dt_safety, or raise the contact stiffness for this pressure";
+        if self.sys.diag.nonfinite > 0 {
+            return Err(SceneError(format!(
+                "the run blew up at t = {t:.6} s (non-finite grain positions): {fix}"
+            )));
+        }
+        let (zb, zt) = (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z);
+        let rh = self.res.housing_radius;
+        for i in 0..g.len() {
+            let p = &g.x[i];
+            let rho = (p.x * p.x + p.y * p.y).sqrt();
+            if rho > rh + g.r[i] || p.z < zb - g.r[i] || p.z > zt + g.r[i] {
+                return Err(SceneError(format!(
+                    "the run blew up at t = {t:.6} s: grain {} left the housing at ({:.1}, {:.1}, \
+                     {:.1}) mm: {fix}",
+                    g.id[i],
+                    p.x * 1e3,
+                    p.y * 1e3,
+                    p.z * 1e3
+                )));
+            }
+        }
+        let worst = self.max_overlap_ratio();
+        if worst > 1.0 {
+            return Err(SceneError(format!(
+                "the run blew up at t = {t:.6} s: two grains overlap by {:.0} % of what their \
+                 contact allows (the smaller radius of two spheres, the two roundings of two \
+                 polyhedra): {fix}; for polyhedra, raise grains.polyhedron.rounding",
+                100.0 * worst
+            )));
+        }
+        Ok(())
+    }
+
+    fn piston_position(&self, t: f64) -> f64 {
+        self.res.amplitude * (2.0 * PI * self.res.frequency * t).sin()
+    }
+
+    /// The loading loop from `state.k` on; checkpoints and interruption go through `obs`.
+    fn load(
+        mut self,
+        mut state: LoadingState,
+        prep_s: f64,
+        obs: &mut dyn Observer,
+        stop: Option<u64>,
+    ) -> Result<RunResult, SceneError> {
+        let res = self.res.clone();
+        let dt = self.sys.dt;
+        let omega = 2.0 * PI * res.frequency;
+        let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
+        let n_steps = stop.map(|s| s.min(full)).unwrap_or(full);
+        let loading_start = Instant::now();
+        let (elapsed0, loading0) = (state.elapsed_s + prep_s, state.loading_elapsed_s);
+        let sample_every = ((res.sample_interval / dt).round() as u64).max(1);
+        let half_window = sample_every / 2;
+        let snap_every = obs.snapshot_every();
+        while state.k < n_steps {
+            let k = state.k;
+            if k.is_multiple_of(100) && k > 0 {
+                let stop_now = obs.interrupted();
+                if stop_now || obs.checkpoint_due() {
+                    let spent = loading_start.elapsed().as_secs_f64();
+                    state.elapsed_s = elapsed0 + spent;
+                    state.loading_elapsed_s = loading0 + spent;
+                    obs.checkpoint(&self.checkpoint(&state));
+                    if stop_now {
+                        return Err(SceneError(format!(
+                            "{INTERRUPTED} at loading step {k} of {n_steps}; the checkpoint \
+                             holds the run: continue it with `psd-fit simulate --resume DIR`"
+                        )));
+                    }
+                }
+            }
+            let t = k as f64 * dt;
+            let sample = k.is_multiple_of(sample_every) || k + 1 == n_steps;
+            let mut probes: Option<Vec<ProbeSample>> = None;
+            if sample && !res.probes.is_empty() {
+                let mut take = |s: &System<S, R>| {
+                    probes = Some(measure::sample(s, &res.probes, res.probe_radius));
+                };
+                self.sys.step(true, Some(&mut take));
+            } else {
+                self.sys.step(sample, None);
+            }
+            if k.is_multiple_of(100) || self.sys.diag.nonfinite > 0 {
+                if let Err(e) = self.blow_up_check(t) {
+                    // keep the state for a look (VTK, the checkpoint's arrays): never garbage
+                    // in trace.csv, never silence
+                    obs.checkpoint(&self.checkpoint(&state));
+                    return Err(SceneError(format!(
+                        "{e}; the state at that moment is in the checkpoint"
+                    )));
+                }
+            }
+            let force_kn = self.piston_force() / 1e3;
+            let peaks = &mut state.peaks;
+            let cycle = ((t * res.frequency) as usize).min(peaks.len() - 1);
+            peaks[cycle].max_kn = peaks[cycle].max_kn.max(force_kn);
+            peaks[cycle].min_kn = peaks[cycle].min_kn.min(force_kn);
+            if let Some(p) = probes {
+                state.measure.push(MeasureRow { t_s: t, samples: p });
+            }
+            if sample {
+                // a sample off the grid (the last step) cuts the window before it
+                state.close_force_window();
+                state.avg_row = Some(state.trace.len());
+                let (pb, pt, ph) = self.pressures();
+                let l = &self.sys.ledger;
+                state.trace.push(TraceRow {
+                    t_s: t,
+                    u_mm: self.piston_position(t) * 1e3,
+                    v_m_s: omega * res.amplitude * (omega * t).cos(),
+                    force_kn,
+                    force_avg_kn: force_kn,
+                    z_plate_bottom_mm: self.sys.walls[self.bottom].z * 1e3,
+                    z_plate_top_mm: self.sys.walls[self.top].z * 1e3,
+                    p_bottom_mpa: pb / 1e6,
+                    p_top_mpa: pt / 1e6,
+                    housing_radial_mpa: ph / 1e6,
+                    w_piston_j: self.group_work(Group::Piston),
+                    w_plate_bottom_j: self.group_work(Group::PlateBottom),
+                    w_plate_top_j: self.group_work(Group::PlateTop),
+                    w_housing_j: self.group_work(Group::Fixed),
+                    w_in_j: l.input_work(),
+                    e_kinetic_j: l.kinetic,
+                    e_strain_j: l.zones.total_strain(),
+                    e_slip_j: l.zones.total_slip(),
+                    e_dashpot_j: l.zones.total_dashpot(),
+                    residual_j: l.residual(),
+                    closure: l.closure(),
+                });
+                state.zones.push(ZoneRow {
+                    t_s: t,
+                    energy: l.zones,
+                });
+            }
+            // the window of the sample at k_s holds the steps k_s - h ..= k_s + n - h - 1
+            state.avg_sum_n += force_kn * 1e3;
+            state.avg_steps += 1;
+            if (k + half_window + 1).is_multiple_of(sample_every) {
+                state.close_force_window();
+            }
+                        if let Some(every) = snap_every {
+                if k.is_multiple_of(every) {
+                    obs.snapshot(&self.snapshot(t));
+                }
+            }
+            if k.is_multiple_of(200) {
+                obs.progress(&Progress {
+                    phase: Phase::Loading,
+                    step: k,
+                    total: n_steps,
+                    force_kn,
+                });
+            }
+            let next = self.piston_position(t + dt);
+            self.sys.set_group_position(Group::Piston, next);
+            if res.plates == PlateMode::Servo {
+                self.servo_mean();
+            }
+            state.k += 1;
+        }
+        state.close_force_window();
+        let spent = loading_start.elapsed().as_secs_f64();
+        let n = self.sys.grains.len() as f64;
+        let contacts = self.sys.touching_pairs().count() as f64;
+        let l = &self.sys.ledger;
+        Ok(RunResult {
+            scene_toml: self.scene.to_toml(),
+            preparation: state.preparation,
+            trace: state.trace,
+            zones: state.zones,
+            measure: state.measure,
+            peaks: state.peaks,
+            prep_steps: state.prep_steps,
+            loading_steps: n_steps,
+            grain_steps: n * self.sys.steps as f64,
+            dissipated_j: l.dissipated(),
+            energy_closure: l.closure(),
+            diagnostics: self.sys.diag.clone(),
+            wall_s: elapsed0 + spent,
+            loading_wall_s: loading0 + spent,
+            loading_grain_steps: n * n_steps as f64,
+            pairs_per_grain: self.sys.n_pairs() as f64 / n,
+            contacts_per_grain: contacts / n,
+            dissipation_by_class_j: {
+                let z = &self.sys.ledger.zones;
+                std::array::from_fn(|c| z.slip[c].iter().chain(&z.dashpot[c]).sum())
+            },
+            rolling: R::ENABLED,
+            resolved: self.res,
+        })
+    }
+
+    /// Checkpoint bytes: the scene, the loading state, the system.
+    fn checkpoint(&self, state: &LoadingState) -> Vec<u8> {
+        let mut w = Writer::new();
+        w.str(&self.scene.to_toml());
+        w.str(&serde_json::to_string(state).expect("the loading state serializes"));
+        self.sys.save(&mut w);
+        w.bytes
+    }
+
+    fn snapshot(&self, t: f64) -> Snapshot<'_> {
+        let g = &self.sys.grains;
+        Snapshot {
+            time: t,
+            x: &g.x,
+            v: &g.v,
+            r: &g.r,
+            force: self.sys.contact_force_magnitudes(),
+            zone: g
+                .x
+                .iter()
+                .map(|p| self.sys.zones.index(p) as u8 + 1)
+                .collect(),
+            walls: &self.sys.walls,
+            housing_length: (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::CyclePeak;
+
+    /// A checkpoint written before the last cycle holds that cycle's unreached peaks and must
+    /// read them back (infinities became JSON nulls, and a 3-cycle run could not resume).
+    #[test]
+    fn unreached_cycle_peaks_survive_a_checkpoint() {
+        let p = CyclePeak::unreached(3);
+        let json = serde_json::to_string(&p).unwrap();
+        let back: CyclePeak = serde_json::from_str(&json).unwrap();
+        assert_eq!((back.max_kn, back.min_kn), (p.max_kn, p.min_kn));
+        // the first sample of the cycle replaces both bounds
+        assert_eq!((back.max_kn.max(-5.0), back.min_kn.min(-5.0)), (-5.0, -5.0));
+    }
+}
