@@ -91,9 +91,46 @@ pub struct CalibrateArgs {
     /// Skip the leave-one-case-out validation.
     #[arg(long)]
     no_loo: bool,
+    /// The law family: makris (F = Pi_SD p R^2 Phi_u(|u|/R) z), or makris with any of +alpha
+    /// (Q ~ p^alpha), +memory (virgin loading), +direction (Phi_u apart away from and towards
+    /// the centre), in that order (e.g. makris+alpha+direction); full: all three.
+    #[arg(long, default_value = "full")]
+    law: String,
+    /// Weight of Phi_u's second differences against the data (larger: smoother Phi_u).
+    #[arg(long, default_value_t = 1e-6)]
+    smoothing: f64,
+    /// Fit the published peaks as well as the loops (by default they are scored only).
+    #[arg(long)]
+    fit_peaks: bool,
+    /// Also fit and validate every law family (leave one case out each; minutes) and store
+    /// the table in law.json.
+    #[arg(long)]
+    variants: bool,
     /// Design amplitudes of the printed table (mm).
     #[arg(long, default_value = "20,40,60", value_delimiter = ',')]
     amplitudes_mm: Vec<f64>,
+}
+
+/// The variants table: each law family's parameter count and held-out errors.
+fn variants_table(f: &LawFile) -> String {
+    let mut s = format!(
+        "{:<28} {:>6} {:>11} {:>11} {:>10} {:>10} {:>10}\n",
+        "law family", "extra", "train NRMSE", "held NRMSE", "held max", "peak1 max", "ED max"
+    );
+    for v in &f.variants {
+        s += &format!(
+            "{:<28} {:>6} {:>11.4} {:>11.4} {:>10.4} {:>9.1}% {:>9.1}%{}\n",
+            v.family,
+            v.extra_parameters,
+            v.train_nrmse_mean,
+            v.held_out_nrmse_mean,
+            v.held_out_nrmse_max,
+            100.0 * v.held_out_peak1_max,
+            100.0 * v.held_out_energy_max,
+            if v.chosen { "  <- smallest within 2 % of the best" } else { "" }
+        );
+    }
+    s
 }
 
 fn fit_table(f: &LawFile) -> String {
@@ -190,6 +227,10 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
         peak_weight: a.peak_weight,
         seed: a.seed,
         leave_one_out: !a.no_loo,
+        family: fit::calibrate::Family::parse(&a.law)?,
+        smoothing: a.smoothing,
+        fit_peaks: a.fit_peaks,
+        variants: a.variants,
         ..Options::default()
     };
     let start = std::time::Instant::now();
@@ -206,16 +247,24 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     );
     let l = &file.law;
     println!(
-        "Pi_SD = {:.4}, Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}",
+        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R",
+        opt.family.name(),
         l.pi_sd,
+        l.p_ref_pa / 1e6,
+        l.alpha,
         l.phi.coefficients.iter().map(|c| (c * 1e4).round() / 1e4).collect::<Vec<_>>(),
         l.phi.x_max,
         l.uy_over_r,
         l.n,
         l.beta,
-        l.dnu
+        l.dnu,
+        l.virgin_gain,
+        l.virgin_travel_over_r
     );
     print!("\n{}", fit_table(&file));
+    if !file.variants.is_empty() {
+        print!("\nlaw variants (leave one case out each):\n{}", variants_table(&file));
+    }
     for w in &file.warnings {
         println!("warning: {w}");
     }

@@ -27,6 +27,7 @@ fn truth() -> fit::law::DamperLaw {
         beta: 0.55,
         dnu: 0.02,
         viscous_c_ns_per_m: 0.0,
+        ..Default::default()
     }
 }
 

@@ -27,6 +27,7 @@ fn main() {
             beta: 0.6,
             dnu: 0.2,
             viscous_c_ns_per_m: 0.0,
+            ..Default::default()
         };
         let cycles = 10;
         let repeats = 400;

@@ -7,9 +7,8 @@ use crate::data::{Case, Peak};
 use crate::law::{Conditions, DamperLaw};
 use crate::metrics::{compare, Metrics};
 use crate::nonlinear::{self, fit_shape, SearchOptions};
-use crate::phi::Phi;
+use crate::validation;
 use nalgebra::DMatrix;
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 pub const LAW_VERSION: u32 = 1;
@@ -26,6 +25,85 @@ pub struct Options {
     pub polish_iterations: u64,
     /// Run leave-one-case-out validation.
     pub leave_one_out: bool,
+    /// Which extensions of the Makris law to fit.
+    pub family: Family,
+    /// Weight of Phi_u's second differences (see `convex::fit_strength`).
+    pub smoothing: f64,
+    /// Fit the published peaks too (else they are scored only: they disagree with the DEM by
+    /// up to 50 %, and a law fitted to both follows neither).
+    pub fit_peaks: bool,
+    /// Refit on p <= 3 MPa to predict the rest, and on the smallest stroke to predict the rest.
+    pub extrapolation: bool,
+    /// Fit and validate every law family (`validation::variants`), stored in law.json.
+    pub variants: bool,
+}
+
+/// The law family: the Makris law F = Pi_SD p R^2 Phi_u z with each extension switchable.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Family {
+    /// Fit the pressure exponent alpha (else alpha = 1).
+    pub alpha: bool,
+    /// Fit the virgin-loading memory M(s) (else M = 1).
+    pub memory: bool,
+    /// Fit Phi_u apart for the strokes away from and towards the centre (else one Phi_u).
+    pub direction: bool,
+}
+
+impl Family {
+    pub const MAKRIS: Family = Family {
+        alpha: false,
+        memory: false,
+        direction: false,
+    };
+    pub const FULL: Family = Family {
+        alpha: true,
+        memory: true,
+        direction: true,
+    };
+
+    /// Every family: Makris, each extension alone, pairs, all (the variants table's rows).
+    pub fn all() -> Vec<Family> {
+        (0..8)
+            .map(|k| Family {
+                alpha: k & 1 != 0,
+                memory: k & 2 != 0,
+                direction: k & 4 != 0,
+            })
+            .collect()
+    }
+
+    /// The name `calibrate --law` takes: makris, makris+alpha, ..., full.
+    pub fn name(self) -> String {
+        if self == Family::FULL {
+            return "full".into();
+        }
+        let mut n = String::from("makris");
+        for (on, part) in [
+            (self.alpha, "+alpha"),
+            (self.memory, "+memory"),
+            (self.direction, "+direction"),
+        ] {
+            if on {
+                n.push_str(part);
+            }
+        }
+        n
+    }
+
+    /// Parameters the family adds to the Makris law (Phi_u's coefficients for direction).
+    pub fn extra_parameters(self, degree: usize) -> usize {
+        self.alpha as usize + 2 * self.memory as usize + self.direction as usize * degree
+    }
+
+    pub fn parse(s: &str) -> Result<Family, String> {
+        Family::all()
+            .into_iter()
+            .find(|f| f.name() == s)
+            .ok_or_else(|| {
+                let names: Vec<String> = Family::all().into_iter().map(|f| f.name()).collect();
+                format!("--law {s}: give one of {}", names.join(", "))
+            })
+    }
 }
 
 impl Default for Options {
@@ -38,6 +116,11 @@ impl Default for Options {
             swarm_iterations: 30,
             polish_iterations: 200,
             leave_one_out: true,
+            family: Family::FULL,
+            smoothing: 1e-6,
+            fit_peaks: false,
+            extrapolation: true,
+            variants: false,
         }
     }
 }
@@ -80,7 +163,8 @@ pub struct Provenance {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct CaseReport {
     pub name: String,
-    /// "train", "held_out" or "peak" (a published peak force).
+    /// "train", "held_out" (left out of the fit), "extrapolate_p" (fitted on p <= 3 MPa),
+    /// "extrapolate_u0" (fitted on the smallest stroke) or "peak" (a published peak force).
     pub set: String,
     pub pressure_mpa: f64,
     pub u0_mm: f64,
@@ -106,32 +190,46 @@ pub struct LawFile {
     pub provenance: Vec<Provenance>,
     pub cases: Vec<CaseReport>,
     pub warnings: Vec<String>,
+    /// The law family fitted (`calibrate --law`).
+    #[serde(default)]
+    pub family: String,
+    /// The variants table (`calibrate --variants`): every family's held-out errors.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub variants: Vec<crate::validation::VariantRow>,
 }
 
 pub const EQUATIONS: &str = "F = Pi_SD p R^2 Phi_u(|u|/R) z + c v [N]; Phi_u Bernstein in |u|/(R x_max), \
 Phi_u(0) = 1, nondecreasing; u_y dz/du = 1 - nu |z|^n (gamma + beta sgn(du z)), gamma = 1 - beta, \
 u_y = (u_y/R) R; nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du; u, F positive together; SI units";
 
-fn initial_law() -> DamperLaw {
+/// The starting law: Makris' form, its strength referred to `p_ref` (Pa).
+fn initial_law(p_ref: f64) -> DamperLaw {
     DamperLaw {
-        pi_sd: 1.0,
-        phi: Phi::constant(),
-        uy_over_r: 0.02,
-        n: 2.0,
-        beta: 0.5,
-        dnu: 0.0,
-        viscous_c_ns_per_m: 0.0,
+        p_ref_pa: p_ref,
+        ..Default::default()
     }
 }
 
-/// z of every sample of a case under a law (Pi_SD and c do not matter).
+/// The geometric-mean pressure of the data (Pa): the reference pressure of Q, at which Pi_SD
+/// and alpha are least correlated.
+fn reference_pressure(cases: &[Case], peaks: &[Peak]) -> f64 {
+    let p: Vec<f64> = cases
+        .iter()
+        .map(|c| c.conditions.pressure)
+        .chain(peaks.iter().map(|p| p.conditions.pressure))
+        .collect();
+    (p.iter().map(|x| x.ln()).sum::<f64>() / p.len().max(1) as f64).exp()
+}
+
+/// M(s) z of every sample of a case under a law (Pi_SD and c do not matter): the regressor
+/// the convex stage multiplies by Phi_u.
 fn z_history(law: &DamperLaw, c: &Case) -> Vec<f64> {
     let mut p = law.predictor(&c.conditions);
     p.u = c.u.first().copied().unwrap_or(0.0);
     c.u.iter()
         .map(|&u| {
             p.step(u, 0.0);
-            p.z
+            p.hysteretic_factor()
         })
         .collect()
 }
@@ -153,7 +251,7 @@ pub fn predicted_peak(law: &DamperLaw, p: &Peak) -> f64 {
 
 /// Fit the law (no validation, no reports): used for the full fit and, warm-started from it
 /// (`start`, no global search), for each held-out fold.
-pub fn fit_law(
+pub(crate) fn fit_law(
     cases: &[Case],
     peaks: &[Peak],
     opt: &Options,
@@ -168,7 +266,9 @@ pub fn fit_law(
     if x_max.is_nan() || x_max <= 0.0 {
         return Err("calibrate: the data have no stroke (u0 = 0)".into());
     }
-    let mut law = start.cloned().unwrap_or_else(initial_law);
+    let mut law = start
+        .cloned()
+        .unwrap_or_else(|| initial_law(reference_pressure(cases, peaks)));
     let search = SearchOptions {
         seed: opt.seed,
         particles: opt.particles,
@@ -177,9 +277,20 @@ pub fn fit_law(
     };
     for round in 0..3 {
         let z: Vec<Vec<f64>> = cases.iter().map(|c| z_history(&law, c)).collect();
-        let s = fit_strength(cases, &z, peaks, 1.0, opt.peak_weight, opt.degree, x_max)?;
+        let s = fit_strength(
+            cases,
+            &z,
+            peaks,
+            &law,
+            opt.peak_weight,
+            opt.degree,
+            x_max,
+            opt.family.direction,
+            opt.smoothing,
+        )?;
         law.pi_sd = s.pi_sd;
         law.phi = s.phi;
+        law.phi_toward = s.phi_toward;
         if cases.is_empty() {
             break;
         }
@@ -249,8 +360,8 @@ fn jacobian(
     (r0, j, names)
 }
 
-/// Which shape parameters the data can identify.
-fn free_parameters(cases: &[Case], warnings: &mut Vec<String>) -> Vec<usize> {
+/// Which shape parameters the data can identify, of those the family has.
+pub(crate) fn free_parameters(cases: &[Case], family: Family, warnings: &mut Vec<String>) -> Vec<usize> {
     if cases.is_empty() {
         warnings.push(
             "only peak forces, no loops: the Bouc-Wen shape (u_y/R, n, beta) and the degradation \
@@ -260,15 +371,42 @@ fn free_parameters(cases: &[Case], warnings: &mut Vec<String>) -> Vec<usize> {
         return vec![];
     }
     let mut free = vec![0, 1, 2];
-    if cases.iter().any(|c| c.cycles >= 2) {
-        free.push(3);
+    let several_cycles = cases.iter().any(|c| c.cycles >= 2);
+    if several_cycles {
+        free.push(nonlinear::DNU);
     } else {
         warnings.push(
             "every loop has one cycle: the cycle degradation dnu is not identifiable and is held at 0"
                 .into(),
         );
     }
+    if family.alpha {
+        if distinct(cases.iter().map(|c| c.conditions.pressure).collect()) >= 2 {
+            free.push(nonlinear::ALPHA);
+        } else {
+            warnings.push(
+                "the loops have one pressure: the pressure exponent alpha is held at 1".into(),
+            );
+        }
+    }
+    if family.memory {
+        if several_cycles {
+            free.extend([nonlinear::VIRGIN_GAIN, nonlinear::VIRGIN_TRAVEL]);
+        } else {
+            warnings.push(
+                "every loop has one cycle: the virgin-loading memory is not identifiable and is off"
+                    .into(),
+            );
+        }
+    }
     free
+}
+
+/// Number of distinct values (relative tolerance 1e-9).
+fn distinct(mut v: Vec<f64>) -> usize {
+    v.sort_by(f64::total_cmp);
+    v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
+    v.len()
 }
 
 pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFile, String> {
@@ -294,10 +432,16 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         }
     }
     let mut warnings = Vec::new();
-    let free = free_parameters(cases, &mut warnings);
+    let free = free_parameters(cases, opt.family, &mut warnings);
     // fit on at most about 200 samples a cycle; metrics use every sample
     let thin: Vec<Case> = cases.iter().map(decimate).collect();
-    let law = fit_law(&thin, peaks, opt, &free, None)?;
+    // peak forces alone can only be fitted
+    let train_peaks = if opt.fit_peaks || cases.is_empty() {
+        peaks
+    } else {
+        &[]
+    };
+    let law = fit_law(&thin, train_peaks, opt, &free, None)?;
 
     let mut reports = Vec::new();
     for c in cases {
@@ -329,33 +473,35 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         });
     }
 
-    // leave one loop case out
     if opt.leave_one_out && cases.len() >= 2 {
-        let held: Result<Vec<CaseReport>, String> = (0..cases.len())
-            .into_par_iter()
-            .map(|k| {
-                let train: Vec<Case> = thin
-                    .iter()
-                    .enumerate()
-                    .filter(|(i, _)| *i != k)
-                    .map(|(_, c)| c.clone())
-                    .collect();
-                let mut w = Vec::new();
-                let free = free_parameters(&train, &mut w);
-                let l = fit_law(&train, peaks, opt, &free, Some(&law))?;
-                let c = &cases[k];
-                let f = l.simulate(&c.conditions, &c.u, Some(&c.v));
-                Ok(CaseReport {
-                    name: c.name.clone(),
-                    set: "held_out".into(),
-                    pressure_mpa: c.conditions.pressure / 1e6,
-                    u0_mm: c.u0 * 1e3,
-                    metrics: compare(c, &f),
-                })
-            })
-            .collect();
-        reports.extend(held?);
+        reports.extend(validation::leave_one_out(&law, cases, &thin, train_peaks, opt)?);
     }
+    if opt.extrapolation {
+        let low_p = |c: &Case| c.conditions.pressure <= 3e6 * (1.0 + 1e-9);
+        reports.extend(validation::extrapolate(
+            cases,
+            &thin,
+            train_peaks,
+            opt,
+            low_p,
+            "extrapolate_p",
+        )?);
+        let u_min = cases.iter().map(|c| c.u0).fold(f64::INFINITY, f64::min);
+        let small = |c: &Case| c.u0 <= u_min * (1.0 + 1e-9);
+        reports.extend(validation::extrapolate(
+            cases,
+            &thin,
+            train_peaks,
+            opt,
+            small,
+            "extrapolate_u0",
+        )?);
+    }
+    let variants = if opt.variants && cases.len() >= 2 {
+        validation::variants(cases, &thin, train_peaks, opt)?
+    } else {
+        vec![]
+    };
 
     // uncertainties and correlations
     let mut se = std::collections::BTreeMap::new();
@@ -402,12 +548,13 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         std_error: se.get("pi_sd").copied(),
         identified: true,
     }];
-    let units = ["log10(-)", "-", "-", "-"];
-    for i in 0..4 {
+    for i in 0..nonlinear::N_PARAMS {
         let fitted = free.contains(&i);
         let (lo, hi) = (nonlinear::LOWER[i], nonlinear::UPPER[i]);
+        // dnu and the virgin gain rest at 0 where the data show no such effect
         if fitted
-            && i != 3
+            && i != nonlinear::DNU
+            && i != nonlinear::VIRGIN_GAIN
             && (shape[i] - lo < 1e-3 * (hi - lo) || hi - shape[i] < 1e-3 * (hi - lo))
         {
             warnings.push(format!(
@@ -432,7 +579,7 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         parameters.push(Parameter {
             name: nonlinear::NAMES[i].into(),
             value: shape[i],
-            unit: units[i].into(),
+            unit: nonlinear::UNITS[i].into(),
             std_error,
             identified: fitted,
         });
@@ -442,12 +589,6 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         .iter()
         .map(|c| c.conditions.pressure)
         .chain(peaks.iter().map(|p| p.conditions.pressure));
-    let distinct = |v: Vec<f64>| {
-        let mut v = v;
-        v.sort_by(f64::total_cmp);
-        v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
-        v.len()
-    };
     if distinct(cases.iter().map(|c| c.u0 / c.conditions.radius).collect()) == 1 {
         warnings.push(
             "the loops have one stroke amplitude only: Phi_u is identified up to that amplitude, \
@@ -517,6 +658,8 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         provenance,
         cases: reports,
         warnings,
+        family: opt.family.name(),
+        variants,
     })
 }
 

@@ -1,8 +1,11 @@
 //! The damper law and its evaluation for any displacement history.
 //!
 //! ```text
-//! F(t) = Q Phi_u(|u|/R) z(t) + c v(t),   Q = Pi_SD p R^2
+//! F(t) = Q Phi_u(|u|/R) M(s) z(t) + c v(t),   Q = Pi_SD p_ref R^2 (p / p_ref)^alpha
 //! ```
+//!
+//! With alpha = 1 and M = 1 this is the Makris law F = Pi_SD p R^2 Phi_u(|u|/R) z (the
+//! `--law makris` family and the reading of every law.json written before these terms).
 //!
 //! - u: piston displacement from the centre (m), positive in the direction of the force axis;
 //!   v = du/dt (m/s); F: the force the actuator applies to the piston (N), positive along +u,
@@ -14,6 +17,18 @@
 //!   n and the beta/gamma split ([`crate::boucwen::BoucWen`]);
 //! - degradation: nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du, the dissipated energy of the
 //!   hysteretic part over Q R, so the first cycle peaks highest;
+//! - alpha: the pressure exponent (the DEM's peak and energy grow as p^0.6-0.9, not p), with
+//!   p_ref the pressure at which Q = Pi_SD p_ref R^2 (stated in law.json, the data's
+//!   geometric-mean pressure);
+//! - M(s) = 1 + a_v exp(-s / (l_v R)): virgin loading, s = integral |du| the piston's travel
+//!   since the sand was consolidated; the first excursion into undisturbed sand is stronger
+//!   by up to 1 + a_v, and the excess fades over a travel of l_v R (integrated exactly: s is
+//!   a sum of |du|);
+//! - direction: with `phi_toward`, Phi_u is `phi` while the piston moves away from the centre
+//!   (u z > 0: the sand ahead is pushed towards an end plate and stiffens, reference section
+//!   4 "the slope steepens as the piston nears its stroke ends") and `phi_toward` while it
+//!   returns (u z < 0); both are 1 at u = 0, and the switch happens where z changes sign, so F
+//!   stays continuous. Without it (the Makris law) one Phi_u serves both;
 //! - c: optional viscous coefficient (N s/m), 0 when the data show no rate effect.
 
 use crate::boucwen::BoucWen;
@@ -26,6 +41,9 @@ pub struct DamperLaw {
     /// Pi_SD (dimensionless).
     pub pi_sd: f64,
     pub phi: Phi,
+    /// Phi_u while the piston returns towards the centre (u z < 0); none: `phi` both ways.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub phi_toward: Option<Phi>,
     /// Yield displacement over the sphere radius, u_y / R.
     pub uy_over_r: f64,
     /// Bouc-Wen exponent n.
@@ -36,6 +54,46 @@ pub struct DamperLaw {
     pub dnu: f64,
     /// Viscous coefficient c (N s/m).
     pub viscous_c_ns_per_m: f64,
+    /// Pressure exponent alpha (1: Q proportional to p, the Makris law).
+    #[serde(default = "one")]
+    pub alpha: f64,
+    /// Reference pressure p_ref (Pa) of Q = Pi_SD p_ref R^2 (p / p_ref)^alpha.
+    #[serde(default = "one_mpa")]
+    pub p_ref_pa: f64,
+    /// Virgin-loading gain a_v of M(s) = 1 + a_v exp(-s / (l_v R)) (0: no memory).
+    #[serde(default)]
+    pub virgin_gain: f64,
+    /// Virgin-loading fade length over the sphere radius, l_v.
+    #[serde(default = "one")]
+    pub virgin_travel_over_r: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn one_mpa() -> f64 {
+    1e6
+}
+
+impl Default for DamperLaw {
+    /// The plain Makris law with a constant Phi_u and neutral shape: a starting point.
+    fn default() -> Self {
+        DamperLaw {
+            pi_sd: 1.0,
+            phi: Phi::constant(),
+            phi_toward: None,
+            uy_over_r: 0.02,
+            n: 2.0,
+            beta: 0.5,
+            dnu: 0.0,
+            viscous_c_ns_per_m: 0.0,
+            alpha: 1.0,
+            p_ref_pa: 1e6,
+            virgin_gain: 0.0,
+            virgin_travel_over_r: 1.0,
+        }
+    }
 }
 
 /// The operating point a law is evaluated at.
@@ -48,8 +106,28 @@ pub struct Conditions {
 }
 
 impl DamperLaw {
+    /// Q = Pi_SD p_ref R^2 (p / p_ref)^alpha (N).
     pub fn strength(&self, c: &Conditions) -> f64 {
-        self.pi_sd * c.pressure * c.radius * c.radius
+        self.pi_sd * self.pressure_scale(c.pressure) * c.radius * c.radius
+    }
+
+    /// p_ref (p / p_ref)^alpha (Pa): the pressure Q is proportional to.
+    pub fn pressure_scale(&self, p: f64) -> f64 {
+        if self.alpha == 1.0 {
+            p
+        } else {
+            self.p_ref_pa * (p / self.p_ref_pa).powf(self.alpha)
+        }
+    }
+
+    /// The virgin-loading factor M(s) after a travel s (m) at sphere radius `radius`.
+    #[inline]
+    pub fn virgin_factor(&self, travel: f64, radius: f64) -> f64 {
+        if self.virgin_gain == 0.0 {
+            1.0
+        } else {
+            1.0 + self.virgin_gain * (-travel / (self.virgin_travel_over_r * radius)).exp()
+        }
     }
 
     pub fn boucwen(&self, c: &Conditions) -> BoucWen {
@@ -68,6 +146,10 @@ impl DamperLaw {
             ));
         }
         self.phi.validate().map_err(|e| format!("law.{e}"))?;
+        if let Some(t) = &self.phi_toward {
+            t.validate_as("phi_toward", false)
+                .map_err(|e| format!("law.{e}"))?;
+        }
         if !(self.uy_over_r.is_finite() && self.uy_over_r > 0.0 && self.uy_over_r < 10.0) {
             return Err(format!(
                 "law.uy_over_r = {}: must be in (0, 10)",
@@ -90,6 +172,29 @@ impl DamperLaw {
                 self.viscous_c_ns_per_m
             ));
         }
+        if !(self.alpha.is_finite() && (0.1..=2.0).contains(&self.alpha)) {
+            return Err(format!("law.alpha = {}: must be in [0.1, 2]", self.alpha));
+        }
+        if !(self.p_ref_pa.is_finite() && (1e3..=1e9).contains(&self.p_ref_pa)) {
+            return Err(format!(
+                "law.p_ref_pa = {}: must be a pressure in [1e3, 1e9] Pa",
+                self.p_ref_pa
+            ));
+        }
+        if !(self.virgin_gain.is_finite() && (0.0..=10.0).contains(&self.virgin_gain)) {
+            return Err(format!(
+                "law.virgin_gain = {}: must be in [0, 10]",
+                self.virgin_gain
+            ));
+        }
+        if !(self.virgin_travel_over_r.is_finite()
+            && (1e-3..=1e3).contains(&self.virgin_travel_over_r))
+        {
+            return Err(format!(
+                "law.virgin_travel_over_r = {}: must be in [1e-3, 1e3]",
+                self.virgin_travel_over_r
+            ));
+        }
         Ok(())
     }
 
@@ -102,6 +207,7 @@ impl DamperLaw {
             u: 0.0,
             z: 0.0,
             eps: 0.0,
+            travel: 0.0,
             scratch: [0.0; 40],
         }
     }
@@ -127,6 +233,8 @@ pub struct Predictor<'a> {
     pub z: f64,
     /// Normalized dissipated energy of the hysteretic part.
     pub eps: f64,
+    /// Travel of the piston so far, integral |du| (m).
+    pub travel: f64,
     scratch: [f64; 40],
 }
 
@@ -138,10 +246,21 @@ impl Predictor<'_> {
         let nu = 1.0 + self.law.dnu * self.eps.max(0.0);
         let z_old = self.z;
         self.z = self.bw.step(self.z, du, nu);
-        let phi = self.law.phi.eval_with(u / self.radius, &mut self.scratch);
+        let branch = match &self.law.phi_toward {
+            Some(t) if u * self.z < 0.0 => t,
+            _ => &self.law.phi,
+        };
+        let phi = branch.eval_with(u / self.radius, &mut self.scratch);
         self.eps += phi * 0.5 * (z_old + self.z) * du / self.radius;
         self.u = u;
-        self.q * phi * self.z + self.law.viscous_c_ns_per_m * v
+        self.travel += du.abs();
+        let m = self.law.virgin_factor(self.travel, self.radius);
+        self.q * phi * m * self.z + self.law.viscous_c_ns_per_m * v
+    }
+
+    /// The factor the force has besides Q Phi_u: M(s) z (the convex stage's regressor).
+    pub fn hysteretic_factor(&self) -> f64 {
+        self.law.virgin_factor(self.travel, self.radius) * self.z
     }
 }
 
@@ -161,6 +280,7 @@ mod tests {
             beta: 0.5,
             dnu: 0.0,
             viscous_c_ns_per_m: 0.0,
+            ..Default::default()
         }
     }
 

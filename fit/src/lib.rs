@@ -16,6 +16,7 @@
 //!     beta: 0.5,
 //!     dnu: 0.0,
 //!     viscous_c_ns_per_m: 0.0,
+//!     ..Default::default()
 //! };
 //! let c = Conditions { pressure: 1e6, radius: 0.03 };
 //! let u: Vec<f64> = (0..=400)
@@ -37,3 +38,4 @@ pub mod metrics;
 pub mod nonlinear;
 pub mod phi;
 pub mod synth;
+pub mod validation;

@@ -16,23 +16,50 @@ use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand_xoshiro::rand_core::SeedableRng;
 
-/// Names, units and bounds of the shape parameters, in the order of [`get`] / [`set`].
-pub const NAMES: [&str; 4] = ["log10_uy_over_r", "n", "beta", "dnu"];
-pub const LOWER: [f64; 4] = [-3.5, 1.0, 0.5, 0.0];
-pub const UPPER: [f64; 4] = [-0.5, 8.0, 3.0, 3.0];
+/// The shape parameters, in the order of [`get`] / [`set`]: the Bouc-Wen shape, the
+/// degradation, the pressure exponent and the virgin-loading gain and fade length.
+pub const N_PARAMS: usize = 7;
+pub const NAMES: [&str; N_PARAMS] = [
+    "log10_uy_over_r",
+    "n",
+    "beta",
+    "dnu",
+    "alpha",
+    "virgin_gain",
+    "log10_virgin_travel_over_r",
+];
+pub const UNITS: [&str; N_PARAMS] = ["log10(-)", "-", "-", "-", "-", "-", "log10(-)"];
+pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0];
+pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5];
+/// Indices into [`NAMES`].
+pub const DNU: usize = 3;
+pub const ALPHA: usize = 4;
+pub const VIRGIN_GAIN: usize = 5;
+pub const VIRGIN_TRAVEL: usize = 6;
 
-pub fn get(l: &DamperLaw) -> [f64; 4] {
-    [l.uy_over_r.log10(), l.n, l.beta, l.dnu]
+pub fn get(l: &DamperLaw) -> [f64; N_PARAMS] {
+    [
+        l.uy_over_r.log10(),
+        l.n,
+        l.beta,
+        l.dnu,
+        l.alpha,
+        l.virgin_gain,
+        l.virgin_travel_over_r.log10(),
+    ]
 }
 
 /// Bounds of log10 of the Pi_SD scale factor searched with the shape.
 pub const SCALE: (f64, f64) = (-0.301, 0.301);
 
-pub fn set(l: &mut DamperLaw, p: &[f64; 4]) {
+pub fn set(l: &mut DamperLaw, p: &[f64; N_PARAMS]) {
     l.uy_over_r = 10f64.powf(p[0]);
     l.n = p[1];
     l.beta = p[2];
     l.dnu = p[3];
+    l.alpha = p[4];
+    l.virgin_gain = p[5];
+    l.virgin_travel_over_r = 10f64.powf(p[6]);
 }
 
 /// Force errors of one case, each over half the case's peak-to-peak measured force.

@@ -72,26 +72,37 @@ impl Phi {
 
     /// Checks a law file's Phi: finite, c_0 = 1, nondecreasing, x_max > 0.
     pub fn validate(&self) -> Result<(), String> {
+        self.validate_as("phi", true)
+    }
+
+    /// The checks of [`Phi::validate`] for the field `name`; the toward-centre branch of a
+    /// direction-dependent law need not grow with |u| (`nondecreasing` false), only stay >= 0.
+    pub fn validate_as(&self, name: &str, nondecreasing: bool) -> Result<(), String> {
         if !(self.x_max.is_finite() && self.x_max > 0.0) {
             return Err(format!(
-                "phi.x_max = {}: must be a finite number > 0",
+                "{name}.x_max = {}: must be a finite number > 0",
                 self.x_max
             ));
         }
         if self.coefficients.is_empty() || self.coefficients.len() > 40 {
-            return Err("phi.coefficients: give 1 to 40 coefficients".into());
+            return Err(format!("{name}.coefficients: give 1 to 40 coefficients"));
         }
         if self.coefficients.iter().any(|c| !c.is_finite()) {
-            return Err("phi.coefficients: every coefficient must be finite".into());
+            return Err(format!("{name}.coefficients: every coefficient must be finite"));
         }
         if (self.coefficients[0] - 1.0).abs() > 1e-9 {
             return Err(format!(
-                "phi.coefficients[0] = {}: must be 1 (Phi_u(0) = 1 normalizes the law)",
+                "{name}.coefficients[0] = {}: must be 1 (Phi_u(0) = 1 normalizes the law)",
                 self.coefficients[0]
             ));
         }
-        if self.coefficients.windows(2).any(|w| w[1] < w[0] - 1e-9) {
-            return Err("phi.coefficients: must be nondecreasing (Phi_u grows with |u|)".into());
+        if nondecreasing && self.coefficients.windows(2).any(|w| w[1] < w[0] - 1e-9) {
+            return Err(format!(
+                "{name}.coefficients: must be nondecreasing (Phi_u grows with |u|)"
+            ));
+        }
+        if self.coefficients.iter().any(|&c| c < 0.0) {
+            return Err(format!("{name}.coefficients: must be >= 0 (a force opposing the motion)"));
         }
         Ok(())
     }

@@ -109,6 +109,7 @@ fn exported_card_replays_in_opensees() {
             beta,
             dnu,
             viscous_c_ns_per_m: 0.0,
+            ..Default::default()
         };
         let file = law_file(law.clone());
         let row = fit::export::design_row(&law, &c, 0.04, 3);

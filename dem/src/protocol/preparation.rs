@@ -2,13 +2,11 @@
 //! pressure p, and check the state the loading starts from.
 //!
 //! Three consolidations (`preparation.consolidation`):
-//! - `isotropic` (the default, reference section 2 "Protocol"): radius expansion with the plates
-//!   held still. All radii are scaled by one factor s, servoed so that the mean wall stress
-//!   sigma_m = (sigma_bottom + sigma_top)/6 + 2 sigma_r/3 (the trace of the stress over 3, the
-//!   hoop stress taken equal to the radial) reaches p, at the consolidation friction; the
-//!   expansion is the same in every direction, so the stress it builds is isotropic. Then the
-//!   scale is made the grains' size (mass and inertia with it), the scene's friction is switched
-//!   on and the plates hold p. The sample is checked: both plates and the housing within
+//! - `isotropic` (the default, reference section 2 "Protocol"): radius expansion for the radial
+//!   stress and the plate servo for the axial. All radii are scaled by one factor s, servoed
+//!   so that the housing's radial stress reaches p, while each plate servos to p, at the
+//!   consolidation friction, until all three hold p. Then the scale is made the grains' size
+//!   (mass and inertia with it), the scene's friction is switched on and the plates hold p. The sample is checked: both plates and the housing within
 //!   `preparation.stress_tolerance` of p, the porosity within `preparation.porosity_tolerance`
 //!   of the scene's, the kinetic energy below `preparation.rest_ratio` of the strain energy.
 //!   A sample that misses any of them stops the run with a message that says what to change.
@@ -244,13 +242,6 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         Ok((max_servo, false))
     }
 
-    /// Mean wall stress sigma_m = (sigma_axial + 2 sigma_r) / 3, sigma_axial the mean of the
-    /// two plates, sigma_r the housing's radial stress (Pa).
-    fn mean_wall_stress(&self) -> f64 {
-        let (pb, pt, ph) = self.pressures();
-        (0.5 * (pb + pt) + 2.0 * ph) / 3.0
-    }
-
     /// d sigma_m / d s of an affine expansion of every radius by the factor s: each contact's
     /// overlap grows by (r_i + r_j) ds, so the mean stress sum f.l / (3 V) grows by
     /// k_n sum (r_i + r_j)^2 / (3 V) (Pa per unit scale). Zero when nothing touches.
@@ -264,11 +255,14 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         self.sys.gg.kn * sum / (3.0 * self.free_volume())
     }
 
-    /// Radius expansion with the plates held still, at grain-grain friction `mu` (walls at the
-    /// lesser of theirs and `mu`): the scale s moves by RADIUS_GAIN servo_gain
-    /// (p - sigma_m) / (d sigma_m / d s) per step, at most the growth speed, until sigma_m
-    /// holds p within half the tolerance for 500 steps (or the servo time limit). Returns the
-    /// steps taken.
+    /// Radius expansion for the radial stress, plate servo for the axial: at grain-grain
+    /// friction `mu` (walls at the lesser of theirs and `mu`) the scale s moves by
+    /// RADIUS_GAIN servo_gain (p - sigma_r) / (d sigma_m / d s) per step (at most the growth
+    /// speed) while each plate servos to p on its own, until the housing and both plates hold
+    /// p within half the tolerance for 500 steps (or the servo time limit). An expansion alone
+    /// leaves the stress isotropic only on average (the K = 1 damper ended with the housing
+    /// 8 % above the plates); servoing each component makes it isotropic by construction.
+    /// Returns the steps taken.
     fn expand_to_pressure(&mut self, mu: f64, obs: &mut dyn Observer) -> Result<u64, SceneError> {
         self.set_friction(Some(mu));
         let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
@@ -280,8 +274,12 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let mut window_start = 0;
         for k in 1..=max_steps {
             self.sys.step(false, None);
-            let sigma = self.mean_wall_stress();
-            if (sigma - target).abs() > tol * target {
+            let (pb, pt, ph) = self.pressures();
+            let worst = [pb, pt, ph]
+                .iter()
+                .map(|x| (x - target).abs())
+                .fold(0.0, f64::max);
+            if worst > tol * target {
                 window_start = k;
             } else if k - window_start >= HOLD_WINDOW {
                 return Ok(k);
@@ -290,12 +288,13 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 stiffness = self.expansion_stiffness();
             }
             let ds = if stiffness > 0.0 {
-                (gain * (target - sigma) / stiffness).clamp(-cap, cap)
+                (gain * (target - ph) / stiffness).clamp(-cap, cap)
             } else {
                 cap
             };
             let s = self.sys.radius_scale() + ds;
             self.sys.set_radius_scale(s);
+            self.servo();
             if k % 500 == 0 {
                 prep_progress(obs, Phase::Servo, k, max_steps)?;
             }

@@ -1,0 +1,150 @@
+//! Validation of a fitted law on data it was not fitted to: leave one case out, extrapolation
+//! in pressure and in stroke, and the table of law variants (each extension of the Makris law
+//! kept only where it lowers the held-out error).
+
+use crate::calibrate::{fit_law, free_parameters, CaseReport, Family, Options};
+use crate::data::{Case, Peak};
+use crate::law::DamperLaw;
+use crate::metrics::{compare, Metrics};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+/// The report of one case under a law, in the set `set`.
+pub fn report(law: &DamperLaw, c: &Case, set: &str) -> CaseReport {
+    let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
+    CaseReport {
+        name: c.name.clone(),
+        set: set.into(),
+        pressure_mpa: c.conditions.pressure / 1e6,
+        u0_mm: c.u0 * 1e3,
+        metrics: compare(c, &f),
+    }
+}
+
+/// Refit without case k (warm-started from `law`) and score case k, for every k.
+/// `cases` are scored at full density, `thin` (the same cases decimated) are fitted.
+pub fn leave_one_out(
+    law: &DamperLaw,
+    cases: &[Case],
+    thin: &[Case],
+    peaks: &[Peak],
+    opt: &Options,
+) -> Result<Vec<CaseReport>, String> {
+    (0..cases.len())
+        .into_par_iter()
+        .map(|k| {
+            let train: Vec<Case> = thin
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != k)
+                .map(|(_, c)| c.clone())
+                .collect();
+            let free = free_parameters(&train, opt.family, &mut Vec::new());
+            let l = fit_law(&train, peaks, opt, &free, Some(law))?;
+            Ok(report(&l, &cases[k], "held_out"))
+        })
+        .collect()
+}
+
+/// Fit on the cases `keep` selects (from scratch) and score the others in the set `set`;
+/// nothing when either side is empty.
+pub fn extrapolate(
+    cases: &[Case],
+    thin: &[Case],
+    peaks: &[Peak],
+    opt: &Options,
+    keep: impl Fn(&Case) -> bool,
+    set: &str,
+) -> Result<Vec<CaseReport>, String> {
+    let train: Vec<Case> = thin.iter().filter(|c| keep(c)).cloned().collect();
+    let test: Vec<&Case> = cases.iter().filter(|c| !keep(c)).collect();
+    if train.is_empty() || test.is_empty() {
+        return Ok(vec![]);
+    }
+    let free = free_parameters(&train, opt.family, &mut Vec::new());
+    let l = fit_law(&train, peaks, opt, &free, None)?;
+    Ok(test.into_iter().map(|c| report(&l, c, set)).collect())
+}
+
+/// One row of the variants table: a law family and its held-out errors over the cases.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct VariantRow {
+    pub family: String,
+    /// Parameters the family fits besides the Makris law's (Phi_u coefficients included).
+    pub extra_parameters: usize,
+    pub train_nrmse_mean: f64,
+    pub held_out_nrmse_mean: f64,
+    pub held_out_nrmse_max: f64,
+    /// Largest |relative error| of the cycle-1 peaks (either sign) and of any cycle's energy.
+    pub held_out_peak1_max: f64,
+    pub held_out_energy_max: f64,
+    /// Whether calibrate's chosen family is this one.
+    pub chosen: bool,
+}
+
+fn summary(m: &[&Metrics]) -> (f64, f64, f64, f64) {
+    let n = m.len().max(1) as f64;
+    let mean = m.iter().map(|x| x.nrmse).sum::<f64>() / n;
+    let max = m.iter().map(|x| x.nrmse).fold(0.0, f64::max);
+    let peak = m
+        .iter()
+        .flat_map(|x| {
+            x.peak_error_pos
+                .first()
+                .into_iter()
+                .chain(x.peak_error_neg.first())
+        })
+        .fold(0.0f64, |a, e| a.max(e.abs()));
+    let energy = m
+        .iter()
+        .map(|x| x.max_abs_energy_error())
+        .fold(0.0, f64::max);
+    (mean, max, peak, energy)
+}
+
+/// The variants table: every law family fitted and validated by leaving one case out. The
+/// smallest family whose mean held-out NRMSE is within 2 % of the best is marked chosen: an
+/// extension stays only if it lowers the held-out error.
+pub fn variants(
+    cases: &[Case],
+    thin: &[Case],
+    peaks: &[Peak],
+    opt: &Options,
+) -> Result<Vec<VariantRow>, String> {
+    let mut rows = Vec::new();
+    for family in Family::all() {
+        let o = Options {
+            family,
+            ..opt.clone()
+        };
+        let free = free_parameters(thin, family, &mut Vec::new());
+        let law = fit_law(thin, peaks, &o, &free, None)?;
+        let train: Vec<CaseReport> = cases.iter().map(|c| report(&law, c, "train")).collect();
+        let held = leave_one_out(&law, cases, thin, peaks, &o)?;
+        let t: Vec<&Metrics> = train.iter().map(|r| &r.metrics).collect();
+        let h: Vec<&Metrics> = held.iter().map(|r| &r.metrics).collect();
+        let (train_mean, ..) = summary(&t);
+        let (mean, max, peak, energy) = summary(&h);
+        rows.push(VariantRow {
+            family: family.name(),
+            extra_parameters: family.extra_parameters(opt.degree),
+            train_nrmse_mean: train_mean,
+            held_out_nrmse_mean: mean,
+            held_out_nrmse_max: max,
+            held_out_peak1_max: peak,
+            held_out_energy_max: energy,
+            chosen: false,
+        });
+    }
+    let best = rows
+        .iter()
+        .map(|r| r.held_out_nrmse_mean)
+        .fold(f64::INFINITY, f64::min);
+    if let Some(k) = (0..rows.len())
+        .filter(|&k| rows[k].held_out_nrmse_mean <= 1.02 * best)
+        .min_by_key(|&k| rows[k].extra_parameters)
+    {
+        rows[k].chosen = true;
+    }
+    Ok(rows)
+}
