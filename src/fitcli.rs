@@ -127,7 +127,11 @@ fn variants_table(f: &LawFile) -> String {
             v.held_out_nrmse_max,
             100.0 * v.held_out_peak1_max,
             100.0 * v.held_out_energy_max,
-            if v.chosen { "  <- smallest within 2 % of the best" } else { "" }
+            if v.chosen {
+                "  <- smallest within 2 % of the best"
+            } else {
+                ""
+            }
         );
     }
     s
@@ -263,7 +267,10 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     );
     print!("\n{}", fit_table(&file));
     if !file.variants.is_empty() {
-        print!("\nlaw variants (leave one case out each):\n{}", variants_table(&file));
+        print!(
+            "\nlaw variants (leave one case out each):\n{}",
+            variants_table(&file)
+        );
     }
     for w in &file.warnings {
         println!("warning: {w}");
@@ -418,6 +425,12 @@ pub struct ExportArgs {
     /// Cycles of the design simulations (default: the most in the calibration data).
     #[arg(long)]
     cycles: Option<u32>,
+    /// First OpenSees material tag (cards take tag-base, tag-base + 1, ...).
+    #[arg(long, default_value_t = 1)]
+    tag_base: u32,
+    /// Design frequency of CSI's linear effective stiffness and damping (Hz).
+    #[arg(long, default_value_t = 1.0)]
+    freq_hz: f64,
     /// Write here instead of standard output.
     #[arg(long)]
     out: Option<PathBuf>,
@@ -436,11 +449,23 @@ pub fn run_export(a: ExportArgs) -> Result<(), String> {
             eprintln!("warning: {w}");
         }
     }
+    if a.tag_base == 0 || a.tag_base > 2_000_000_000 {
+        return Err(format!(
+            "--tag-base {}: give a material tag in 1..2000000000",
+            a.tag_base
+        ));
+    }
+    if !(a.freq_hz.is_finite() && a.freq_hz > 0.0 && a.freq_hz <= 1e3) {
+        return Err(format!(
+            "--freq-hz {}: give a design frequency in (0, 1000] Hz",
+            a.freq_hz
+        ));
+    }
     let rows = rows(&file, &c, &amps, cycles);
     let text = match a.format.as_str() {
-        "opensees-tcl" => export::opensees_tcl(&file, &c, &rows),
-        "opensees-py" => export::opensees_py(&file, &c, &rows),
-        "csi-wen" => export::csi_wen(&file, &c, &rows),
+        "opensees-tcl" => export::opensees_tcl(&file, &c, &rows, a.tag_base),
+        "opensees-py" => export::opensees_py(&file, &c, &rows, a.tag_base),
+        "csi-wen" => export::csi_wen(&file, &c, &rows, a.freq_hz),
         "csv" => export::design_csv(&rows)?,
         "json" => serde_json::to_string_pretty(&serde_json::json!({
             "law": &file,

@@ -189,7 +189,10 @@ pub fn run_ladder(a: LadderArgs) -> Result<(), String> {
         }
         if a.print_commands {
             write_scene(&dir, &v.scene)?;
-            let threads = a.threads.map(|t| format!(" --threads {t}")).unwrap_or_default();
+            let threads = a
+                .threads
+                .map(|t| format!(" --threads {t}"))
+                .unwrap_or_default();
             println!(
                 "psd-fit simulate {0}/scene.toml --out {0} --quiet{threads}",
                 dir.display()

@@ -15,7 +15,6 @@
 
 pub mod checkpoint;
 pub mod contact;
-pub mod protocol;
 pub mod grains;
 pub mod ledger;
 pub mod math;
@@ -23,6 +22,7 @@ pub mod measure;
 pub mod neighbor;
 pub mod output;
 pub mod poly;
+pub mod protocol;
 pub mod resolve;
 pub mod scene;
 pub mod shape;

@@ -1,8 +1,8 @@
 //! Run outputs: trace.csv, zones.csv, measure.csv and run.json, each written atomically (to a
 //! temporary name, then renamed), run.json last: a directory with a run.json holds a finished run.
 
-use crate::protocol::RunResult;
 use crate::ledger::N_ZONES;
+use crate::protocol::RunResult;
 use crate::scene::Scene;
 use serde::Serialize;
 use std::io::Write;

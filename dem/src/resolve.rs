@@ -476,8 +476,18 @@ impl Resolved {
         if let Some(mu) = p.consolidation_friction {
             in_range("preparation.consolidation_friction", mu, 0.0, 10.0)?;
         }
-        in_range("preparation.stress_tolerance", p.stress_tolerance, 1e-3, 1.0)?;
-        in_range("preparation.porosity_tolerance", p.porosity_tolerance, 1e-4, 0.5)?;
+        in_range(
+            "preparation.stress_tolerance",
+            p.stress_tolerance,
+            1e-3,
+            1.0,
+        )?;
+        in_range(
+            "preparation.porosity_tolerance",
+            p.porosity_tolerance,
+            1e-4,
+            0.5,
+        )?;
         in_range("preparation.rest_ratio", p.rest_ratio, 1e-9, 1.0)?;
 
         let third = (rh - rr) / 3.0;

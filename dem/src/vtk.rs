@@ -1,8 +1,8 @@
 //! VTK XML PolyData snapshots for ParaView: grains as points (radius, velocity, contact force,
 //! zone; render with the Glyph filter scaled by radius) and the walls as triangle meshes.
 
-use crate::protocol::Snapshot;
 use crate::math::V3;
+use crate::protocol::Snapshot;
 use crate::walls::WallShape;
 use std::f64::consts::PI;
 use std::fmt::Write;

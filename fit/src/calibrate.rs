@@ -7,6 +7,7 @@ use crate::data::{Case, Peak};
 use crate::law::{Conditions, DamperLaw};
 use crate::metrics::{compare, Metrics};
 use crate::nonlinear::{self, fit_shape, SearchOptions};
+use crate::uncertainty;
 use crate::validation;
 use nalgebra::DMatrix;
 use serde::{Deserialize, Serialize};
@@ -361,7 +362,11 @@ fn jacobian(
 }
 
 /// Which shape parameters the data can identify, of those the family has.
-pub(crate) fn free_parameters(cases: &[Case], family: Family, warnings: &mut Vec<String>) -> Vec<usize> {
+pub(crate) fn free_parameters(
+    cases: &[Case],
+    family: Family,
+    warnings: &mut Vec<String>,
+) -> Vec<usize> {
     if cases.is_empty() {
         warnings.push(
             "only peak forces, no loops: the Bouc-Wen shape (u_y/R, n, beta) and the degradation \
@@ -474,7 +479,13 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
     }
 
     if opt.leave_one_out && cases.len() >= 2 {
-        reports.extend(validation::leave_one_out(&law, cases, &thin, train_peaks, opt)?);
+        reports.extend(validation::leave_one_out(
+            &law,
+            cases,
+            &thin,
+            train_peaks,
+            opt,
+        )?);
     }
     if opt.extrapolation {
         let low_p = |c: &Case| c.conditions.pressure <= 3e6 * (1.0 + 1e-9);
@@ -503,42 +514,61 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         vec![]
     };
 
-    // uncertainties and correlations
+    // uncertainties and correlations (fit/src/uncertainty.rs): parameters at a bound are held
+    // there (a constrained optimum: the data push them out of the box) and left out
+    let at_bound = |i: usize| {
+        let (lo, hi) = (nonlinear::LOWER[i], nonlinear::UPPER[i]);
+        let x = nonlinear::get(&law)[i];
+        x - lo < 1e-3 * (hi - lo) || hi - x < 1e-3 * (hi - lo)
+    };
+    let interior: Vec<usize> = free.iter().copied().filter(|&i| !at_bound(i)).collect();
     let mut se = std::collections::BTreeMap::new();
     let mut correlations = None;
     if !cases.is_empty() {
-        let (r, j, names) = jacobian(&law, cases, &free);
-        let dof = (r.len() as f64 - names.len() as f64).max(1.0);
-        let s2 = r.iter().map(|x| x * x).sum::<f64>() / dof;
-        let jtj = j.transpose() * &j;
-        match jtj.clone().try_inverse() {
-            Some(inv) if inv.iter().all(|v| v.is_finite()) => {
-                let cov = inv * s2;
-                let n = names.len();
-                let mut m = vec![vec![0.0; n]; n];
-                for a in 0..n {
-                    for b in 0..n {
-                        m[a][b] = cov[(a, b)] / (cov[(a, a)] * cov[(b, b)]).sqrt();
-                    }
-                    se.insert(names[a].clone(), cov[(a, a)].max(0.0).sqrt());
-                }
-                for a in 0..n {
-                    for b in a + 1..n {
-                        if m[a][b].abs() > 0.95 {
-                            warnings.push(format!(
-                                "{} and {} are strongly correlated ({:.3}): the data do not separate them",
-                                names[a], names[b], m[a][b]
-                            ));
-                        }
-                    }
-                }
-                correlations = Some(Correlations { names, matrix: m });
-            }
-            _ => warnings.push(
-                "the Jacobian is singular: some parameters are not identifiable from these data"
-                    .into(),
-            ),
+        let (r, j, names) = jacobian(&law, cases, &interior);
+        let mut series = Vec::new();
+        let mut at = 0;
+        for c in cases {
+            series.push(&r[at..at + c.u.len()]);
+            at += c.u.len();
         }
+        let u = uncertainty::from_jacobian(&j, &series, &names);
+        for (name, e) in names.iter().zip(&u.std_errors) {
+            if let Some(e) = e {
+                se.insert(name.clone(), *e);
+            }
+        }
+        for name in &u.unidentifiable {
+            warnings.push(format!(
+                "the data do not identify {name} (a singular direction of the Jacobian, rank {} \
+                 of {}): its value is one of many that fit equally",
+                u.rank,
+                names.len()
+            ));
+        }
+        let m = &u.correlations;
+        for a in 0..names.len() {
+            for b in a + 1..names.len() {
+                if m[a][b].abs() > 0.95 {
+                    warnings.push(format!(
+                        "{} and {} are strongly correlated ({:.3}): the data do not separate them",
+                        names[a], names[b], m[a][b]
+                    ));
+                }
+            }
+        }
+        warnings.push(format!(
+            "standard errors allow for the serial correlation of loop residuals: the {} samples \
+             count as {:.0} independent ones (AR(1) effective sample size), the covariance \
+             grows {:.1} times",
+            r.len(),
+            r.len() as f64 / u.inflation,
+            u.inflation
+        ));
+        correlations = Some(Correlations {
+            names,
+            matrix: u.correlations,
+        });
     }
     let shape = nonlinear::get(&law);
     let mut parameters = vec![Parameter {
@@ -558,8 +588,9 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
             && (shape[i] - lo < 1e-3 * (hi - lo) || hi - shape[i] < 1e-3 * (hi - lo))
         {
             warnings.push(format!(
-                "{} = {:.4} sits at its bound [{lo}, {hi}]: the data ask for a loop shape the law \
-                 cannot make; read the fit metrics before using the law",
+                "{} = {:.4} sits at its bound [{lo}, {hi}] and is held there (no standard \
+                 error): the data ask for a loop shape the law cannot make; read the fit \
+                 metrics before using the law",
                 nonlinear::NAMES[i],
                 shape[i]
             ));
@@ -602,10 +633,6 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
                 .into(),
         );
     }
-    warnings.push(
-        "standard errors treat samples as independent; loop samples are correlated, so read them as lower bounds"
-            .into(),
-    );
     let freqs: Vec<f64> = cases.iter().filter_map(|c| c.freq).collect();
     let validity = Validity {
         pressure_mpa: range(all_p.map(|p| p / 1e6)),

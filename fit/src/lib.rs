@@ -38,4 +38,5 @@ pub mod metrics;
 pub mod nonlinear;
 pub mod phi;
 pub mod synth;
+pub mod uncertainty;
 pub mod validation;

@@ -30,7 +30,7 @@ pub const NAMES: [&str; N_PARAMS] = [
 ];
 pub const UNITS: [&str; N_PARAMS] = ["log10(-)", "-", "-", "-", "-", "-", "log10(-)"];
 pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0];
-pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5];
+pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 3.0, 3.0, 1.5, 3.0, 1.5];
 /// Indices into [`NAMES`].
 pub const DNU: usize = 3;
 pub const ALPHA: usize = 4;

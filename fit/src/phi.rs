@@ -88,7 +88,9 @@ impl Phi {
             return Err(format!("{name}.coefficients: give 1 to 40 coefficients"));
         }
         if self.coefficients.iter().any(|c| !c.is_finite()) {
-            return Err(format!("{name}.coefficients: every coefficient must be finite"));
+            return Err(format!(
+                "{name}.coefficients: every coefficient must be finite"
+            ));
         }
         if (self.coefficients[0] - 1.0).abs() > 1e-9 {
             return Err(format!(
@@ -102,7 +104,9 @@ impl Phi {
             ));
         }
         if self.coefficients.iter().any(|&c| c < 0.0) {
-            return Err(format!("{name}.coefficients: must be >= 0 (a force opposing the motion)"));
+            return Err(format!(
+                "{name}.coefficients: must be >= 0 (a force opposing the motion)"
+            ));
         }
         Ok(())
     }

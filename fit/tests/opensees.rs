@@ -1,13 +1,24 @@
 //! The real client: install openseespy from PyPI into a venv, replay the exported OpenSees card
 //! under the same displacement history, and compare with psd's own prediction. Where the card is
-//! exact (constant Phi_u) the NRMSE must be <= 1 %. When pip cannot reach the registry the test
-//! says so loudly and is skipped, never silently green.
+//! exact (constant Phi_u) the NRMSE must be <= 1 %; where it is an equivalent (stroke-dependent
+//! Phi_u, degradation, direction and memory terms) the errors the card states must be those the
+//! replay measures. With PSD_REQUIRE_OPENSEES=1 (set by .ci/run) a missing openseespy fails the
+//! test; elsewhere it says so loudly and is skipped, never silently green.
 
 use fit::calibrate::{LawFile, Range, Validity, EQUATIONS, LAW_VERSION};
 use fit::law::{Conditions, DamperLaw};
 use fit::phi::Phi;
 use std::path::PathBuf;
 use std::process::Command;
+
+/// No openseespy: fail where the replay is required (CI), else say so and skip.
+fn unavailable(why: &str) -> Option<PathBuf> {
+    if std::env::var("PSD_REQUIRE_OPENSEES").is_ok_and(|v| v == "1") {
+        panic!("PSD_REQUIRE_OPENSEES=1 but {why}: the OpenSees replay cannot run");
+    }
+    eprintln!("\n*** SKIPPED: {why}; the OpenSees client test did NOT run ***\n");
+    None
+}
 
 fn venv() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("opensees-venv");
@@ -20,10 +31,7 @@ fn venv() -> Option<PathBuf> {
             .map(|s| s.success())
             .unwrap_or(false);
         if !ok {
-            eprintln!(
-                "SKIPPED (loudly): python3 -m venv failed; the OpenSees client test did not run"
-            );
-            return None;
+            return unavailable("python3 -m venv failed");
         }
     }
     let have = Command::new(&py)
@@ -38,11 +46,7 @@ fn venv() -> Option<PathBuf> {
             .map(|s| s.success())
             .unwrap_or(false);
         if !ok {
-            eprintln!(
-                "\n*** SKIPPED: pip could not install openseespy from PyPI (no registry?); \
-                 the OpenSees client test did NOT run ***\n"
-            );
-            return None;
+            return unavailable("pip could not install openseespy from PyPI (no registry?)");
         }
     }
     Some(py)
@@ -90,6 +94,92 @@ fn law_file(law: DamperLaw) -> LawFile {
         provenance: vec![],
         cases: vec![],
         warnings: vec![],
+        family: "makris".into(),
+        variants: vec![],
+    }
+}
+
+/// Forces of the OpenSees BoucWen card with `args` under the displacement history `us`.
+fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
+    let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("opensees-{name}.txt"));
+    std::fs::write(
+        &hist,
+        us.iter()
+            .map(|u| u.to_string())
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+    .unwrap();
+    let o = Command::new(py)
+        .args(["-c", REPLAY])
+        .arg(serde_json::to_string(&args.to_vec()).unwrap())
+        .arg(&hist)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "openseespy failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stdout)
+        .split_whitespace()
+        .map(|x| x.parse().unwrap())
+        .collect()
+}
+
+/// A law the cards cannot follow exactly (stroke-dependent Phi_u both ways, degradation,
+/// memory): each card's stated NRMSE and energy error against the full law are what its replay
+/// in OpenSees measures (the deltaNu of the cards once made nu grow Phi_A times too fast,
+/// which this catches: the stated energy error then missed the replay's by several percent).
+#[test]
+fn stated_card_errors_are_what_a_replay_measures() {
+    let Some(py) = venv() else { return };
+    let c = Conditions {
+        pressure: 1e6,
+        radius: 0.03,
+    };
+    let law = DamperLaw {
+        pi_sd: 20.0,
+        phi: Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 1.1, 1.3, 1.8],
+        },
+        phi_toward: Some(Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 0.9, 0.8, 0.7],
+        }),
+        uy_over_r: 0.05,
+        n: 1.5,
+        beta: 2.0,
+        dnu: 0.3,
+        virgin_gain: 0.4,
+        virgin_travel_over_r: 2.0,
+        ..Default::default()
+    };
+    for amplitude in [0.02, 0.04, 0.06] {
+        let row = fit::export::design_row(&law, &c, amplitude, 3);
+        let args = fit::export::opensees_args(&law, &c, row.phi_equivalent);
+        let case = fit::data::Case::sinusoid("a", c, amplitude, 1.0, 3, 4000);
+        let theirs = replay(&py, &args, &case.u, "stated");
+        let ours = law.simulate(&c, &case.u, None);
+        let e = fit::metrics::nrmse(&theirs, &ours);
+        let et: f64 = fit::metrics::energy_per_cycle(&case, &theirs).iter().sum();
+        let eo: f64 = fit::metrics::energy_per_cycle(&case, &ours).iter().sum();
+        let energy = (et - eo) / eo;
+        println!(
+            "A = {amplitude}: replay NRMSE {e:.4} (stated {:.4}), energy {energy:+.4} (stated {:+.4})",
+            row.opensees_nrmse, row.opensees_energy_error
+        );
+        assert!(
+            (e - row.opensees_nrmse).abs() < 0.005,
+            "A {amplitude}: NRMSE {e} vs stated {}",
+            row.opensees_nrmse
+        );
+        assert!(
+            (energy - row.opensees_energy_error).abs() < 0.01,
+            "A {amplitude}: energy error {energy} vs stated {}",
+            row.opensees_energy_error
+        );
     }
 }
 
@@ -120,37 +210,14 @@ fn exported_card_replays_in_opensees() {
         let us: Vec<f64> = (0..=n)
             .map(|k| 0.04 * (2.0 * std::f64::consts::PI * k as f64 / 2000.0).sin())
             .collect();
-        let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("opensees-history.txt");
-        std::fs::write(
-            &hist,
-            us.iter()
-                .map(|u| u.to_string())
-                .collect::<Vec<_>>()
-                .join("\n"),
-        )
-        .unwrap();
-        let o = Command::new(&py)
-            .args(["-c", REPLAY])
-            .arg(serde_json::to_string(&args.to_vec()).unwrap())
-            .arg(&hist)
-            .output()
-            .unwrap();
-        assert!(
-            o.status.success(),
-            "openseespy failed: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
-        let theirs: Vec<f64> = String::from_utf8_lossy(&o.stdout)
-            .split_whitespace()
-            .map(|x| x.parse().unwrap())
-            .collect();
+        let theirs = replay(&py, &args, &us, "exact");
         let ours = law.simulate(&c, &us, None);
         assert_eq!(theirs.len(), ours.len());
         let e = fit::metrics::nrmse(&theirs, &ours);
         println!("beta {beta} dnu {dnu}: OpenSees vs psd NRMSE {e:.5}");
         assert!(e <= 0.01, "beta {beta} dnu {dnu}: NRMSE {e}");
         // the card text carries the same numbers
-        let card = fit::export::opensees_py(&file, &c, &[row]);
+        let card = fit::export::opensees_py(&file, &c, &[row], 1);
         assert!(card.contains("ops.uniaxialMaterial('BoucWen', 1,"));
     }
 }

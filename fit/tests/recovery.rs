@@ -93,7 +93,18 @@ fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
         .iter()
         .map(|c| c.v.iter().map(|v| v.signum()).collect())
         .collect();
-    let s = fit::convex::fit_strength(&cases, &z, &[], &fit::law::DamperLaw::default(), 1.0, 6, 2.0, false, 1e-6).unwrap();
+    let s = fit::convex::fit_strength(
+        &cases,
+        &z,
+        &[],
+        &fit::law::DamperLaw::default(),
+        1.0,
+        6,
+        2.0,
+        false,
+        1e-6,
+    )
+    .unwrap();
     assert!(s.pi_sd > 0.0);
     assert!(
         s.constraint_violation < 1e-6,

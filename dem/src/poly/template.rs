@@ -142,7 +142,9 @@ impl Topology {
                 let ids = self.face(f);
                 let p0 = points[ids[0] as usize];
                 let twice: V3 = (1..ids.len() - 1)
-                    .map(|k| (points[ids[k] as usize] - p0).cross(&(points[ids[k + 1] as usize] - p0)))
+                    .map(|k| {
+                        (points[ids[k] as usize] - p0).cross(&(points[ids[k + 1] as usize] - p0))
+                    })
                     .sum();
                 0.5 * twice.dot(&self.normals[f]).abs()
             })
@@ -152,8 +154,14 @@ impl Topology {
             .iter()
             .map(|&[a, b]| {
                 let both = self.vertex_faces[a as usize] & self.vertex_faces[b as usize];
-                let (f1, f2) = (both.trailing_zeros() as usize, 127 - both.leading_zeros() as usize);
-                let angle = self.normals[f1].dot(&self.normals[f2]).clamp(-1.0, 1.0).acos();
+                let (f1, f2) = (
+                    both.trailing_zeros() as usize,
+                    127 - both.leading_zeros() as usize,
+                );
+                let angle = self.normals[f1]
+                    .dot(&self.normals[f2])
+                    .clamp(-1.0, 1.0)
+                    .acos();
                 0.5 * (points[a as usize] - points[b as usize]).norm() * angle
             })
             .sum();
@@ -365,7 +373,11 @@ mod tests {
             + 6.0 * e * e * rho
             + 12.0 * e * PI / 4.0 * rho * rho
             + 4.0 / 3.0 * PI * rho.powi(3);
-        assert!((t.contact_volume - by_hand).abs() < 1e-12, "{} {by_hand}", t.contact_volume);
+        assert!(
+            (t.contact_volume - by_hand).abs() < 1e-12,
+            "{} {by_hand}",
+            t.contact_volume
+        );
         // inside the hull: smaller than the cube's 8
         assert!(t.contact_volume < 8.0);
     }

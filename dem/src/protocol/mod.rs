@@ -511,7 +511,6 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         )
     }
 
-
     fn max_overlap_ratio(&self) -> f64 {
         let g = &self.sys.grains;
         self.sys
@@ -725,7 +724,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             if (k + half_window + 1).is_multiple_of(sample_every) {
                 state.close_force_window();
             }
-                        if let Some(every) = snap_every {
+            if let Some(every) = snap_every {
                 if k.is_multiple_of(every) {
                     obs.snapshot(&self.snapshot(t));
                 }
