@@ -23,7 +23,8 @@ pub fn data_dir() -> PathBuf {
 /// why this one), every finished run in it.
 pub const DEFAULT_RUNS: &str = "dem/legacy/k1.5";
 
-/// The default calibration data: every finished run under data/dem/k1.5.
+/// The default calibration data: every finished run under data/dem/legacy/k1.5 (until the
+/// isotropic reference set is complete: data/dem/README.md).
 fn default_runs() -> Vec<PathBuf> {
     let mut runs = Vec::new();
     let root = data_dir().join(DEFAULT_RUNS);
@@ -169,6 +170,19 @@ fn fit_table(f: &LawFile) -> String {
         );
     }
     s
+}
+
+/// Most law samples one command simulates (about 1 s and 0.5 GB of history).
+pub const MAX_SAMPLES: u64 = 20_000_000;
+
+/// Refuse a simulation of more than MAX_SAMPLES samples before allocating it.
+fn check_samples(n: u64, what: &str) -> Result<(), String> {
+    if n > MAX_SAMPLES {
+        return Err(format!(
+            "{what}: {n} law samples asked for, more than {MAX_SAMPLES}; give fewer cycles"
+        ));
+    }
+    Ok(())
 }
 
 fn check_amplitudes(a: &[f64]) -> Result<Vec<f64>, String> {
@@ -377,6 +391,7 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
             if a.per_cycle < 8 {
                 return Err("--per-cycle: at least 8 samples per cycle".into());
             }
+            check_samples(n as u64 * a.per_cycle as u64, "--cycles x --per-cycle")?;
             let case = Case::sinusoid("predict", c, u0 * 1e-3, f, n, a.per_cycle);
             (case.t, case.u)
         }
@@ -444,6 +459,10 @@ pub fn run_export(a: ExportArgs) -> Result<(), String> {
     if cycles == 0 {
         return Err("--cycles 0: at least 1".into());
     }
+    check_samples(
+        cycles as u64 * export::PER_CYCLE as u64 * amps.len() as u64,
+        "--cycles (or the law's validity.cycles.max) x amplitudes",
+    )?;
     for &amp in &amps {
         for w in file.envelope_warnings(&c, amp, None, cycles) {
             eprintln!("warning: {w}");

@@ -7,6 +7,7 @@ mod plots;
 mod progress;
 mod report;
 mod rundata;
+mod runlock;
 mod simulate;
 
 use clap::{Parser, Subcommand};

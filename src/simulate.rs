@@ -1,6 +1,7 @@
 //! `psd-fit simulate`: run a scene (a preset or a TOML file) and write its outputs.
 
 use crate::progress::Bar;
+use crate::runlock::RunLock;
 use dem::protocol::Snapshot;
 use dem::scene::{Scene, PRESETS};
 use std::path::{Path, PathBuf};
@@ -65,6 +66,7 @@ pub fn run(a: Args) -> Result<(), String> {
     dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     let (threads, pool) = thread_pool(a.threads)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
+    let _lock = RunLock::acquire(&out)?;
     // a stale run.json or checkpoint would make an interrupted run look complete or resumable
     for stale in [out.join("run.json"), out.join(CHECKPOINT)] {
         if stale.exists() {
@@ -91,6 +93,7 @@ pub fn simulate_scene(
 ) -> Result<(), String> {
     dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
     let (threads, pool) = thread_pool(threads)?;
+    let _lock = RunLock::acquire(out)?;
     let mut bar = Bar::new(quiet);
     bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
     let limits = dem::protocol::RunLimits {
@@ -104,13 +107,23 @@ pub fn simulate_scene(
 /// The checkpoint file in a run directory.
 pub const CHECKPOINT: &str = "checkpoint.bin";
 
+/// At most this many worker threads per available core (more only adds switching).
+const THREADS_PER_CORE: usize = 4;
+
 fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), String> {
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     let threads = match threads {
         Some(0) => return Err("--threads 0: give at least 1 thread".into()),
+        Some(n) if n > THREADS_PER_CORE * cores => {
+            return Err(format!(
+                "--threads {n}: this machine has {cores} cores; give at most {}",
+                THREADS_PER_CORE * cores
+            ))
+        }
         Some(n) => n,
-        None => std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1),
+        None => cores,
     };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
@@ -141,6 +154,21 @@ fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
 }
 
 fn resume(dir: &Path, a: &Args) -> Result<(), String> {
+    // the checkpoint carries the scene and its cycles: flags that would change them cannot
+    // be honoured
+    if a.cycles.is_some() || a.out.is_some() {
+        return Err(
+            "--resume continues the run in DIR as its checkpoint holds it: --cycles and --out \
+             cannot change it (start a new run for that)"
+                .into(),
+        );
+    }
+    if dir.join("run.json").exists() {
+        return Err(format!(
+            "{}: holds a finished run (run.json); nothing to resume",
+            dir.display()
+        ));
+    }
     let path = dir.join(CHECKPOINT);
     let bytes = std::fs::read(&path).map_err(|e| {
         format!(
@@ -149,6 +177,7 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
         )
     })?;
     let (threads, pool) = thread_pool(a.threads)?;
+    let _lock = RunLock::acquire(dir)?;
     let mut bar = observer(a, dir)?;
     let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
     finish(bar, result, dir, threads)
@@ -162,8 +191,12 @@ fn finish(
     threads: usize,
 ) -> Result<(), String> {
     bar.finish();
+    // a failed periodic checkpoint costs the ability to resume, never a finished run
     if let Some(e) = bar.checkpoints.as_ref().and_then(|c| c.error.clone()) {
-        return Err(e);
+        if result.is_err() {
+            return Err(e);
+        }
+        eprintln!("warning: {e} (the run finished; its outputs are written)");
     }
     let result = result.map_err(|e| e.to_string().replace("DIR", &out.display().to_string()))?;
     if let Some(v) = bar.snapshots.take() {
@@ -235,10 +268,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             .ok()
             .filter(|&n| n > 0)
             .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))?;
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| format!("thread pool: {e}"))?;
+        let (_, pool) = thread_pool(Some(threads))?;
         let limits = dem::protocol::RunLimits {
             cycles: None,
             loading_steps: Some(a.steps),

@@ -1,33 +1,57 @@
-//! CI guard of the surrogate: the `ci` DEM scene against the committed default law
-//! (data/law/default.json, made by `psd-fit calibrate --out data/law/default.json` on the
-//! default data). A change to the engine or the fitting that moves the DEM away from the law,
-//! or the law away from the DEM, trips it.
+//! CI guards, one per link of the chain, so a regression in either fails CI:
 //!
-//! The bounds come from the gap measured on 2026-12-15 (`psd-fit simulate --preset ci --out DIR`
-//! then `psd-fit check data/law/default.json DIR --max-nrmse 9 --max-energy-err 9`: NRMSE 0.202,
-//! energy error 57.6 %, see MEASURED). The gap is large and that is expected: the law is fitted
-//! on K = 1.5 runs (grains 3-6 mm) and the ci scene has K = 4 grains (8-16 mm) and one cycle,
-//! and the resolution ladder (reports/ladder) puts the K = 4 cycle-1 peak at +115 % and its
-//! energy at +85 % of the converged DEM. (Against the earlier K = 3 law the same run gave 0.160
-//! and 40 %.) The bounds sit 30 % above the gap: room for round-off-level changes, not for a
-//! broken force law, a lost cycle or a ledger that books work twice.
+//! - the DEM: the `ci` scene run now against its committed reference run
+//!   (data/dem/ci-reference, made by `psd-fit simulate --preset ci --out data/dem/ci-reference
+//!   --quiet --threads 1`): the trace must be byte-identical (psd's results do not depend on the
+//!   thread count, and the engine is deterministic); a change that moves any number in it is a
+//!   change of results and must come with a new reference run and a note of why;
+//! - the law: the committed default law (data/law/default.json, `psd-fit calibrate --out
+//!   data/law/default.json`) against the runs it was fitted on (`psd-fit check`), with bounds
+//!   1.3 times the gap measured when the law was made (MEASURED), never above 15 % energy
+//!   error. (The K = 4 `ci` scene against a K = 1.5 law, the guard before 2026-12-16, could not
+//!   see a regression: its bounds had to cover the resolution gap, NRMSE 0.26 and 75 % energy.)
 
 mod common;
 use common::{bin, tmp};
 
-/// Gap measured when the bounds were set: NRMSE and the largest energy-per-cycle error.
-const MEASURED: (f64, f64) = (0.2017, 0.576);
+/// Largest train NRMSE and energy-per-cycle error of data/law/default.json over the default
+/// runs when it was made (2026-12-16: p1-u60 0.0570, p1-u60 14.3 %).
+const MEASURED: (f64, f64) = (0.0570, 0.143);
 const MARGIN: f64 = 1.3;
+const ENERGY_CAP: f64 = 0.15;
 
 #[test]
-fn ci_scene_stays_near_the_default_law() {
-    let dir = tmp("guard");
+fn ci_dem_run_reproduces_its_reference() {
+    let dir = tmp("dem-guard");
     common::simulate_ci(&dir, "2", &[]);
-    let law = concat!(env!("CARGO_MANIFEST_DIR"), "/data/law/default.json");
-    let (nrmse, energy) = (MEASURED.0 * MARGIN, MEASURED.1 * MARGIN);
+    let reference = concat!(env!("CARGO_MANIFEST_DIR"), "/data/dem/ci-reference");
+    for file in ["trace.csv", "zones.csv"] {
+        let ours = std::fs::read(dir.join(file)).unwrap();
+        let theirs = std::fs::read(std::path::Path::new(reference).join(file)).unwrap();
+        assert!(
+            ours == theirs,
+            "{file} of the ci scene differs from data/dem/ci-reference/{file}: the DEM's \
+             results changed"
+        );
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn default_law_follows_its_dem_runs() {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let runs = std::path::Path::new(root).join("data/dem/legacy/k1.5");
+    let mut dirs: Vec<_> = std::fs::read_dir(&runs)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.join("run.json").exists())
+        .collect();
+    dirs.sort();
+    assert_eq!(dirs.len(), 9, "the nine default runs");
+    let (nrmse, energy) = (MEASURED.0 * MARGIN, (MEASURED.1 * MARGIN).min(ENERGY_CAP));
     let o = bin()
-        .args(["check", law])
-        .arg(&dir)
+        .args(["check", &format!("{root}/data/law/default.json")])
+        .args(&dirs)
         .args([
             "--max-nrmse",
             &nrmse.to_string(),
@@ -41,7 +65,6 @@ fn ci_scene_stays_near_the_default_law() {
     assert_eq!(
         o.status.code(),
         Some(0),
-        "the ci run left the law's envelope:\n{table}"
+        "the default law left its DEM runs:\n{table}"
     );
-    let _ = std::fs::remove_dir_all(dir);
 }

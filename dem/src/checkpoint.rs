@@ -1,13 +1,17 @@
 //! Checkpoints: the complete state of a run in the middle of loading, so that a resumed run
 //! continues bit for bit (the same neighbour list, contact history, grain order and ledger).
 //!
-//! Format: the magic `PSDCKPT1`, then length-prefixed little-endian arrays (f64, u32, u8) in a
-//! fixed order written by [`Writer`] and read back by [`Reader`]; the small protocol state is a
-//! JSON blob (floats round-trip exactly).
+//! Format: the magic `PSDCKPT2` (the format version), then length-prefixed little-endian
+//! arrays (f64, u32, u8) in a fixed order written by [`Writer`] and read back by [`Reader`]; the
+//! small protocol state is a JSON blob (floats round-trip exactly); last a CRC-32 of everything
+//! before it, so a damaged file (one flipped bit) is refused instead of resuming to another
+//! trace. Version 1 files (`PSDCKPT1`, no checksum, written before 2026-12-16) still read.
 
 use crate::math::V3;
 
-pub const MAGIC: &[u8; 8] = b"PSDCKPT1";
+pub const MAGIC: &[u8; 8] = b"PSDCKPT2";
+/// The version-1 magic (no checksum).
+pub const MAGIC_V1: &[u8; 8] = b"PSDCKPT1";
 
 #[derive(Default)]
 pub struct Writer {
@@ -51,6 +55,12 @@ impl Writer {
         self.u64(s.len() as u64);
         self.bytes.extend_from_slice(s.as_bytes());
     }
+    /// The finished file: the bytes and their CRC-32.
+    pub fn finish(mut self) -> Vec<u8> {
+        let crc = crc32fast::hash(&self.bytes);
+        self.bytes.extend_from_slice(&crc.to_le_bytes());
+        self.bytes
+    }
 }
 
 pub struct Reader<'a> {
@@ -62,10 +72,19 @@ pub type ReadResult<T> = Result<T, String>;
 
 impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> ReadResult<Reader<'a>> {
-        if bytes.len() < 8 || &bytes[..8] != MAGIC {
-            return Err("not a psd checkpoint (bad magic)".into());
+        if bytes.len() >= 8 && &bytes[..8] == MAGIC_V1 {
+            return Ok(Reader { bytes, at: 8 });
         }
-        Ok(Reader { bytes, at: 8 })
+        if bytes.len() < 12 || &bytes[..8] != MAGIC {
+            return Err("not a psd checkpoint (bad magic or format version)".into());
+        }
+        let (body, tail) = bytes.split_at(bytes.len() - 4);
+        if crc32fast::hash(body).to_le_bytes() != tail {
+            return Err(
+                "the checkpoint is damaged (its CRC-32 does not match): run the scene again".into(),
+            );
+        }
+        Ok(Reader { bytes: body, at: 8 })
     }
     fn take(&mut self, n: usize) -> ReadResult<&'a [u8]> {
         if self.at + n > self.bytes.len() {

@@ -10,21 +10,40 @@ use std::path::{Path, PathBuf};
 
 pub type IoResult<T> = Result<T, String>;
 
-/// Write `bytes` to `path` through a temporary file in the same directory and a rename.
+/// Write `bytes` to `path` through a temporary file in the same directory and a rename, so a
+/// reader never sees half a file. The temporary file has a name unique to this write (two
+/// processes writing the same directory do not share it) and is removed on every error path.
+/// A `path` that exists and is not a regular file (a symbolic link, a device such as
+/// /dev/null, a directory) is refused: the rename would replace it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
+    let fail = |e: std::io::Error| format!("writing {}: {e}", path.display());
     let name = path
         .file_name()
         .ok_or_else(|| format!("{}: not a file path", path.display()))?
         .to_string_lossy()
         .to_string();
-    let tmp: PathBuf = path.with_file_name(format!(".{name}.tmp"));
-    let fail = |e: std::io::Error| format!("writing {}: {e}", path.display());
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(fail)?;
-        f.write_all(bytes).map_err(fail)?;
-        f.sync_all().map_err(fail)?;
+    if let Ok(m) = std::fs::symlink_metadata(path) {
+        if !m.file_type().is_file() {
+            return Err(format!(
+                "{}: exists and is not a regular file (a link, a device or a directory); psd \
+                 replaces only regular files: give another path",
+                path.display()
+            ));
+        }
     }
-    std::fs::rename(&tmp, path).map_err(fail)
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let mut tmp = tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(".tmp")
+        .tempfile_in(&dir)
+        .map_err(fail)?;
+    tmp.write_all(bytes).map_err(fail)?;
+    tmp.as_file().sync_all().map_err(fail)?;
+    tmp.persist(path).map_err(|e| fail(e.error))?;
+    Ok(())
 }
 
 fn csv_bytes<F: FnOnce(&mut csv::Writer<Vec<u8>>) -> csv::Result<()>>(f: F) -> IoResult<Vec<u8>> {

@@ -858,6 +858,25 @@ impl<S: Shape, R: Rolling> System<S, R> {
         g.inv_i = r.f64s()?;
         g.id = r.u32s()?;
         let n = g.x.len();
+        let lens = [
+            g.v.len(),
+            g.w.len(),
+            g.r.len(),
+            g.r_full.len(),
+            g.m.len(),
+            g.inv_m.len(),
+            g.inv_i.len(),
+            g.id.len(),
+        ];
+        if lens.iter().any(|&l| l != n) {
+            return Err(format!(
+                "checkpoint: grain arrays differ in size ({n} positions, others {lens:?}): \
+                 the file is damaged; run the scene again"
+            ));
+        }
+        if g.id.iter().any(|&i| i as usize >= n) {
+            return Err("checkpoint: a grain id is out of range: the file is damaged".into());
+        }
         if S::ORIENTED {
             let (qw, qv) = (r.f64s()?, r.v3s()?);
             // the stored components of a unit quaternion, taken as they are (bit for bit)

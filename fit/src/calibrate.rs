@@ -700,6 +700,25 @@ impl LawFile {
             ));
         }
         f.law.validate().map_err(|e| format!("{origin}: {e}"))?;
+        let v = &f.validity;
+        for (name, r, lo, hi) in [
+            ("pressure_mpa", &v.pressure_mpa, 1e-3, 1e3),
+            ("u0_mm", &v.u0_mm, 1e-3, 1e4),
+            ("radius_mm", &v.radius_mm, 1e-2, 1e4),
+            ("cycles", &v.cycles, 1.0, 1e4),
+        ] {
+            if !(r.min.is_finite()
+                && r.max.is_finite()
+                && lo <= r.min
+                && r.min <= r.max
+                && r.max <= hi)
+            {
+                return Err(format!(
+                    "{origin}: validity.{name} = [{}, {}]: give min <= max within [{lo}, {hi}]",
+                    r.min, r.max
+                ));
+            }
+        }
         Ok(f)
     }
 

@@ -38,6 +38,10 @@ pub struct Case {
     pub cycle: Vec<u32>,
 }
 
+/// Most cycles one loop may hold (a value beyond it is an error in the file, and the per-cycle
+/// metrics allocate one entry a cycle).
+pub const MAX_CYCLES: u32 = 10_000;
+
 /// A published peak force at (p, u0, R).
 #[derive(Clone, Debug, Serialize)]
 pub struct Peak {
@@ -83,13 +87,24 @@ pub fn parse_peaks(text: &str, origin: &str) -> Result<Vec<Peak>, String> {
     for (k, r) in rd.records().enumerate() {
         let r = r.map_err(|e| format!("{origin}: row {}: {e}", k + 1))?;
         let at = |c: usize, n: &str| number(&r[c], &format!("{origin}: row {} {n}", k + 1));
+        let within = |c: usize, n: &str, lo: f64, hi: f64| {
+            let v = at(c, n)?;
+            if (lo..=hi).contains(&v) {
+                Ok(v)
+            } else {
+                Err(format!(
+                    "{origin}: row {} {n} = {v}: give a value in [{lo}, {hi}]",
+                    k + 1
+                ))
+            }
+        };
         out.push(Peak {
             conditions: Conditions {
-                pressure: at(cp, "p_mpa")? * 1e6,
-                radius: at(cr, "radius_mm")? * 1e-3,
+                pressure: within(cp, "p_mpa", 1e-3, 1e3)? * 1e6,
+                radius: within(cr, "radius_mm", 1e-2, 1e4)? * 1e-3,
             },
-            u0: at(cu, "u0_mm")? * 1e-3,
-            force: at(cf, "peak_force_kn")? * 1e3,
+            u0: within(cu, "u0_mm", 1e-3, 1e4)? * 1e-3,
+            force: within(cf, "peak_force_kn", 1e-9, 1e9)? * 1e3,
             source: r[cs].to_string(),
         });
     }
@@ -185,9 +200,9 @@ pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
         f.push(row(cf, "force_kn")? * 1e3);
         if let Some(c) = cc {
             let v = row(c, "cycle")?;
-            if v < 1.0 || v.fract() != 0.0 {
+            if v < 1.0 || v.fract() != 0.0 || v > MAX_CYCLES as f64 {
                 return Err(format!(
-                    "{p}: row {} cycle = {v}: cycles count from 1",
+                    "{p}: row {} cycle = {v}: cycles count from 1 to {MAX_CYCLES}",
                     k + 1
                 ));
             }
@@ -291,7 +306,13 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
         v.push(at(cv, "v_m_s")?);
         f.push(at(cf, "force_kn")? * 1e3);
     }
-    let cycles = num("cycles")? as u32;
+    let cycles = num("cycles")?;
+    if !(1.0..=MAX_CYCLES as f64).contains(&cycles) || cycles.fract() != 0.0 {
+        return Err(format!(
+            "{d}/run.json: cycles = {cycles}: give a whole number of cycles in 1..{MAX_CYCLES}"
+        ));
+    }
+    let cycles = cycles as u32;
     let cycle = t
         .iter()
         .map(|&x| ((x * freq) as u32 + 1).min(cycles))

@@ -53,19 +53,21 @@ pub fn nrmse(model: &[f64], data: &[f64]) -> f64 {
 
 /// Energy dissipated in each cycle (J): trapezoidal integral of F du over the cycle's samples.
 pub fn energy_per_cycle(case: &Case, f: &[f64]) -> Vec<f64> {
-    let mut e = vec![0.0; case.cycles as usize];
+    let cycles = case.cycles.max(1);
+    let mut e = vec![0.0; cycles as usize];
     for k in 1..case.u.len() {
-        let c = case.cycle[k].clamp(1, case.cycles) as usize - 1;
+        let c = case.cycle[k].clamp(1, cycles) as usize - 1;
         e[c] += 0.5 * (f[k] + f[k - 1]) * (case.u[k] - case.u[k - 1]);
     }
     e
 }
 
 fn peaks_per_cycle(case: &Case, f: &[f64]) -> (Vec<f64>, Vec<f64>) {
-    let n = case.cycles as usize;
+    let cycles = case.cycles.max(1);
+    let n = cycles as usize;
     let (mut hi, mut lo) = (vec![f64::NEG_INFINITY; n], vec![f64::INFINITY; n]);
     for (k, &x) in f.iter().enumerate() {
-        let c = case.cycle[k].clamp(1, case.cycles) as usize - 1;
+        let c = case.cycle[k].clamp(1, cycles) as usize - 1;
         hi[c] = hi[c].max(x);
         lo[c] = lo[c].min(x);
     }

@@ -782,7 +782,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         w.str(&self.scene.to_toml());
         w.str(&serde_json::to_string(state).expect("the loading state serializes"));
         self.sys.save(&mut w);
-        w.bytes
+        w.finish()
     }
 
     fn snapshot(&self, t: f64) -> Snapshot<'_> {
