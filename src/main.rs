@@ -1,6 +1,7 @@
 //! `psd-fit`: the psd command line. It parses arguments, calls the engine and the fitting
 //! layer, and prints; the work itself lives in the `dem` crate.
 
+mod design;
 mod fitcli;
 mod ladder;
 mod plots;
@@ -36,6 +37,9 @@ enum Command {
     Predict(fitcli::PredictArgs),
     /// Export a law for structural analysis (OpenSees, CSI) with its design table.
     Export(fitcli::ExportArgs),
+    /// Size a damper: the pressure that meets a target peak force or Q_d at a design stroke,
+    /// inside the law's envelope, with the law's uncertainty and the OpenSees card.
+    Design(design::DesignArgs),
     /// Check a law against runs; exits 1 when a case exceeds a bound.
     Check(fitcli::CheckArgs),
     /// Write a Markdown report with PNG/SVG plots of runs, the law and the published peaks.
@@ -65,6 +69,7 @@ fn main() -> ExitCode {
         Command::Calibrate(a) => fitcli::run_calibrate(a),
         Command::Predict(a) => fitcli::run_predict(a),
         Command::Export(a) => fitcli::run_export(a),
+        Command::Design(a) => design::run_design(a),
         Command::Check(a) => match fitcli::run_check(a) {
             Ok(true) => Ok(()),
             Ok(false) => return ExitCode::from(1),

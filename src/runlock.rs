@@ -9,9 +9,16 @@ use std::path::Path;
 /// The lock file's name in a run directory.
 pub const LOCK: &str = ".psd-lock";
 
-/// Held while a run writes its directory.
+/// Held while a run writes its directory; the lock file goes when it is dropped.
 pub struct RunLock {
     _file: File,
+    path: std::path::PathBuf,
+}
+
+impl Drop for RunLock {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.path);
+    }
 }
 
 impl RunLock {
@@ -42,6 +49,6 @@ impl RunLock {
         file.set_len(0).map_err(fail)?;
         file.seek(SeekFrom::Start(0)).map_err(fail)?;
         write!(file, "{}", std::process::id()).map_err(fail)?;
-        Ok(RunLock { _file: file })
+        Ok(RunLock { _file: file, path })
     }
 }

@@ -65,6 +65,7 @@ pub fn run(a: Args) -> Result<(), String> {
     // validate before any output is touched
     dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     let (threads, pool) = thread_pool(a.threads)?;
+    check_observer_args(&a)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
     let _lock = RunLock::acquire(&out)?;
     // a stale run.json or checkpoint would make an interrupted run look complete or resumable
@@ -132,7 +133,7 @@ fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), Str
     Ok((threads, pool))
 }
 
-fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
+fn check_observer_args(a: &Args) -> Result<(), String> {
     if !(a.checkpoint_every_min.is_finite() && a.checkpoint_every_min > 0.0) {
         return Err(format!(
             "--checkpoint-every-min {}: give a positive number of minutes",
@@ -142,6 +143,11 @@ fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
     if a.vtk_every == Some(0) {
         return Err("--vtk-every 0: give a step interval >= 1".into());
     }
+    Ok(())
+}
+
+fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
+    check_observer_args(a)?;
     let mut bar = Bar::new(a.quiet);
     bar.checkpoints = Some(Checkpoints::new(
         out.join(CHECKPOINT),

@@ -32,8 +32,12 @@ fn extreme_variants_stay_stable() {
         } else {
             "[grains]\nradius_min_mm = 8.0\nradius_max_mm = 16.0\n"
         };
+        // the sweep is of the engine's stability: the preparation it was set up with (the
+        // K = 4 grains cannot reach the isotropic state's porosity 0.40; tests/preparation.rs
+        // covers that preparation)
         let scene = format!(
-            "{grains}[loading]\ncycles = 1\nfrequency_hz = 50.0\namplitude_mm = 10.0\n{extra}"
+            "{grains}[loading]\ncycles = 1\nfrequency_hz = 50.0\namplitude_mm = 10.0\n\
+             [preparation]\nconsolidation = \"frictional\"\n{extra}"
         );
         let path = dir.join(format!("{name}.toml"));
         std::fs::write(&path, scene).unwrap();
@@ -91,7 +95,8 @@ fn blow_up_is_stopped_with_a_message() {
     std::fs::write(
         &scene,
         "[grains]\nradius_min_mm = 8.0\nradius_max_mm = 16.0\n[contact.grain_grain]\n\
-         kn_n_per_m = 1e5\nks_n_per_m = 1e5\n[pressure]\npressure_mpa = 5.0\n[loading]\ncycles = 1\n",
+         kn_n_per_m = 1e5\nks_n_per_m = 1e5\n[pressure]\npressure_mpa = 5.0\n[loading]\ncycles = 1\n\
+         [preparation]\nconsolidation = \"frictional\"\n",
     )
     .unwrap();
     let out = dir.join("out");

@@ -456,9 +456,11 @@ impl Scene {
         s.grains.radius_min_mm = 10.0;
         s.grains.radius_max_mm = 18.0;
         s.grains.polyhedron.templates = 8;
-        // the contact bodies of 130 coarse polyhedra in a 100 mm housing pack no denser than
-        // 0.46 (0.460 measured without friction, 0.468 at the grain friction)
-        s.grains.porosity = 0.46;
+        // The isotropic state is out of reach here: the contact bodies of 130 coarse polyhedra
+        // in a 100 mm housing jam at a porosity of 0.468 (filled at 0.40; 0.497 filled at
+        // 0.46), since the rounded cores lie inside the hulls that set the fill. The preset
+        // keeps the preparation it was made with.
+        s.preparation.consolidation = Consolidation::Frictional;
         s.loading = Loading {
             amplitude_mm: 3.0,
             frequency_hz: 200.0,

@@ -578,38 +578,38 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         std_error: se.get("pi_sd").copied(),
         identified: true,
     }];
-    for i in 0..nonlinear::N_PARAMS {
+    for (i, &value) in shape.iter().enumerate() {
         let fitted = free.contains(&i);
         let (lo, hi) = (nonlinear::LOWER[i], nonlinear::UPPER[i]);
         // dnu and the virgin gain rest at 0 where the data show no such effect
         if fitted
             && i != nonlinear::DNU
             && i != nonlinear::VIRGIN_GAIN
-            && (shape[i] - lo < 1e-3 * (hi - lo) || hi - shape[i] < 1e-3 * (hi - lo))
+            && (value - lo < 1e-3 * (hi - lo) || hi - value < 1e-3 * (hi - lo))
         {
             warnings.push(format!(
                 "{} = {:.4} sits at its bound [{lo}, {hi}] and is held there (no standard \
                  error): the data ask for a loop shape the law cannot make; read the fit \
                  metrics before using the law",
                 nonlinear::NAMES[i],
-                shape[i]
+                value
             ));
         }
         let std_error = se.get(nonlinear::NAMES[i]).copied();
         if let Some(s) = std_error {
-            let rel = s / shape[i].abs().max(1e-12);
+            let rel = s / value.abs().max(1e-12);
             if rel > 0.5 && i != 0 {
                 warnings.push(format!(
                     "{} = {:.4} is poorly identified (standard error {:.2} of its value)",
                     nonlinear::NAMES[i],
-                    shape[i],
+                    value,
                     rel
                 ));
             }
         }
         parameters.push(Parameter {
             name: nonlinear::NAMES[i].into(),
-            value: shape[i],
+            value,
             unit: nonlinear::UNITS[i].into(),
             std_error,
             identified: fitted,

@@ -20,7 +20,14 @@ fn unavailable(why: &str) -> Option<PathBuf> {
     None
 }
 
+/// The venv with openseespy, made once per test process (the tests run in parallel and would
+/// race to create it).
 fn venv() -> Option<PathBuf> {
+    static VENV: std::sync::OnceLock<Option<PathBuf>> = std::sync::OnceLock::new();
+    VENV.get_or_init(make_venv).clone()
+}
+
+fn make_venv() -> Option<PathBuf> {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("opensees-venv");
     let py = dir.join("bin/python");
     if !py.exists() {

@@ -35,9 +35,12 @@ fn synthetic_loops_with_noise_recover_the_law() {
         0.05,
         7,
     );
+    // the truth is a Makris law: recover it with the Makris family
     let opt = Options {
         degree: 4,
         leave_one_out: false,
+        extrapolation: false,
+        family: fit::calibrate::Family::MAKRIS,
         ..Options::default()
     };
     let f = calibrate(&cases, &[], &opt).unwrap();
@@ -132,6 +135,7 @@ fn poor_data_warn_or_refuse() {
         leave_one_out: false,
         swarm_iterations: 10,
         polish_iterations: 60,
+        extrapolation: false,
         ..Options::default()
     };
     // one amplitude, one pressure, one cycle

@@ -88,8 +88,13 @@ fn one() -> f64 {
 }
 
 impl<S: Shape, R: Rolling> Protocol<S, R> {
-    /// Friction of every contact: `to` for all of them, or the scene's (None).
+    /// Friction of every contact: `to` for all of them, or the scene's (None); with
+    /// `walls_at_most`, a wall keeps the lesser of its own friction and `to`.
     pub(super) fn set_friction(&mut self, to: Option<f64>) {
+        self.set_friction_capped(to, false)
+    }
+
+    fn set_friction_capped(&mut self, to: Option<f64>, walls_at_most: bool) {
         let res = &self.res;
         let mut walls_mu: Vec<f64> = vec![
             res.grain_housing.friction,
@@ -100,7 +105,11 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         walls_mu.extend(res.bodies.iter().map(|b| b.params.friction));
         self.sys.gg.friction = to.unwrap_or(res.grain_grain.friction);
         for (w, mu) in self.sys.walls.iter_mut().zip(walls_mu) {
-            w.params.friction = to.map_or(mu, |t| t.min(mu));
+            w.params.friction = match to {
+                Some(t) if walls_at_most => t.min(mu),
+                Some(t) => t,
+                None => mu,
+            };
         }
     }
 
@@ -264,7 +273,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// 8 % above the plates); servoing each component makes it isotropic by construction.
     /// Returns the steps taken.
     fn expand_to_pressure(&mut self, mu: f64, obs: &mut dyn Observer) -> Result<u64, SceneError> {
-        self.set_friction(Some(mu));
+        self.set_friction_capped(Some(mu), true);
         let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
         let cap = self.prep.growth_speed_m_s * self.sys.dt / self.res.r_max;
         let tol = self.res.tolerance / 2.0;
