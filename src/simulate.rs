@@ -105,6 +105,9 @@ pub fn simulate_scene(
     finish(bar, result, out, threads)
 }
 
+/// Largest energy-ledger closure a run may end with (spheres reach 1e-4).
+const MAX_CLOSURE: f64 = 0.01;
+
 /// The checkpoint file in a run directory.
 pub const CHECKPOINT: &str = "checkpoint.bin";
 
@@ -214,6 +217,16 @@ fn finish(
     let ck = out.join(CHECKPOINT);
     if ck.exists() {
         std::fs::remove_file(&ck).map_err(|e| format!("removing {}: {e}", ck.display()))?;
+    }
+    // a ledger that does not close is a run outside its own tolerance: its outputs stay for a
+    // look (run.json says energy_closure), the exit says so
+    if result.energy_closure.is_nan() || result.energy_closure > MAX_CLOSURE {
+        return Err(format!(
+            "the energy ledger closed to {:.2e} only (limit {MAX_CLOSURE}): the run's forces are \
+             not trustworthy; lower numerics.dt_safety (outputs in {})",
+            result.energy_closure,
+            out.display()
+        ));
     }
     if !bar.quiet {
         let p = &result.preparation;
