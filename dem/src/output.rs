@@ -40,6 +40,14 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
         .suffix(".tmp")
         .tempfile_in(&dir)
         .map_err(fail)?;
+    // tempfile makes its files owner-only (0600): outputs are for everyone to read
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        tmp.as_file()
+            .set_permissions(std::fs::Permissions::from_mode(0o644))
+            .map_err(fail)?;
+    }
     tmp.write_all(bytes).map_err(fail)?;
     tmp.as_file().sync_all().map_err(fail)?;
     tmp.persist(path).map_err(|e| fail(e.error))?;
