@@ -5,7 +5,7 @@
 use crate::convex::fit_strength;
 use crate::data::{Case, Peak};
 use crate::law::{Conditions, DamperLaw};
-use crate::metrics::{compare, Metrics};
+use crate::metrics::Metrics;
 use crate::nonlinear::{self, fit_shape, SearchOptions};
 use crate::uncertainty;
 use crate::validation;
@@ -448,17 +448,10 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
     };
     let law = fit_law(&thin, train_peaks, opt, &free, None)?;
 
-    let mut reports = Vec::new();
-    for c in cases {
-        let f = law.simulate(&c.conditions, &c.u, Some(&c.v));
-        reports.push(CaseReport {
-            name: c.name.clone(),
-            set: "train".into(),
-            pressure_mpa: c.conditions.pressure / 1e6,
-            u0_mm: c.u0 * 1e3,
-            metrics: compare(c, &f),
-        });
-    }
+    let mut reports: Vec<CaseReport> = cases
+        .iter()
+        .map(|c| validation::report(&law, c, "train"))
+        .collect();
     for p in peaks {
         let m = predicted_peak(&law, p);
         reports.push(CaseReport {

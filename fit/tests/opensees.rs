@@ -136,8 +136,8 @@ fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
 
 /// A law the cards cannot follow exactly (stroke-dependent Phi_u both ways, degradation,
 /// memory): each card's stated NRMSE and energy error against the full law are what its replay
-/// in OpenSees measures (the deltaNu of the cards once made nu grow Phi_A times too fast,
-/// which this catches: the stated energy error then missed the replay's by several percent).
+/// in OpenSees measures (the cards' deltaNu once made nu grow Phi_A times too fast, so the
+/// card was not the law its stated errors were computed for).
 #[test]
 fn stated_card_errors_are_what_a_replay_measures() {
     let Some(py) = venv() else { return };
