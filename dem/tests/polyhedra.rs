@@ -675,10 +675,12 @@ fn frictionless_consolidation_confines_a_polyhedron_sample_isotropically() {
         };
         run(&s, limits, &mut Silent).unwrap().preparation
     };
-    let (fr, fl) = (
-        prepare(Consolidation::Frictional),
-        prepare(Consolidation::Frictionless),
-    );
+    // the two preparations are independent: one on each core
+    let (fr, fl) = std::thread::scope(|s| {
+        let fr = s.spawn(|| prepare(Consolidation::Frictional));
+        let fl = prepare(Consolidation::Frictionless);
+        (fr.join().unwrap(), fl)
+    });
     for p in [&fr, &fl] {
         assert!(p.grown_plate_mpa < 0.1, "jammed in growth: {p:?}");
         assert!(p.servo_converged, "{p:?}");
