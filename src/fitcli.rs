@@ -69,7 +69,7 @@ pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
 #[derive(clap::Args)]
 pub struct CalibrateArgs {
     /// simulate output directories and digitized loop CSVs; none: the committed reference runs
-    /// in data/dem/k1.5 and the published peaks.
+    /// in data/dem/legacy/k1.5 and the published peaks.
     inputs: Vec<PathBuf>,
     /// Where to write the law.
     #[arg(long)]

@@ -125,7 +125,8 @@ impl BoucWen {
     #[inline]
     fn solve_substep(&self, z0: f64, h: f64, nu: f64, theta: f64) -> f64 {
         let n = self.n;
-        let explicit = z0 + h * (1.0 - theta) * self.rhs(z0, nu).0;
+        let f0 = self.rhs(z0, nu).0;
+        let explicit = z0 + h * (1.0 - theta) * f0;
         let eval = |z: f64| -> (f64, f64) {
             let (f, an1, c) = self.rhs(z, nu);
             // d/dz (|z|^n) = n |z|^(n-1) sgn(z)
@@ -134,7 +135,7 @@ impl BoucWen {
         };
         // root bounds: below min(z0, 0) g < 0 and above max(z0, 1) + h g > 0
         let (mut lo, mut hi) = (z0.min(0.0) - 1e-12, z0.max(1.0) + h * (1.0 - theta) + 1e-12);
-        let mut z = (z0 + h * self.rhs(z0, nu).0).clamp(lo, hi);
+        let mut z = (z0 + h * f0).clamp(lo, hi);
         for _ in 0..100 {
             let (r, dr) = eval(z);
             let step = r / dr;
