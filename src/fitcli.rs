@@ -1,6 +1,7 @@
 //! The fitting commands: `calibrate`, `predict`, `export`, `check`. Each parses its arguments,
 //! calls the `fit` crate and prints; file outputs are written atomically.
 
+use crate::limits;
 use dem::output::write_atomic;
 use fit::calibrate::{calibrate, LawFile, Options};
 use fit::data::{parse_peaks, read_loop_csv, read_run_dir, Case, Peak, PUBLISHED_PEAKS};
@@ -186,10 +187,14 @@ fn check_samples(n: u64, what: &str) -> Result<(), String> {
 }
 
 fn check_amplitudes(a: &[f64]) -> Result<Vec<f64>, String> {
-    if a.is_empty() || a.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+    if a.is_empty() {
         return Err("--amplitudes-mm: give positive amplitudes in mm, e.g. 20,40,60".into());
     }
-    Ok(a.iter().map(|v| v * 1e-3).collect())
+    a.iter()
+        .map(|&v| {
+            limits::in_range("--amplitudes-mm", v, limits::AMPLITUDE_MM, "mm").map(|v| v * 1e-3)
+        })
+        .collect()
 }
 
 /// The design point: the given pressure and radius, or the data's smallest pressure and radius.
@@ -200,12 +205,8 @@ fn design_conditions(
 ) -> Result<Conditions, String> {
     let p = p_mpa.unwrap_or(f.validity.pressure_mpa.min);
     let r = r_mm.unwrap_or(f.validity.radius_mm.min);
-    if !(p.is_finite() && p > 0.0) {
-        return Err(format!("--p-mpa {p}: must be > 0 (MPa)"));
-    }
-    if !(r.is_finite() && r > 0.0) {
-        return Err(format!("--radius-mm {r}: must be > 0 (mm)"));
-    }
+    let p = limits::in_range("--p-mpa", p, limits::PRESSURE_MPA, "MPa")?;
+    let r = limits::in_range("--radius-mm", r, limits::RADIUS_MM, "mm")?;
     Ok(Conditions {
         pressure: p * 1e6,
         radius: r * 1e-3,
@@ -384,9 +385,10 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
             let n = a
                 .cycles
                 .ok_or("--cycles: give the number of cycles or --history")?;
-            let positive = |x: f64| x.is_finite() && x > 0.0;
-            if !positive(u0) || !positive(f) || n == 0 {
-                return Err("--u0-mm, --freq-hz and --cycles must be > 0".into());
+            let u0 = limits::in_range("--u0-mm", u0, limits::AMPLITUDE_MM, "mm")?;
+            let f = limits::in_range("--freq-hz", f, limits::FREQ_HZ, "Hz")?;
+            if n == 0 {
+                return Err("--cycles 0: give at least one cycle".into());
             }
             if a.per_cycle < 8 {
                 return Err("--per-cycle: at least 8 samples per cycle".into());
@@ -418,7 +420,16 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     for k in 0..u.len() {
         let f = p.step(u[k], v[k]);
-        w.write_record([t[k], u[k] * 1e3, v[k], f / 1e3, p.z].map(|x| x.to_string()))
+        let row = [t[k], u[k] * 1e3, v[k], f / 1e3, p.z];
+        if row.iter().any(|x| !x.is_finite()) {
+            return Err(format!(
+                "predict: not written: the law gives a non-finite value at sample {k} (t = {} s, \
+                 u = {} mm): the law's parameters or the inputs are outside any physical range",
+                limits::show(t[k]),
+                limits::show(u[k] * 1e3)
+            ));
+        }
+        w.write_record(row.map(|x| x.to_string()))
             .map_err(|e| e.to_string())?;
     }
     write_atomic(&a.out, &w.into_inner().map_err(|e| e.to_string())?)
@@ -481,6 +492,7 @@ pub fn run_export(a: ExportArgs) -> Result<(), String> {
         ));
     }
     let rows = rows(&file, &c, &amps, cycles);
+    limits::finite_fields("export", &rows)?;
     let text = match a.format.as_str() {
         "opensees-tcl" => export::opensees_tcl(&file, &c, &rows, a.tag_base),
         "opensees-py" => export::opensees_py(&file, &c, &rows, a.tag_base),

@@ -4,6 +4,7 @@
 mod design;
 mod fitcli;
 mod ladder;
+mod limits;
 mod plots;
 mod progress;
 mod report;

@@ -36,6 +36,10 @@ pub struct Args {
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
+    /// Refuse a run whose loading would take more grain-steps than this (expected grains x
+    /// cycles / (f dt)); 1e13 is about a month on one core. Raise it deliberately for a long run.
+    #[arg(long, default_value_t = DEFAULT_MAX_GRAIN_STEPS)]
+    max_grain_steps: f64,
     /// Write grain and wall snapshots (VTK XML, ParaView) every N loading steps to OUT/vtk/.
     #[arg(long)]
     vtk_every: Option<u64>,
@@ -63,7 +67,12 @@ pub fn run(a: Args) -> Result<(), String> {
         return Err("--cycles 0: give at least 1 cycle".into());
     }
     // validate before any output is touched
-    dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
+    let resolved = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
+    check_budget(
+        &resolved,
+        a.cycles.unwrap_or(scene.loading.cycles),
+        a.max_grain_steps,
+    )?;
     let (threads, pool) = thread_pool(a.threads)?;
     check_observer_args(&a)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
@@ -92,7 +101,8 @@ pub fn simulate_scene(
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<(), String> {
-    dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
+    let resolved = dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
+    check_budget(&resolved, scene.loading.cycles, DEFAULT_MAX_GRAIN_STEPS)?;
     let (threads, pool) = thread_pool(threads)?;
     let _lock = RunLock::acquire(out)?;
     let mut bar = Bar::new(quiet);
@@ -103,6 +113,34 @@ pub fn simulate_scene(
     };
     let result = pool.install(|| dem::protocol::run(scene, limits, &mut bar));
     finish(bar, result, out, threads)
+}
+
+/// Default `--max-grain-steps`: 1e13, about a month on one core at 4e6 grain-steps/s (the
+/// committed K = 1 reference run takes 2.5e10).
+pub const DEFAULT_MAX_GRAIN_STEPS: f64 = 1e13;
+
+/// Refuse a run above the grain-step budget before anything is allocated, with the estimate.
+fn check_budget(r: &dem::resolve::Resolved, cycles: u32, budget: f64) -> Result<(), String> {
+    if !(budget.is_finite() && budget > 0.0) {
+        return Err(format!(
+            "--max-grain-steps {budget}: give a positive number of grain-steps"
+        ));
+    }
+    let planned = r.planned_grain_steps(cycles);
+    if planned > budget {
+        return Err(format!(
+            "the loading would take about {planned:.2e} grain-steps ({:.2e} grains x {:.2e} \
+             steps: {cycles} cycles at {} Hz with dt = {:.3e} s), above --max-grain-steps \
+             {budget:.0e} (about {:.0} days on one core): raise loading.frequency_hz or the grain \
+             size, lower loading.cycles, or raise --max-grain-steps deliberately",
+            r.expected_grains(),
+            planned / r.expected_grains(),
+            r.frequency,
+            r.dt,
+            planned / 4e6 / 86400.0
+        ));
+    }
+    Ok(())
 }
 
 /// Largest energy-ledger closure a run may end with (spheres reach 1e-4).

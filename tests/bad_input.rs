@@ -166,6 +166,49 @@ const SCENES: &[(&str, &str, &str)] = &[
         "[grains]\nradius_min_mm = 0.05\nradius_max_mm = 0.1\n",
         "grains",
     ),
+    // numbers past any physical range (each once gave NaN, inf or a run of 1e19 steps)
+    (
+        "density-1e308",
+        "[grains]\ndensity_kg_m3 = 1e308\n",
+        "grains.density_kg_m3 = 1e308: must be in [100, 30000]",
+    ),
+    (
+        "pressure-1e308",
+        "[pressure]\npressure_mpa = 1e308\n",
+        "pressure.pressure_mpa = 1e308",
+    ),
+    (
+        "frequency-1e-300",
+        "[loading]\nfrequency_hz = 1e-300\n",
+        "loading.frequency_hz = 1e-300",
+    ),
+    (
+        "frequency-1e308",
+        "[loading]\nfrequency_hz = 1e308\n",
+        "loading.frequency_hz = 1e308",
+    ),
+    ("dt-1e-300", "[numerics]\ndt_s = 1e-300\n", "numerics.dt_s = 1e-300"),
+    (
+        "housing-1e308",
+        "[housing]\nlength_mm = 1e308\n",
+        "housing.length_mm = 1e308",
+    ),
+    (
+        "stiffness-1e300",
+        "[contact.grain_grain]\nkn_n_per_m = 1e300\n",
+        "contact.grain_grain.kn_n_per_m",
+    ),
+    // inside every range, but the loading alone would take 1e16 grain-steps
+    (
+        "grain-step-budget",
+        "[loading]\nfrequency_hz = 1e-4\n",
+        "--max-grain-steps",
+    ),
+    (
+        "probe-outside-sand",
+        "[measure]\ncentres_mm = [[500.0, 0.0, 0.0]]\n",
+        "measure.centres_mm[0]",
+    ),
 ];
 
 #[test]
@@ -242,6 +285,16 @@ fn bad_law_files() {
             "truncated.json",
         ),
         ("empty", String::new(), "empty.json"),
+        (
+            "pi-1e308",
+            edit(&|v| v["law"]["pi_sd"] = 1e308.into()),
+            "law.pi_sd = 1e308",
+        ),
+        (
+            "dnu-1e300",
+            edit(&|v| v["law"]["dnu"] = 1e300.into()),
+            "law.dnu",
+        ),
     ];
     refuse_each(&dir, "json", &cases, |input, out| {
         [
@@ -389,6 +442,58 @@ fn bad_command_lines() {
                 o,
             ],
             "--p-mpa",
+        ),
+        (
+            "radius-1e300",
+            vec![
+                "predict",
+                l,
+                "--p-mpa",
+                "1",
+                "--radius-mm",
+                "1e300",
+                "--u0-mm",
+                "40",
+                "--freq-hz",
+                "1",
+                "--cycles",
+                "1",
+                "--out",
+                o,
+            ],
+            "--radius-mm 1e300: give a value in [0.1, 10000] mm",
+        ),
+        (
+            "freq-1e308",
+            vec![
+                "predict",
+                l,
+                "--p-mpa",
+                "1",
+                "--u0-mm",
+                "40",
+                "--freq-hz",
+                "1e308",
+                "--cycles",
+                "1",
+                "--out",
+                o,
+            ],
+            "--freq-hz 1e308",
+        ),
+        (
+            "export-pressure-1e308",
+            vec![
+                "export",
+                l,
+                "--format",
+                "opensees-py",
+                "--p-mpa",
+                "1e308",
+                "--out",
+                o,
+            ],
+            "--p-mpa 1e308",
         ),
         (
             "bad-format",

@@ -16,6 +16,8 @@ use std::f64::consts::PI;
 
 /// Largest sample the engine accepts (about 2 kB of state per grain).
 pub const MAX_GRAINS: f64 = 2.0e7;
+/// Most measurement spheres a scene may have (each is evaluated at every sample).
+pub const MAX_PROBES: usize = 10_000;
 
 pub const CONFIGURATIONS: [&str; 9] = [
     "base",
@@ -75,23 +77,28 @@ pub struct Resolved {
     pub polyhedra: Option<TemplateSpec>,
 }
 
-fn positive(field: &str, v: f64) -> Result<f64, SceneError> {
-    if v.is_finite() && v > 0.0 {
-        Ok(v)
-    } else {
-        Err(SceneError(format!(
-            "{field} = {v}: must be a finite number > 0"
-        )))
-    }
-}
-
+/// `v` if it is in `[lo, hi]`: every number of a scene has a stated physical range (the field
+/// name carries the unit), wide enough for any damper and narrow enough that derived sizes
+/// (masses, time steps, forces) stay finite.
 fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, SceneError> {
     if v.is_finite() && v >= lo && v <= hi {
         Ok(v)
     } else {
         Err(SceneError(format!(
-            "{field} = {v}: must be in [{lo}, {hi}]"
+            "{field} = {}: must be in [{}, {}]",
+            short(v),
+            short(lo),
+            short(hi)
         )))
+    }
+}
+
+/// A number short enough for a message (1e300, not 301 digits).
+fn short(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
     }
 }
 
@@ -100,8 +107,18 @@ fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, SceneError> {
 fn material(field: &str, m: &Material, wall: bool) -> Result<ContactParams, SceneError> {
     let k = if wall { 1e8 } else { 1e7 };
     let mu = if wall { 0.15 } else { 0.5 };
-    let kn = positive(&format!("{field}.kn_n_per_m"), m.kn_n_per_m.unwrap_or(k))?;
-    let ks = positive(&format!("{field}.ks_n_per_m"), m.ks_n_per_m.unwrap_or(k))?;
+    let kn = in_range(
+        &format!("{field}.kn_n_per_m"),
+        m.kn_n_per_m.unwrap_or(k),
+        1.0,
+        1e13,
+    )?;
+    let ks = in_range(
+        &format!("{field}.ks_n_per_m"),
+        m.ks_n_per_m.unwrap_or(k),
+        1.0,
+        1e13,
+    )?;
     let friction = in_range(
         &format!("{field}.friction"),
         m.friction.unwrap_or(mu),
@@ -291,9 +308,9 @@ fn infer_configuration(s: &Scene, piston_friction: f64) -> &'static str {
 impl Resolved {
     pub fn new(s: &Scene) -> Result<Resolved, SceneError> {
         let mm = 1e-3;
-        let rh = positive("housing.diameter_mm", s.housing.diameter_mm)? * mm / 2.0;
-        let length = positive("housing.length_mm", s.housing.length_mm)? * mm;
-        let rr = positive("rod.diameter_mm", s.rod.diameter_mm)? * mm / 2.0;
+        let rh = in_range("housing.diameter_mm", s.housing.diameter_mm, 10.0, 1e4)? * mm / 2.0;
+        let length = in_range("housing.length_mm", s.housing.length_mm, 10.0, 1e5)? * mm;
+        let rr = in_range("rod.diameter_mm", s.rod.diameter_mm, 0.1, 1e4)? * mm / 2.0;
         if rr >= rh {
             return Err(SceneError(format!(
                 "rod.diameter_mm = {}: the rod must be thinner than the housing (diameter {} mm)",
@@ -301,8 +318,8 @@ impl Resolved {
             )));
         }
         let g = &s.grains;
-        let r_min = positive("grains.radius_min_mm", g.radius_min_mm)? * mm;
-        let r_max = positive("grains.radius_max_mm", g.radius_max_mm)? * mm;
+        let r_min = in_range("grains.radius_min_mm", g.radius_min_mm, 1e-2, 1e3)? * mm;
+        let r_max = in_range("grains.radius_max_mm", g.radius_max_mm, 1e-2, 1e3)? * mm;
         if r_min > r_max {
             return Err(SceneError(format!(
                 "grains.radius_min_mm = {} is larger than grains.radius_max_mm = {}: swap them",
@@ -317,15 +334,15 @@ impl Resolved {
                 (rh - rr) / 4.0 / mm
             )));
         }
-        let density = positive("grains.density_kg_m3", g.density_kg_m3)?;
+        let density = in_range("grains.density_kg_m3", g.density_kg_m3, 100.0, 3e4)?;
         let porosity = in_range("grains.porosity", g.porosity, 0.30, 0.90)?;
         let gg = material("contact.grain_grain", &s.contact.grain_grain, false)?;
         let housing = material("contact.grain_housing", &s.contact.grain_housing, true)?;
         let plate = material("contact.grain_plate", &s.contact.grain_plate, true)?;
         let piston = material("contact.grain_piston", &s.contact.grain_piston, true)?;
 
-        let amplitude = positive("loading.amplitude_mm", s.loading.amplitude_mm)? * mm;
-        let frequency = positive("loading.frequency_hz", s.loading.frequency_hz)?;
+        let amplitude = in_range("loading.amplitude_mm", s.loading.amplitude_mm, 1e-3, 1e4)? * mm;
+        let frequency = in_range("loading.frequency_hz", s.loading.frequency_hz, 1e-4, 1e3)?;
         if s.loading.cycles == 0 {
             return Err(SceneError("loading.cycles = 0: must be >= 1".into()));
         }
@@ -351,7 +368,7 @@ impl Resolved {
                     offset_mm,
                     friction,
                 } => {
-                    let r = positive(&format!("{field}.radius_mm"), *radius_mm)? * mm;
+                    let r = in_range(&format!("{field}.radius_mm"), *radius_mm, 0.1, 1e4)? * mm;
                     (
                         WallShape::Sphere(SphereBody {
                             radius: r,
@@ -367,7 +384,7 @@ impl Resolved {
                     offset_mm,
                     friction,
                 } => {
-                    let e = positive(&format!("{field}.edge_mm"), *edge_mm)? * mm;
+                    let e = in_range(&format!("{field}.edge_mm"), *edge_mm, 0.1, 1e4)? * mm;
                     (
                         WallShape::Cube(CubeBody {
                             half: e / 2.0,
@@ -427,7 +444,7 @@ impl Resolved {
             bodies.push(BodySi { shape, params });
         }
 
-        let pressure = positive("pressure.pressure_mpa", s.pressure.pressure_mpa)? * 1e6;
+        let pressure = in_range("pressure.pressure_mpa", s.pressure.pressure_mpa, 1e-4, 1e3)? * 1e6;
         let tolerance = in_range("pressure.tolerance", s.pressure.tolerance, 1e-4, 0.5)?;
 
         let m_min = density * 4.0 / 3.0 * PI * r_min.powi(3);
@@ -445,7 +462,7 @@ impl Resolved {
         let safety = in_range("numerics.dt_safety", n.dt_safety, 1e-4, 1.0)?;
         let dt = match n.dt_s {
             Some(dt) => {
-                let dt = positive("numerics.dt_s", dt)?;
+                let dt = in_range("numerics.dt_s", dt, 1e-12, 1e-1)?;
                 if dt > dt_critical {
                     return Err(SceneError(format!(
                         "numerics.dt_s = {dt:.3e} s is above the critical time step {dt_critical:.3e} s \
@@ -467,12 +484,27 @@ impl Resolved {
 
         let p = &s.preparation;
         in_range("preparation.insertion_scale", p.insertion_scale, 0.3, 1.0)?;
-        positive("preparation.growth_speed_m_s", p.growth_speed_m_s)?;
+        in_range(
+            "preparation.growth_speed_m_s",
+            p.growth_speed_m_s,
+            1e-6,
+            100.0,
+        )?;
         in_range("preparation.growth_friction", p.growth_friction, 0.0, 10.0)?;
         in_range("preparation.local_damping", p.local_damping, 0.0, 0.95)?;
         in_range("preparation.servo_gain", p.servo_gain, 1e-4, 1.0)?;
-        positive("preparation.max_plate_speed_m_s", p.max_plate_speed_m_s)?;
-        positive("preparation.max_servo_time_s", p.max_servo_time_s)?;
+        in_range(
+            "preparation.max_plate_speed_m_s",
+            p.max_plate_speed_m_s,
+            1e-6,
+            1e3,
+        )?;
+        in_range(
+            "preparation.max_servo_time_s",
+            p.max_servo_time_s,
+            1e-6,
+            1e3,
+        )?;
         if let Some(mu) = p.consolidation_friction {
             in_range("preparation.consolidation_friction", mu, 0.0, 10.0)?;
         }
@@ -522,17 +554,38 @@ impl Resolved {
             }
             None => [-length / 6.0, length / 6.0],
         };
-        let probe_radius = positive("measure.radius_mm", s.measure.radius_mm)? * mm;
+        let probe_radius = in_range("measure.radius_mm", s.measure.radius_mm, 0.1, 1e4)? * mm;
         let probes: Vec<V3> = s
             .measure
             .centres_mm
             .iter()
             .map(|c| V3::new(c[0], c[1], c[2]) * mm)
             .collect();
+        if probes.len() > MAX_PROBES {
+            return Err(SceneError(format!(
+                "measure.centres_mm: {} measurement spheres; at most {MAX_PROBES} (each is \
+                 evaluated at every sample)",
+                probes.len()
+            )));
+        }
         for (k, c) in probes.iter().enumerate() {
             if !c.iter().all(|v| v.is_finite()) || c.z.abs() > length / 2.0 {
                 return Err(SceneError(format!(
                     "measure.centres_mm[{k}]: the centre must lie between the end plates"
+                )));
+            }
+            // a centre outside the sand measures the steel or the air (porosity 1, stress 0)
+            let rho = c.x.hypot(c.y);
+            if rho <= rr || rho >= rh {
+                return Err(SceneError(format!(
+                    "measure.centres_mm[{k}] = [{}, {}, {}]: the centre is {:.1} mm from the \
+                     axis, outside the sand between the rod ({:.1} mm) and the housing ({:.1} mm)",
+                    short(c.x / mm),
+                    short(c.y / mm),
+                    short(c.z / mm),
+                    rho / mm,
+                    rr / mm,
+                    rh / mm
                 )));
             }
         }
@@ -600,6 +653,14 @@ impl Resolved {
             )));
         }
         Ok(r)
+    }
+
+    /// Grain-steps the loading stage will take: expected grains x cycles / (f dt). The
+    /// preparation adds about a tenth for the committed runs (its steps are bounded by the
+    /// servo's time limit). The cost of a run is about this over the engine's speed (1e6 to 5e6
+    /// grain-steps/s per core for spheres).
+    pub fn planned_grain_steps(&self, cycles: u32) -> f64 {
+        self.expected_grains() * cycles as f64 / (self.frequency * self.dt)
     }
 
     /// Expected number of grains: solid volume over the mean grain volume, E[r^3] of a uniform

@@ -139,9 +139,11 @@ impl DamperLaw {
     }
 
     pub fn validate(&self) -> Result<(), String> {
-        if !(self.pi_sd.is_finite() && self.pi_sd > 0.0) {
+        // Pi_SD = Q / (p R^2) is of order 10 for sand (reference section 3); 1e4 is far beyond
+        // any granular strength and keeps Q finite for every pressure and radius
+        if !(self.pi_sd.is_finite() && self.pi_sd > 0.0 && self.pi_sd <= 1e4) {
             return Err(format!(
-                "law.pi_sd = {}: must be a finite number > 0",
+                "law.pi_sd = {:e}: must be in (0, 1e4] (Q / (p R^2), about 20 for sand)",
                 self.pi_sd
             ));
         }
@@ -163,12 +165,13 @@ impl DamperLaw {
         }
         .validate()
         .map_err(|e| format!("law.{e}"))?;
-        if !(self.dnu.is_finite() && self.dnu >= 0.0) {
-            return Err(format!("law.dnu = {}: must be >= 0", self.dnu));
+        if !(self.dnu.is_finite() && (0.0..=1e3).contains(&self.dnu)) {
+            return Err(format!("law.dnu = {:e}: must be in [0, 1e3]", self.dnu));
         }
-        if !(self.viscous_c_ns_per_m.is_finite() && self.viscous_c_ns_per_m >= 0.0) {
+        if !(self.viscous_c_ns_per_m.is_finite() && (0.0..=1e12).contains(&self.viscous_c_ns_per_m))
+        {
             return Err(format!(
-                "law.viscous_c_ns_per_m = {}: must be >= 0",
+                "law.viscous_c_ns_per_m = {:e}: must be in [0, 1e12] N s/m",
                 self.viscous_c_ns_per_m
             ));
         }

@@ -1,0 +1,124 @@
+//! Physical ranges of the command-line numbers and the finiteness gate on outputs.
+//!
+//! Every number a user types is checked where it is read against a range wide enough for any
+//! damper (a lab specimen to a bridge bearing) and narrow enough that the law's arithmetic stays
+//! finite: the force F = Pi_SD p_ref R^2 (p / p_ref)^alpha Phi_u z stays far below f64's
+//! 1.8e308 N for every value inside them. Outputs are checked again before they are written
+//! (`finite_fields`), so an unforeseen overflow refuses instead of writing `inf` or `NaN`.
+
+use serde::Serialize;
+
+/// Design pressure, MPa: 1 kPa to 1 GPa.
+pub const PRESSURE_MPA: (f64, f64) = (1e-3, 1e3);
+/// Sphere radius, mm: 0.1 mm to 10 m.
+pub const RADIUS_MM: (f64, f64) = (0.1, 1e4);
+/// Stroke amplitude, mm: 1 um to 10 m.
+pub const AMPLITUDE_MM: (f64, f64) = (1e-3, 1e4);
+/// Loading frequency, Hz: one cycle in three hours to 1 kHz.
+pub const FREQ_HZ: (f64, f64) = (1e-4, 1e3);
+
+/// A number short enough for a message: 1e300 prints as `1e300`, not as 301 digits.
+pub fn show(v: f64) -> String {
+    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// `v` if it lies in `[lo, hi]`, else an error naming the flag, the range and the unit.
+pub fn in_range(flag: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<f64, String> {
+    if v.is_finite() && v >= lo && v <= hi {
+        Ok(v)
+    } else {
+        Err(format!(
+            "{flag} {}: give a value in [{}, {}] {unit}",
+            show(v),
+            show(lo),
+            show(hi)
+        ))
+    }
+}
+
+/// The fields of `value` that are not finite numbers (serde_json writes NaN and inf as null),
+/// by their path, e.g. `[2].f_max_pos_kn`.
+pub fn non_finite_fields(value: &(impl Serialize + ?Sized)) -> Vec<String> {
+    fn walk(v: &serde_json::Value, path: String, out: &mut Vec<String>) {
+        match v {
+            serde_json::Value::Null => out.push(path),
+            serde_json::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    walk(x, format!("{path}[{i}]"), out);
+                }
+            }
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    walk(x, format!("{path}.{k}"), out);
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    match serde_json::to_value(value) {
+        Ok(v) => walk(&v, String::new(), &mut out),
+        Err(e) => out.push(format!("(not serializable: {e})")),
+    }
+    out
+}
+
+/// Refuse an output with a non-finite number: names the first fields and says what to change.
+pub fn finite_fields(what: &str, value: &(impl Serialize + ?Sized)) -> Result<(), String> {
+    let bad = non_finite_fields(value);
+    if bad.is_empty() {
+        return Ok(());
+    }
+    Err(format!(
+        "{what}: not written: {} {} not finite ({}): the law's parameters or the design point \
+         are outside any physical range; check law.json and --p-mpa, --radius-mm, \
+         --amplitudes-mm",
+        bad.len(),
+        if bad.len() == 1 {
+            "value is"
+        } else {
+            "values are"
+        },
+        bad.iter().take(3).cloned().collect::<Vec<_>>().join(", ")
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ranges_and_messages() {
+        assert_eq!(in_range("--p-mpa", 2.0, PRESSURE_MPA, "MPa"), Ok(2.0));
+        let e = in_range("--radius-mm", 1e300, RADIUS_MM, "mm").unwrap_err();
+        assert!(e.contains("1e300") && e.contains("[0.1, 10000] mm"), "{e}");
+        assert!(in_range("--freq-hz", f64::NAN, FREQ_HZ, "Hz").is_err());
+        assert_eq!(show(1e308), "1e308");
+        assert_eq!(show(0.5), "0.5");
+    }
+
+    #[test]
+    fn non_finite_fields_are_found_by_path() {
+        #[derive(Serialize)]
+        struct Row {
+            a: f64,
+            b: f64,
+        }
+        let rows = vec![
+            Row { a: 1.0, b: 2.0 },
+            Row {
+                a: f64::INFINITY,
+                b: f64::NAN,
+            },
+        ];
+        assert_eq!(non_finite_fields(&rows), vec!["[1].a", "[1].b"]);
+        assert!(finite_fields("export", &rows)
+            .unwrap_err()
+            .contains("2 values are"));
+        assert!(finite_fields("export", &rows[..1]).is_ok());
+    }
+}
