@@ -71,7 +71,19 @@ fn ladder_on_committed_runs() {
         "the finest of k4, k3, k2 is the reference: {md}"
     );
     assert!(md.contains("| k2 | spheres, K = 2 |") && md.contains("+0.0% | +0.0% |"));
-    assert!(md.contains("| k4 |") && md.contains("The fitted law"));
+    assert!(md.contains("The fitted law"));
+    // the coarse rung's peak error is the one its run.json and the reference's give
+    let peak = |name: &str| -> f64 {
+        let j: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(format!("data/dem/ladder/{name}/run.json")).unwrap(),
+        )
+        .unwrap();
+        j["peak_force_kn"][0]["max_kn"].as_f64().unwrap()
+    };
+    let error = format!("{:+.1}%", 100.0 * (peak("k4") - peak("k2")) / peak("k2"));
+    let row = md.lines().find(|l| l.starts_with("| k4 |")).unwrap();
+    let cells: Vec<&str> = row.split('|').map(str::trim).collect();
+    assert_eq!(cells[cells.len() - 3], error, "k4 F+1 error in {row}");
     let png = std::fs::read(out.join("pareto.png")).unwrap();
     assert_eq!(&png[1..4], b"PNG");
 }

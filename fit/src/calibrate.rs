@@ -408,6 +408,21 @@ pub(crate) fn free_parameters(
 }
 
 /// Number of distinct values (relative tolerance 1e-9).
+/// Whether a displacement history changes direction at least once.
+fn reverses(u: &[f64]) -> bool {
+    let mut last = 0.0;
+    for w in u.windows(2) {
+        let d = w[1] - w[0];
+        if d * last < 0.0 {
+            return true;
+        }
+        if d != 0.0 {
+            last = d;
+        }
+    }
+    false
+}
+
 fn distinct(mut v: Vec<f64>) -> usize {
     v.sort_by(f64::total_cmp);
     v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
@@ -437,6 +452,15 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         }
     }
     let mut warnings = Vec::new();
+    for c in cases {
+        if !reverses(&c.u) {
+            warnings.push(format!(
+                "case {} never reverses its motion: the unloading branch (beta, the loop's \
+                 width) is not in its data",
+                c.name
+            ));
+        }
+    }
     let free = free_parameters(cases, opt.family, &mut warnings);
     // fit on at most about 200 samples a cycle; metrics use every sample
     let thin: Vec<Case> = cases.iter().map(decimate).collect();

@@ -155,10 +155,14 @@ fn poor_data_warn_or_refuse() {
         v.truncate(12);
     }
     short.cycle.truncate(12);
-    match calibrate(&[short], &[], &quick) {
-        Ok(f) => assert!(finite(&f)),
-        Err(e) => assert!(!e.is_empty()),
-    }
+    // it fits (the loading branch is data) but says the unloading branch is not in the data
+    let f = calibrate(&[short], &[], &quick).unwrap();
+    assert!(finite(&f));
+    let w = f.warnings.join("\n");
+    assert!(
+        w.contains("never reverses"),
+        "missing the reversal warning in {w}"
+    );
     // a constant force is refused
     let mut flat = one[0].clone();
     flat.f.iter_mut().for_each(|f| *f = 1e4);
