@@ -228,3 +228,221 @@ fn exported_card_replays_in_opensees() {
         assert!(card.contains("ops.uniaxialMaterial('BoucWen', 1,"));
     }
 }
+
+/// The SDOF script: a mass on a linear spring with the damper card in parallel (one zeroLength
+/// element, a Parallel material), under a ground acceleration, Newmark average acceleration.
+/// Prints the number of failed steps, then u (m) and the damper's force (N) per step.
+const SDOF: &str = r#"
+import ctypes, glob, os, sys, json, importlib.util
+spec = importlib.util.find_spec('openseespylinux')
+lib = os.path.join(spec.submodule_search_locations[0], 'lib')
+for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
+    try:
+        ctypes.CDLL(so, mode=ctypes.RTLD_GLOBAL)
+    except OSError:
+        pass
+import openseespy.opensees as ops
+cfg = json.loads(sys.argv[1])
+ag = [float(x) for x in open(sys.argv[2]).read().split()]
+dt, m, k = cfg['dt'], cfg['m'], cfg['k']
+ops.wipe()
+ops.model('basic', '-ndm', 1, '-ndf', 1)
+ops.node(1, 0.0)
+ops.node(2, 0.0)
+ops.fix(1, 1)
+ops.mass(2, m)
+ops.uniaxialMaterial('Elastic', 100, k)
+ops.uniaxialMaterial('BoucWen', 1, *cfg['card'])
+ops.uniaxialMaterial('Parallel', 200, 100, 1)
+ops.element('zeroLength', 1, 1, 2, '-mat', 200, '-dir', 1)
+ops.timeSeries('Path', 1, '-dt', dt, '-values', *ag)
+ops.pattern('UniformExcitation', 1, 1, '-accel', 1)
+ops.constraints('Plain')
+ops.numberer('Plain')
+ops.system('BandGeneral')
+ops.test('NormDispIncr', 1e-10, 50)
+ops.algorithm('Newton')
+ops.integrator('Newmark', 0.5, 0.25)
+ops.analysis('Transient')
+failed, out = 0, []
+for i in range(len(ag)):
+    if ops.analyze(1, dt) != 0:
+        failed += 1
+        break
+    u = ops.nodeDisp(2, 1)
+    out.append((u, ops.eleForce(1)[1] - k * u))
+print(failed)
+print(' '.join(repr(u) for u, _ in out))
+print(' '.join(repr(f) for _, f in out))
+"#;
+
+/// Ground accelerations (m/s^2) at step dt: a 1 Hz sine burst (five cycles at 0.3 g, then
+/// three seconds free) and an earthquake-like record (random-phase sines of 0.5-5 Hz under the
+/// envelope t exp(-t / 2 s), peak 0.4 g, 12 s).
+fn ground_motions(dt: f64) -> Vec<(&'static str, Vec<f64>)> {
+    let g = 9.81;
+    let n = |t: f64| (t / dt).round() as usize;
+    let sine: Vec<f64> = (0..n(8.0))
+        .map(|k| {
+            let t = k as f64 * dt;
+            if t < 5.0 {
+                0.3 * g * (2.0 * std::f64::consts::PI * t).sin()
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    // a fixed linear congruential sequence for the phases: the record is the same every run
+    let mut seed: u64 = 12345;
+    let mut uniform = || {
+        seed = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (seed >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let waves: Vec<(f64, f64)> = (0..40)
+        .map(|i| {
+            (
+                0.5 + 4.5 * i as f64 / 39.0,
+                2.0 * std::f64::consts::PI * uniform(),
+            )
+        })
+        .collect();
+    let mut quake: Vec<f64> = (0..n(12.0))
+        .map(|k| {
+            let t = k as f64 * dt;
+            let s: f64 = waves
+                .iter()
+                .map(|(f, ph)| (2.0 * std::f64::consts::PI * f * t + ph).sin())
+                .sum();
+            t * (-t / 2.0).exp() * s
+        })
+        .collect();
+    let peak = quake.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    quake.iter_mut().for_each(|a| *a *= 0.4 * g / peak);
+    vec![("sine-1hz", sine), ("earthquake", quake)]
+}
+
+/// Run the SDOF in OpenSees: (failed steps, u per step, damper force per step).
+fn sdof(
+    py: &PathBuf,
+    card: &[f64; 9],
+    ag: &[f64],
+    dt: f64,
+    name: &str,
+) -> (usize, Vec<f64>, Vec<f64>) {
+    let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("sdof-{name}.txt"));
+    std::fs::write(
+        &hist,
+        ag.iter()
+            .map(|a| a.to_string())
+            .collect::<Vec<_>>()
+            .join("\n"),
+    )
+    .unwrap();
+    // 50 t on a spring of period 0.5 s: the damper's strength (18 kN) is 4 % of m g
+    let m = 5e4;
+    let k = m * (2.0 * std::f64::consts::PI / 0.5f64).powi(2);
+    let cfg = serde_json::json!({"dt": dt, "m": m, "k": k, "card": card.to_vec()});
+    let o = Command::new(py)
+        .args(["-c", SDOF])
+        .arg(cfg.to_string())
+        .arg(&hist)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "openseespy failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let text = String::from_utf8_lossy(&o.stdout);
+    let mut lines = text.lines();
+    let failed = lines.next().unwrap().trim().parse().unwrap();
+    let mut nums = || -> Vec<f64> {
+        lines
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect()
+    };
+    let u = nums();
+    let f = nums();
+    (failed, u, f)
+}
+
+/// The card inside a transient analysis: an SDOF frame with the damper in parallel, a sine
+/// burst and an earthquake-like record, at analysis steps of 0.005 and 0.01 s. Every step
+/// converges; the damper force OpenSees computes is, on the displacement history OpenSees
+/// produced, the law's own (`predict` on that history): for a law the card represents exactly
+/// (constant Phi_u, degradation) within NRMSE 0.02, peak force 5 % and energy 5 %, the issue's
+/// goals. For the default law (stroke-dependent Phi_u, memory) the 60 mm card's errors on the
+/// same histories are printed: the per-amplitude card is an equivalent, not the law.
+#[test]
+fn sdof_transient_with_the_card_in_parallel() {
+    let Some(py) = venv() else { return };
+    let c = Conditions {
+        pressure: 1e6,
+        radius: 0.03,
+    };
+    let exact = DamperLaw {
+        pi_sd: 20.0,
+        phi: Phi::constant(),
+        uy_over_r: 0.03,
+        n: 2.0,
+        beta: 0.8,
+        dnu: 0.2,
+        viscous_c_ns_per_m: 0.0,
+        ..Default::default()
+    };
+    let default = LawFile::from_json(
+        &std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../data/law/default.json"
+        ))
+        .unwrap(),
+        "default.json",
+    )
+    .unwrap()
+    .law;
+    let energy = |u: &[f64], f: &[f64]| -> f64 {
+        u.windows(2)
+            .zip(f.windows(2))
+            .map(|(u, f)| 0.5 * (f[0] + f[1]) * (u[1] - u[0]))
+            .sum()
+    };
+    let peak = |f: &[f64]| f.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    for dt in [0.005, 0.01] {
+        for (name, ag) in ground_motions(dt) {
+            for (which, law) in [("exact", &exact), ("default", &default)] {
+                let phi_a = fit::export::design_row(law, &c, 0.06, 3).phi_equivalent;
+                let card = fit::export::opensees_args(law, &c, phi_a);
+                let tag = format!("{which}-{name}-{dt}");
+                let (failed, u, theirs) = sdof(&py, &card, &ag, dt, &tag);
+                assert_eq!(failed, 0, "{tag}: a failed analysis step");
+                assert_eq!(u.len(), ag.len(), "{tag}");
+                assert!(u.iter().chain(&theirs).all(|x| x.is_finite()), "{tag}");
+                // the law on the same history, from rest at u = 0 (the SDOF starts at rest)
+                let mut hist = vec![0.0];
+                hist.extend(&u);
+                let ours: Vec<f64> = law.simulate(&c, &hist, None)[1..].to_vec();
+                let e = fit::metrics::nrmse(&theirs, &ours);
+                let pk = peak(&theirs) / peak(&ours) - 1.0;
+                let (et, eo) = (energy(&u, &theirs), energy(&u, &ours));
+                let en = et / eo - 1.0;
+                println!(
+                    "{tag}: peak drift {:.1} mm, damper peak {:.1} kN, card vs law NRMSE {e:.4}, \
+                     peak {pk:+.3}, energy {en:+.3}",
+                    peak(&u) * 1e3,
+                    peak(&theirs) / 1e3
+                );
+                assert!(peak(&u) > 0.005, "{tag}: the damper must move (peak drift)");
+                if which == "exact" {
+                    assert!(e <= 0.02, "{tag}: NRMSE {e}");
+                    assert!(pk.abs() <= 0.05, "{tag}: peak error {pk}");
+                    assert!(en.abs() <= 0.05, "{tag}: energy error {en}");
+                }
+            }
+        }
+    }
+}
