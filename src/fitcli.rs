@@ -334,6 +334,7 @@ pub struct PredictArgs {
 fn read_history(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
     let p = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+    let text = fit::data::without_bom(&text);
     let mut rd = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_reader(text.as_bytes());

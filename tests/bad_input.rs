@@ -356,6 +356,11 @@ fn bad_loop_csvs() {
             "pressure_mpa",
         ),
         (
+            "two-pressures",
+            format!("# pressure_mpa = 1\n# pressure_mpa = 5\nu_mm,force_kn,t_s\n{rows}"),
+            "line 2: a second `# pressure_mpa = ...` header",
+        ),
+        (
             "too-short",
             format!("{head}u_mm,force_kn\n1,2\n2,3\n"),
             "at least 10",

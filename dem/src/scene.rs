@@ -471,6 +471,8 @@ impl Scene {
     }
 
     pub fn from_toml(text: &str) -> Result<Scene, SceneError> {
+        // an editor's UTF-8 byte-order mark is not TOML
+        let text = text.strip_prefix('\u{feff}').unwrap_or(text);
         let scene: Scene = toml::from_str(text).map_err(|e| SceneError(format!("scene: {e}")))?;
         Ok(scene)
     }

@@ -70,7 +70,13 @@ fn number(s: &str, what: &str) -> Result<f64, String> {
     Ok(v)
 }
 
+/// `text` without a leading UTF-8 byte-order mark (spreadsheets write one; it is not data).
+pub fn without_bom(text: &str) -> &str {
+    text.strip_prefix('\u{feff}').unwrap_or(text)
+}
+
 pub fn parse_peaks(text: &str, origin: &str) -> Result<Vec<Peak>, String> {
+    let text = without_bom(text);
     let mut rd = csv::ReaderBuilder::new()
         .comment(Some(b'#'))
         .from_reader(text.as_bytes());
@@ -148,11 +154,20 @@ fn velocity(t: &[f64], u: &[f64]) -> Vec<f64> {
 pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
     let p = path.display().to_string();
     let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+    let text = without_bom(&text);
     let mut meta = std::collections::BTreeMap::new();
-    for line in text.lines() {
+    for (n, line) in text.lines().enumerate() {
         if let Some(rest) = line.trim().strip_prefix('#') {
             if let Some((k, v)) = rest.split_once('=') {
-                meta.insert(k.trim().to_string(), v.trim().to_string());
+                let k = k.trim().to_string();
+                if meta.contains_key(&k) {
+                    // two values for one condition: which one the loop was measured at is unknown
+                    return Err(format!(
+                        "{p}: line {}: a second `# {k} = ...` header: give each condition once",
+                        n + 1
+                    ));
+                }
+                meta.insert(k, v.trim().to_string());
             }
         }
     }
@@ -391,6 +406,28 @@ mod tests {
         let p = parse_peaks(PUBLISHED_PEAKS, "peaks.csv").unwrap();
         assert_eq!(p.len(), 4);
         assert!((p[0].force - 30e3).abs() < 1.0);
+    }
+
+    /// A spreadsheet's byte-order mark before the first header line is not data: the file
+    /// reads as without it (it once read as "missing `# pressure_mpa`").
+    #[test]
+    fn a_byte_order_mark_is_ignored() {
+        let rows: String = (0..40)
+            .map(|k| {
+                let u = 40.0 * (k as f64 * 0.3).sin();
+                format!("{u},{}\n", u * 0.5 + 3.0 * (k as f64 * 0.3).cos())
+            })
+            .collect();
+        let plain = format!("# pressure_mpa = 2\nu_mm,force_kn\n{rows}");
+        let dir = std::env::temp_dir().join(format!("psd-bom-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (a, b) = (dir.join("plain.csv"), dir.join("bom.csv"));
+        std::fs::write(&a, &plain).unwrap();
+        std::fs::write(&b, format!("\u{feff}{plain}")).unwrap();
+        let (x, y) = (read_loop_csv(&a).unwrap(), read_loop_csv(&b).unwrap());
+        assert_eq!(y.conditions.pressure, 2e6);
+        assert_eq!((x.u, x.f), (y.u, y.f));
+        let _ = std::fs::remove_dir_all(dir);
     }
 
     #[test]
