@@ -2,6 +2,7 @@
 
 use crate::progress::Bar;
 use crate::runlock::RunLock;
+use dem::output::write_atomic;
 use dem::protocol::Snapshot;
 use dem::scene::{Scene, PRESETS};
 use std::path::{Path, PathBuf};
@@ -84,6 +85,7 @@ pub fn run(a: Args) -> Result<(), String> {
                 .map_err(|e| format!("removing {}: {e}", stale.display()))?;
         }
     }
+    record_command(&out)?;
     let mut bar = observer(&a, &out)?;
     let limits = dem::protocol::RunLimits {
         cycles: a.cycles,
@@ -105,6 +107,7 @@ pub fn simulate_scene(
     check_budget(&resolved, scene.loading.cycles, DEFAULT_MAX_GRAIN_STEPS)?;
     let (threads, pool) = thread_pool(threads)?;
     let _lock = RunLock::acquire(out)?;
+    record_command(out)?;
     let mut bar = Bar::new(quiet);
     bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
     let limits = dem::protocol::RunLimits {
@@ -148,6 +151,27 @@ const MAX_CLOSURE: f64 = 0.01;
 
 /// The checkpoint file in a run directory.
 pub const CHECKPOINT: &str = "checkpoint.bin";
+
+/// The command that started a run, kept beside its checkpoint until the run finishes, so that
+/// the run.json of a resumed run names it (and each resume after it).
+const COMMAND_FILE: &str = "command.txt";
+
+/// Whether this process was started with `--resume`.
+fn is_resume() -> bool {
+    std::env::args().any(|a| a == "--resume")
+}
+
+/// Record the command that starts a run (`simulate`, `ladder`), or append a resume to it.
+fn record_command(out: &Path) -> Result<(), String> {
+    let path = out.join(COMMAND_FILE);
+    let this = std::env::args().collect::<Vec<_>>().join(" ");
+    let text = match (is_resume(), std::fs::read_to_string(&path)) {
+        (true, Ok(chain)) => format!("{}; resumed: {this}", chain.trim()),
+        (true, Err(_)) => format!("(started before psd recorded it); resumed: {this}"),
+        (false, _) => this,
+    };
+    write_atomic(&path, format!("{text}\n").as_bytes()).map_err(|e| e.to_string())
+}
 
 /// At most this many worker threads per available core (more only adds switching).
 const THREADS_PER_CORE: usize = 4;
@@ -225,6 +249,7 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
     })?;
     let (threads, pool) = thread_pool(a.threads)?;
     let _lock = RunLock::acquire(dir)?;
+    record_command(dir)?;
     let mut bar = observer(a, dir)?;
     let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
     finish(bar, result, dir, threads)
@@ -245,16 +270,26 @@ fn finish(
         }
         eprintln!("warning: {e} (the run finished; its outputs are written)");
     }
+    if result.is_err() && !out.join(CHECKPOINT).exists() {
+        // nothing to resume: the record of the start goes with it
+        let _ = std::fs::remove_file(out.join(COMMAND_FILE));
+    }
     let result = result.map_err(|e| e.to_string().replace("DIR", &out.display().to_string()))?;
     if let Some(v) = bar.snapshots.take() {
         v.finish()?;
     }
-    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    // the command that started the run and each resume (`record_command`)
+    let started = out.join(COMMAND_FILE);
+    let command = match std::fs::read_to_string(&started) {
+        Ok(chain) => chain.trim().to_string(),
+        Err(_) => std::env::args().collect::<Vec<_>>().join(" "),
+    };
     let scene = dem::scene::Scene::from_toml(&result.scene_toml).map_err(|e| e.to_string())?;
     dem::output::write_run(out, &scene, &result, command, threads)?;
-    let ck = out.join(CHECKPOINT);
-    if ck.exists() {
-        std::fs::remove_file(&ck).map_err(|e| format!("removing {}: {e}", ck.display()))?;
+    for done in [out.join(CHECKPOINT), started] {
+        if done.exists() {
+            std::fs::remove_file(&done).map_err(|e| format!("removing {}: {e}", done.display()))?;
+        }
     }
     // a ledger that does not close is a run outside its own tolerance: its outputs stay for a
     // look (run.json says energy_closure), the exit says so

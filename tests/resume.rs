@@ -149,6 +149,17 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
     ] {
         assert_eq!(ja[k], jb[k], "run.json {k}");
     }
+    // run.json names the command that started the run, then each of the two resumes
+    let command = jb["command"].as_str().unwrap();
+    assert!(
+        command.contains(&format!("--preset {preset}"))
+            && command.matches("; resumed: ").count() == 2,
+        "run.json command: {command}"
+    );
+    assert!(
+        !b.join("command.txt").exists(),
+        "a finished run drops its command record"
+    );
     let _ = std::fs::remove_dir_all(a);
     let _ = std::fs::remove_dir_all(b);
 }
