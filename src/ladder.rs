@@ -188,15 +188,13 @@ pub fn run_ladder(a: LadderArgs) -> Result<(), String> {
             continue;
         }
         if a.print_commands {
-            write_scene(&dir, &v.scene)?;
-            let threads = a
-                .threads
-                .map(|t| format!(" --threads {t}"))
-                .unwrap_or_default();
-            println!(
-                "psd-fit simulate {0}/scene.toml --out {0} --quiet{threads}",
-                dir.display()
-            );
+            // a run in progress keeps its scene and is resumed, not restarted
+            if !dir.join(crate::simulate::CHECKPOINT).exists() {
+                write_scene(&dir, &v.scene)?;
+            }
+            if let Some(line) = crate::pending::run_command(&dir, a.threads) {
+                println!("{line}");
+            }
             continue;
         }
         if !a.run {

@@ -5,6 +5,7 @@ mod design;
 mod fitcli;
 mod ladder;
 mod limits;
+mod pending;
 mod plots;
 mod progress;
 mod report;
@@ -47,6 +48,9 @@ enum Command {
     Report(report::ReportArgs),
     /// The resolution / shape / frequency ladder: table and Pareto plot of error against run time.
     Ladder(ladder::LadderArgs),
+    /// Print one `psd-fit simulate` line per run not yet made under the given directories
+    /// (`--resume` where a checkpoint holds one), for GNU parallel or a Slurm array.
+    Pending(pending::PendingArgs),
     /// List the built-in presets, or print one as a scene file to start from.
     Scene {
         /// Preset to print as TOML (all fields, defaults filled in).
@@ -78,6 +82,7 @@ fn main() -> ExitCode {
         },
         Command::Report(a) => report::run_report(a),
         Command::Ladder(a) => ladder::run_ladder(a),
+        Command::Pending(a) => pending::run_pending(a),
         Command::Scene { preset } => simulate::print_scene(preset.as_deref()),
     };
     match result {
