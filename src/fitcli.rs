@@ -325,7 +325,7 @@ pub struct PredictArgs {
     #[arg(long)]
     history: Option<PathBuf>,
     /// Samples per cycle of the sinusoid.
-    #[arg(long, default_value_t = 400)]
+    #[arg(long, default_value_t = fit::export::PER_CYCLE)]
     per_cycle: usize,
     #[arg(long)]
     out: PathBuf,

@@ -405,17 +405,24 @@ fn summary_plots(
             ));
         }
         if let Some(l) = law {
-            let c = fit::law::Conditions {
-                pressure: 1e6,
-                radius: 0.03,
-            };
+            // the law at its data's sphere radius, frequency and cycle count
+            let v = &l.validity;
+            let freq = v.freq_hz.as_ref().map(|f| f.min).unwrap_or(20.0);
+            let cycles = v.cycles.max.round().max(1.0) as u32;
             let pts = (1..=5)
                 .map(|p| {
                     let c = fit::law::Conditions {
                         pressure: p as f64 * 1e6,
-                        ..c
+                        radius: v.radius_mm.min * 1e-3,
                     };
-                    let case = fit::data::Case::sinusoid("law", c, u0 * 1e-3, 20.0, 3, 400);
+                    let case = fit::data::Case::sinusoid(
+                        "law",
+                        c,
+                        u0 * 1e-3,
+                        freq,
+                        cycles,
+                        fit::export::PER_CYCLE,
+                    );
                     let f = l.law.simulate(&c, &case.u, Some(&case.v));
                     (p as f64, f.iter().fold(0.0f64, |a, b| a.max(*b)) / 1e3)
                 })

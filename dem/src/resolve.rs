@@ -102,11 +102,25 @@ fn short(v: f64) -> String {
     }
 }
 
+/// Stiffness of a grain-grain contact a scene does not set (N/m).
+pub const GRAIN_STIFFNESS_N_PER_M: f64 = 1e7;
+/// Stiffness of a grain-wall contact a scene does not set (N/m): ten times the grains'.
+pub const WALL_STIFFNESS_N_PER_M: f64 = 1e8;
+/// Friction coefficient of grain-grain contacts a scene does not set.
+pub const GRAIN_FRICTION: f64 = 0.5;
+/// Friction coefficient of grain-wall contacts a scene does not set (steel on sand).
+pub const WALL_FRICTION: f64 = 0.15;
+/// Damping ratio of every contact class a scene does not set.
+pub const DAMPING_RATIO: f64 = 0.1;
+
 /// Defaults by class: grain-grain k = 1e7 N/m, mu = 0.5; walls k = 1e8 N/m, mu = 0.15;
-/// damping ratio 0.1 everywhere; no rolling resistance.
+/// damping ratio 0.1 everywhere; no rolling resistance (the constants above).
 fn material(field: &str, m: &Material, wall: bool) -> Result<ContactParams, SceneError> {
-    let k = if wall { 1e8 } else { 1e7 };
-    let mu = if wall { 0.15 } else { 0.5 };
+    let (k, mu) = if wall {
+        (WALL_STIFFNESS_N_PER_M, WALL_FRICTION)
+    } else {
+        (GRAIN_STIFFNESS_N_PER_M, GRAIN_FRICTION)
+    };
     let kn = in_range(
         &format!("{field}.kn_n_per_m"),
         m.kn_n_per_m.unwrap_or(k),
@@ -127,7 +141,7 @@ fn material(field: &str, m: &Material, wall: bool) -> Result<ContactParams, Scen
     )?;
     let damping_ratio = in_range(
         &format!("{field}.damping_ratio"),
-        m.damping_ratio.unwrap_or(0.1),
+        m.damping_ratio.unwrap_or(DAMPING_RATIO),
         0.0,
         0.99,
     )?;
@@ -247,7 +261,7 @@ fn infer_configuration(s: &Scene, piston_friction: f64) -> &'static str {
             _ => None,
         })
         .collect();
-    let smooth = |f: f64| close(f, 0.15);
+    let smooth = |f: f64| close(f, WALL_FRICTION);
     let standard = close(s.housing.diameter_mm, 189.0)
         && close(s.housing.length_mm, 620.0)
         && close(s.rod.diameter_mm, 40.0);
@@ -468,7 +482,7 @@ impl Resolved {
                         "numerics.dt_s = {dt:.3e} s is above the critical time step {dt_critical:.3e} s \
                          (sqrt(m_min / k_max) for the smallest grain and the stiffest spring): \
                          use at most {:.3e} s, or drop dt_s to get dt_safety x critical",
-                        dt_critical * 0.2
+                        dt_critical * crate::scene::Numerics::default().dt_safety
                     )));
                 }
                 dt

@@ -244,7 +244,7 @@ fn range(v: impl Iterator<Item = f64> + Clone) -> Range {
 
 /// Predicted first-cycle peak of a law at a published peak's conditions.
 pub fn predicted_peak(law: &DamperLaw, p: &Peak) -> f64 {
-    let case = Case::sinusoid("peak", p.conditions, p.u0, 1.0, 1, 400);
+    let case = Case::sinusoid("peak", p.conditions, p.u0, 1.0, 1, crate::export::PER_CYCLE);
     law.simulate(&case.conditions, &case.u, None)
         .into_iter()
         .fold(f64::NEG_INFINITY, f64::max)
