@@ -26,6 +26,36 @@ pub fn show(v: f64) -> String {
     }
 }
 
+/// A message with every overlong token cut: a 50 MB value in a file must not be echoed whole
+/// to the terminal. A run of more than 120 non-blank characters keeps its first 60 and last 20,
+/// with the count of those left out between them.
+pub fn shorten(msg: &str) -> String {
+    const LONG: usize = 120;
+    let mut out = String::with_capacity(msg.len().min(4096));
+    let mut token = String::new();
+    let flush = |token: &mut String, out: &mut String| {
+        let n = token.chars().count();
+        if n > LONG {
+            let head: String = token.chars().take(60).collect();
+            let tail: String = token.chars().skip(n - 20).collect();
+            out.push_str(&format!("{head}[... {} characters ...]{tail}", n - 80));
+        } else {
+            out.push_str(token);
+        }
+        token.clear();
+    };
+    for c in msg.chars() {
+        if c.is_whitespace() {
+            flush(&mut token, &mut out);
+            out.push(c);
+        } else {
+            token.push(c);
+        }
+    }
+    flush(&mut token, &mut out);
+    out
+}
+
 /// `v` if it lies in `[lo, hi]`, else an error naming the flag, the range and the unit.
 pub fn in_range(flag: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<f64, String> {
     if v.is_finite() && v >= lo && v <= hi {
@@ -99,6 +129,16 @@ mod tests {
         assert!(in_range("--freq-hz", f64::NAN, FREQ_HZ, "Hz").is_err());
         assert_eq!(show(1e308), "1e308");
         assert_eq!(show(0.5), "0.5");
+    }
+
+    #[test]
+    fn long_values_are_cut_in_messages() {
+        let m = format!("beta = \"{}\": not a number", "x".repeat(1_000_000));
+        let s = shorten(&m);
+        assert!(s.len() < 200, "{}", s.len());
+        assert!(s.starts_with("beta = \"xxx") && s.contains("[... 999923 characters ...]"));
+        assert!(s.ends_with(": not a number"));
+        assert_eq!(shorten("a short message"), "a short message");
     }
 
     #[test]

@@ -88,7 +88,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", limits::shorten(&e));
             if e.starts_with(dem::protocol::INTERRUPTED) {
                 ExitCode::from(130)
             } else {

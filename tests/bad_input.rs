@@ -539,3 +539,52 @@ fn bad_command_lines() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A megabyte value in a law file, a scene or a CSV header is named, not echoed whole: the
+/// message stays short.
+#[test]
+fn huge_values_are_not_echoed() {
+    let dir = tmp("huge");
+    let big = "x".repeat(1_000_000);
+    let mut law = good_law();
+    law["law"]["beta"] = big.clone().into();
+    let l = dir.join("law.json");
+    std::fs::write(&l, law.to_string()).unwrap();
+    let s = dir.join("scene.toml");
+    std::fs::write(&s, format!("[grains]\nshape = \"{big}\"\n")).unwrap();
+    let c = dir.join("loop.csv");
+    std::fs::write(&c, format!("# pressure_mpa = {big}\nu_mm,force_kn\n1,2\n")).unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    for args in [
+        vec![
+            "predict",
+            l.to_str().unwrap(),
+            "--p-mpa",
+            "1",
+            "--u0-mm",
+            "40",
+            "--freq-hz",
+            "1",
+            "--cycles",
+            "1",
+            "--out",
+            o,
+        ],
+        vec!["simulate", s.to_str().unwrap(), "--out", o],
+        vec!["calibrate", c.to_str().unwrap(), "--out", o],
+    ] {
+        let r = bin().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{}", &err[..err.len().min(300)]);
+        assert!(
+            err.len() < 2000,
+            "{}: {} bytes of message",
+            args[0],
+            err.len()
+        );
+        assert!(err.contains("characters ...]"), "{}: {err}", args[0]);
+        assert!(!out.exists());
+    }
+    let _ = std::fs::remove_dir_all(dir);
+}
