@@ -247,12 +247,41 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
             path.display()
         )
     })?;
+    check_same_scene(dir, &bytes)?;
     let (threads, pool) = thread_pool(a.threads)?;
     let _lock = RunLock::acquire(dir)?;
     record_command(dir)?;
     let mut bar = observer(a, dir)?;
     let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
     finish(bar, result, dir, threads)
+}
+
+/// A checkpoint copied into another run's directory would continue that other run there: where
+/// DIR has a scene.toml, the checkpoint's scene must be the same scene (defaults filled in).
+fn check_same_scene(dir: &Path, checkpoint: &[u8]) -> Result<(), String> {
+    let ck = dem::protocol::checkpoint_scene(checkpoint)
+        .map_err(|e| format!("{}: {e}", dir.join(CHECKPOINT).display()))?;
+    let path = dir.join("scene.toml");
+    let Ok(text) = std::fs::read_to_string(&path) else {
+        return Ok(());
+    };
+    let here = Scene::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
+    if here != ck {
+        let (a, b) = (here.to_toml(), ck.to_toml());
+        let first = a
+            .lines()
+            .zip(b.lines())
+            .find(|(x, y)| x != y)
+            .map(|(x, y)| format!(" (scene.toml `{x}`, checkpoint `{y}`)"))
+            .unwrap_or_default();
+        return Err(format!(
+            "{}: the checkpoint holds a run of another scene than {}{first}: resume it in its \
+             own directory, or remove it to start this scene afresh",
+            dir.join(CHECKPOINT).display(),
+            path.display()
+        ));
+    }
+    Ok(())
 }
 
 /// Write the outputs of a finished run (or report an interruption) and drop its checkpoint.

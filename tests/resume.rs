@@ -187,3 +187,47 @@ fn interrupted_preparation_stops_without_a_checkpoint() {
     assert!(!dir.join("run.json").exists());
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A checkpoint copied into the directory of another scene is refused before anything runs,
+/// with the first field that differs; with its own scene beside it, it passes that check.
+#[test]
+fn a_checkpoint_of_another_scene_is_refused() {
+    let dir = tmp("foreign");
+    let ds = dir.to_str().unwrap();
+    let mut child = spawn(&[
+        "simulate",
+        "--preset",
+        "ci",
+        "--quiet",
+        "--threads",
+        "1",
+        "--checkpoint-every-min",
+        "0.005",
+        "--out",
+        ds,
+    ]);
+    wait_for_checkpoint(&mut child, &dir, None);
+    interrupt(child);
+    let ci = bin().args(["scene", "--preset", "ci"]).output().unwrap();
+    std::fs::write(dir.join("scene.toml"), &ci.stdout).unwrap();
+    // its own scene: the check passes and the run stops at the next flag (--threads 0)
+    let o = bin()
+        .args(["simulate", "--resume", ds, "--threads", "0"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--threads 0"));
+    let other = String::from_utf8_lossy(&ci.stdout).replace("seed = 1", "seed = 7");
+    std::fs::write(dir.join("scene.toml"), other).unwrap();
+    let o = bin()
+        .args(["simulate", "--resume", ds, "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("another scene") && err.contains("seed = 7"),
+        "{err}"
+    );
+    assert!(!dir.join("run.json").exists());
+    let _ = std::fs::remove_dir_all(dir);
+}

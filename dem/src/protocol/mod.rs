@@ -309,6 +309,13 @@ impl LoadingState {
 }
 
 /// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]).
+/// The scene a checkpoint holds (its format version and checksum checked), without resuming.
+pub fn checkpoint_scene(bytes: &[u8]) -> Result<Scene, SceneError> {
+    let bad = |e: String| SceneError(format!("checkpoint: {e}"));
+    let mut r = Reader::new(bytes).map_err(bad)?;
+    Scene::from_toml(&r.str().map_err(bad)?)
+}
+
 pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
     let mut r = Reader::new(bytes).map_err(bad)?;
