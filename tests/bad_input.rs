@@ -3,7 +3,7 @@
 //! file behind.
 
 mod common;
-use common::{bin, tmp};
+use common::{bin, good_law, predict_args, tmp};
 
 use std::path::Path;
 
@@ -226,18 +226,6 @@ fn bad_scenes() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
-fn good_law() -> serde_json::Value {
-    serde_json::json!({
-        "law_version": 1, "psd_version": "t", "equations": "",
-        "law": {"pi_sd": 10.0, "phi": {"x_max": 2.0, "coefficients": [1.0, 1.2]},
-                "uy_over_r": 0.02, "n": 2.0, "beta": 0.5, "dnu": 0.0, "viscous_c_ns_per_m": 0.0},
-        "parameters": [], "correlations": null,
-        "validity": {"pressure_mpa": {"min": 1.0, "max": 1.0}, "u0_mm": {"min": 40.0, "max": 40.0},
-                     "radius_mm": {"min": 30.0, "max": 30.0}, "freq_hz": null, "cycles": {"min": 1.0, "max": 3.0}},
-        "provenance": [], "cases": [], "warnings": []
-    })
-}
-
 #[test]
 fn bad_law_files() {
     let dir = tmp("laws");
@@ -296,24 +284,7 @@ fn bad_law_files() {
             "law.dnu",
         ),
     ];
-    refuse_each(&dir, "json", &cases, |input, out| {
-        [
-            "predict",
-            input,
-            "--p-mpa",
-            "1",
-            "--u0-mm",
-            "40",
-            "--freq-hz",
-            "1",
-            "--cycles",
-            "1",
-            "--out",
-            out,
-        ]
-        .map(String::from)
-        .to_vec()
-    });
+    refuse_each(&dir, "json", &cases, predict_args);
     let _ = std::fs::remove_dir_all(dir);
 }
 
@@ -556,23 +527,11 @@ fn huge_values_are_not_echoed() {
     std::fs::write(&c, format!("# pressure_mpa = {big}\nu_mm,force_kn\n1,2\n")).unwrap();
     let out = dir.join("out");
     let o = out.to_str().unwrap();
+    let strings = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
     for args in [
-        vec![
-            "predict",
-            l.to_str().unwrap(),
-            "--p-mpa",
-            "1",
-            "--u0-mm",
-            "40",
-            "--freq-hz",
-            "1",
-            "--cycles",
-            "1",
-            "--out",
-            o,
-        ],
-        vec!["simulate", s.to_str().unwrap(), "--out", o],
-        vec!["calibrate", c.to_str().unwrap(), "--out", o],
+        predict_args(l.to_str().unwrap(), o),
+        strings(&["simulate", s.to_str().unwrap(), "--out", o]),
+        strings(&["calibrate", c.to_str().unwrap(), "--out", o]),
     ] {
         let r = bin().args(&args).output().unwrap();
         let err = String::from_utf8_lossy(&r.stderr);

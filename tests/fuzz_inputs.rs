@@ -7,6 +7,7 @@
 //! so CI stays fast; proptest replays a failure from the seed it prints.
 
 mod common;
+use common::good_law;
 
 use proptest::prelude::*;
 
@@ -89,18 +90,6 @@ const LAW_FIELDS: &[&str] = &[
     "virgin_gain",
     "virgin_travel_over_r",
 ];
-
-fn good_law() -> serde_json::Value {
-    serde_json::json!({
-        "law_version": 1, "psd_version": "t", "equations": "",
-        "law": {"pi_sd": 10.0, "phi": {"x_max": 2.0, "coefficients": [1.0, 1.2]},
-                "uy_over_r": 0.02, "n": 2.0, "beta": 0.5, "dnu": 0.0, "viscous_c_ns_per_m": 0.0},
-        "parameters": [], "correlations": null,
-        "validity": {"pressure_mpa": {"min": 1.0, "max": 1.0}, "u0_mm": {"min": 40.0, "max": 40.0},
-                     "radius_mm": {"min": 30.0, "max": 30.0}, "freq_hz": null, "cycles": {"min": 1.0, "max": 3.0}},
-        "provenance": [], "cases": [], "warnings": []
-    })
-}
 
 fn law_text() -> impl Strategy<Value = String> {
     proptest::collection::vec((0..LAW_FIELDS.len(), hostile_number()), 1..4).prop_map(|edits| {

@@ -59,8 +59,8 @@ fn make_venv() -> Option<PathBuf> {
     Some(py)
 }
 
-/// The replay script: preload the wheel's libblas, define the card, drive it by strain.
-const REPLAY: &str = r#"
+/// Preload the libraries the openseespy wheel ships (libblas on Debian), then import it.
+const PRELUDE: &str = r#"
 import ctypes, glob, os, sys, json, importlib.util
 spec = importlib.util.find_spec('openseespylinux')
 lib = os.path.join(spec.submodule_search_locations[0], 'lib')
@@ -70,6 +70,10 @@ for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
     except OSError:
         pass
 import openseespy.opensees as ops
+"#;
+
+/// The replay: define the card, drive it by strain; prints the stress per strain.
+const REPLAY: &str = r#"
 args = json.loads(sys.argv[1])
 us = [float(x) for x in open(sys.argv[2]).read().split()]
 ops.wipe()
@@ -118,7 +122,8 @@ fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
     )
     .unwrap();
     let o = Command::new(py)
-        .args(["-c", REPLAY])
+        .arg("-c")
+        .arg(format!("{PRELUDE}{REPLAY}"))
         .arg(serde_json::to_string(&args.to_vec()).unwrap())
         .arg(&hist)
         .output()
@@ -233,15 +238,6 @@ fn exported_card_replays_in_opensees() {
 /// element, a Parallel material), under a ground acceleration, Newmark average acceleration.
 /// Prints the number of failed steps, then u (m) and the damper's force (N) per step.
 const SDOF: &str = r#"
-import ctypes, glob, os, sys, json, importlib.util
-spec = importlib.util.find_spec('openseespylinux')
-lib = os.path.join(spec.submodule_search_locations[0], 'lib')
-for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
-    try:
-        ctypes.CDLL(so, mode=ctypes.RTLD_GLOBAL)
-    except OSError:
-        pass
-import openseespy.opensees as ops
 cfg = json.loads(sys.argv[1])
 ag = [float(x) for x in open(sys.argv[2]).read().split()]
 dt, m, k = cfg['dt'], cfg['m'], cfg['k']
@@ -345,7 +341,8 @@ fn sdof(
     let k = m * (2.0 * std::f64::consts::PI / 0.5f64).powi(2);
     let cfg = serde_json::json!({"dt": dt, "m": m, "k": k, "card": card.to_vec()});
     let o = Command::new(py)
-        .args(["-c", SDOF])
+        .arg("-c")
+        .arg(format!("{PRELUDE}{SDOF}"))
         .arg(cfg.to_string())
         .arg(&hist)
         .output()
