@@ -110,17 +110,17 @@ fn law_file(law: DamperLaw) -> LawFile {
     }
 }
 
+/// A series, one number a line, in the test's temporary directory (the scripts read it).
+fn write_series(name: &str, values: &[f64]) -> PathBuf {
+    let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}.txt"));
+    let text: Vec<String> = values.iter().map(|v| v.to_string()).collect();
+    std::fs::write(&path, text.join("\n")).unwrap();
+    path
+}
+
 /// Forces of the OpenSees BoucWen card with `args` under the displacement history `us`.
 fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
-    let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("opensees-{name}.txt"));
-    std::fs::write(
-        &hist,
-        us.iter()
-            .map(|u| u.to_string())
-            .collect::<Vec<_>>()
-            .join("\n"),
-    )
-    .unwrap();
+    let hist = write_series(&format!("opensees-{name}"), us);
     let o = Command::new(py)
         .arg("-c")
         .arg(format!("{PRELUDE}{REPLAY}"))
@@ -327,15 +327,7 @@ fn sdof(
     dt: f64,
     name: &str,
 ) -> (usize, Vec<f64>, Vec<f64>) {
-    let hist = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("sdof-{name}.txt"));
-    std::fs::write(
-        &hist,
-        ag.iter()
-            .map(|a| a.to_string())
-            .collect::<Vec<_>>()
-            .join("\n"),
-    )
-    .unwrap();
+    let hist = write_series(&format!("sdof-{name}"), ag);
     // 50 t on a spring of period 0.5 s: the damper's strength (18 kN) is 4 % of m g
     let m = 5e4;
     let k = m * (2.0 * std::f64::consts::PI / 0.5f64).powi(2);
