@@ -3,6 +3,7 @@
 
 use crate::limits;
 use dem::output::write_atomic;
+use dem::resolve::short;
 use fit::calibrate::{calibrate, LawFile, Options};
 use fit::data::{parse_peaks, read_loop_csv, read_run_dir, Case, Peak, PUBLISHED_PEAKS};
 use fit::export::{self, DesignRow};
@@ -27,26 +28,7 @@ pub const DEFAULT_RUNS: &str = "dem/legacy/k1.5";
 /// The default calibration data: every finished run under data/dem/legacy/k1.5 (until the
 /// isotropic reference set is complete: data/dem/README.md).
 fn default_runs() -> Vec<PathBuf> {
-    let mut runs = Vec::new();
-    let root = data_dir().join(DEFAULT_RUNS);
-    let mut stack = vec![(root, 0)];
-    while let Some((d, depth)) = stack.pop() {
-        if d.join("run.json").is_file() {
-            runs.push(d);
-            continue;
-        }
-        if depth < 3 {
-            if let Ok(rd) = std::fs::read_dir(&d) {
-                for e in rd.flatten() {
-                    if e.path().is_dir() {
-                        stack.push((e.path(), depth + 1));
-                    }
-                }
-            }
-        }
-    }
-    runs.sort();
-    runs
+    crate::rundata::dirs_with(&data_dir().join(DEFAULT_RUNS), "run.json", 3).unwrap_or_default()
 }
 
 pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
@@ -426,8 +408,8 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
             return Err(format!(
                 "predict: not written: the law gives a non-finite value at sample {k} (t = {} s, \
                  u = {} mm): the law's parameters or the inputs are outside any physical range",
-                limits::show(t[k]),
-                limits::show(u[k] * 1e3)
+                short(t[k]),
+                short(u[k] * 1e3)
             ));
         }
         w.write_record(row.map(|x| x.to_string()))

@@ -6,6 +6,7 @@
 //! 1.8e308 N for every value inside them. Outputs are checked again before they are written
 //! (`finite_fields`), so an unforeseen overflow refuses instead of writing `inf` or `NaN`.
 
+use dem::resolve::short;
 use serde::Serialize;
 
 /// Design pressure, MPa: 1 kPa to 1 GPa.
@@ -16,15 +17,6 @@ pub const RADIUS_MM: (f64, f64) = (0.1, 1e4);
 pub const AMPLITUDE_MM: (f64, f64) = (1e-3, 1e4);
 /// Loading frequency, Hz: one cycle in three hours to 1 kHz.
 pub const FREQ_HZ: (f64, f64) = (1e-4, 1e3);
-
-/// A number short enough for a message: 1e300 prints as `1e300`, not as 301 digits.
-pub fn show(v: f64) -> String {
-    if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
-        format!("{v:e}")
-    } else {
-        format!("{v}")
-    }
-}
 
 /// A message with every overlong token cut: a 50 MB value in a file must not be echoed whole
 /// to the terminal. A run of more than 120 non-blank characters keeps its first 60 and last 20,
@@ -63,9 +55,9 @@ pub fn in_range(flag: &str, v: f64, (lo, hi): (f64, f64), unit: &str) -> Result<
     } else {
         Err(format!(
             "{flag} {}: give a value in [{}, {}] {unit}",
-            show(v),
-            show(lo),
-            show(hi)
+            short(v),
+            short(lo),
+            short(hi)
         ))
     }
 }
@@ -127,8 +119,8 @@ mod tests {
         let e = in_range("--radius-mm", 1e300, RADIUS_MM, "mm").unwrap_err();
         assert!(e.contains("1e300") && e.contains("[0.1, 10000] mm"), "{e}");
         assert!(in_range("--freq-hz", f64::NAN, FREQ_HZ, "Hz").is_err());
-        assert_eq!(show(1e308), "1e308");
-        assert_eq!(show(0.5), "0.5");
+        assert_eq!(short(1e308), "1e308");
+        assert_eq!(short(0.5), "0.5");
     }
 
     #[test]

@@ -35,15 +35,7 @@ pub fn run_command(dir: &Path, threads: Option<usize>) -> Option<String> {
 /// The run directories in `dir`: itself if it holds a scene, else its subdirectories that do
 /// (links followed: a set may name a run of another set), in name order.
 fn runs_in(dir: &Path) -> Result<Vec<PathBuf>, String> {
-    if dir.join("scene.toml").is_file() {
-        return Ok(vec![dir.to_path_buf()]);
-    }
-    let entries = std::fs::read_dir(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let mut runs: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.join("scene.toml").is_file())
-        .collect();
-    runs.sort();
+    let runs = crate::rundata::dirs_with(dir, "scene.toml", 1)?;
     if runs.is_empty() {
         return Err(format!(
             "{}: no scene.toml in it or in its subdirectories",

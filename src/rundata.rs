@@ -167,6 +167,29 @@ pub fn run_name(dir: &Path) -> String {
     parts.into_iter().rev().collect::<Vec<_>>().join("/")
 }
 
+/// The directories at or below `root` (at most `max_depth` levels down, links followed) that
+/// hold a file named `marker`, sorted; below a directory that holds it the search stops.
+pub fn dirs_with(root: &Path, marker: &str, max_depth: usize) -> Result<Vec<PathBuf>, String> {
+    let mut found = Vec::new();
+    let mut stack = vec![(root.to_path_buf(), 0)];
+    while let Some((d, depth)) = stack.pop() {
+        if d.join(marker).is_file() {
+            found.push(d);
+        } else if depth < max_depth {
+            for e in std::fs::read_dir(&d)
+                .map_err(|e| format!("{}: {e}", d.display()))?
+                .flatten()
+            {
+                if e.path().is_dir() {
+                    stack.push((e.path(), depth + 1));
+                }
+            }
+        }
+    }
+    found.sort();
+    Ok(found)
+}
+
 /// Run directories under each input (an input with run.json is one run; a folder of runs is
 /// searched two levels deep), sorted.
 pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
@@ -182,29 +205,13 @@ pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
                 p.display()
             ));
         }
-        let mut found = Vec::new();
-        let mut stack = vec![(p.clone(), 0)];
-        while let Some((d, depth)) = stack.pop() {
-            if d.join("run.json").is_file() {
-                found.push(d);
-            } else if depth < 2 {
-                for e in std::fs::read_dir(&d)
-                    .map_err(|e| format!("{}: {e}", d.display()))?
-                    .flatten()
-                {
-                    if e.path().is_dir() {
-                        stack.push((e.path(), depth + 1));
-                    }
-                }
-            }
-        }
+        let found = dirs_with(p, "run.json", 2)?;
         if found.is_empty() {
             return Err(format!(
                 "{}: no finished runs (run.json) in it",
                 p.display()
             ));
         }
-        found.sort();
         out.extend(found);
     }
     Ok(out)

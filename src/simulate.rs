@@ -85,7 +85,7 @@ pub fn run(a: Args) -> Result<(), String> {
                 .map_err(|e| format!("removing {}: {e}", stale.display()))?;
         }
     }
-    record_command(&out)?;
+    record_command(&out, false)?;
     let mut bar = observer(&a, &out)?;
     let limits = dem::protocol::RunLimits {
         cycles: a.cycles,
@@ -107,7 +107,7 @@ pub fn simulate_scene(
     check_budget(&resolved, scene.loading.cycles, DEFAULT_MAX_GRAIN_STEPS)?;
     let (threads, pool) = thread_pool(threads)?;
     let _lock = RunLock::acquire(out)?;
-    record_command(out)?;
+    record_command(out, false)?;
     let mut bar = Bar::new(quiet);
     bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
     let limits = dem::protocol::RunLimits {
@@ -118,9 +118,13 @@ pub fn simulate_scene(
     finish(bar, result, out, threads)
 }
 
-/// Default `--max-grain-steps`: 1e13, about a month on one core at 4e6 grain-steps/s (the
+/// Default `--max-grain-steps`: 1e13, about a month on one core at `PLANNING_SPEED` (the
 /// committed K = 1 reference run takes 2.5e10).
 pub const DEFAULT_MAX_GRAIN_STEPS: f64 = 1e13;
+
+/// Grain-steps per second of one core that the budget's message converts to days (spheres
+/// run 1e6 to 5e6).
+const PLANNING_SPEED: f64 = 4e6;
 
 /// Refuse a run above the grain-step budget before anything is allocated, with the estimate.
 fn check_budget(r: &dem::resolve::Resolved, cycles: u32, budget: f64) -> Result<(), String> {
@@ -140,7 +144,7 @@ fn check_budget(r: &dem::resolve::Resolved, cycles: u32, budget: f64) -> Result<
             planned / r.expected_grains(),
             r.frequency,
             r.dt,
-            planned / 4e6 / 86400.0
+            planned / PLANNING_SPEED / 86400.0
         ));
     }
     Ok(())
@@ -156,16 +160,16 @@ pub const CHECKPOINT: &str = "checkpoint.bin";
 /// the run.json of a resumed run names it (and each resume after it).
 const COMMAND_FILE: &str = "command.txt";
 
-/// Whether this process was started with `--resume`.
-fn is_resume() -> bool {
-    std::env::args().any(|a| a == "--resume")
+/// This process's command line, as run.json and command.txt record it.
+fn this_command() -> String {
+    std::env::args().collect::<Vec<_>>().join(" ")
 }
 
 /// Record the command that starts a run (`simulate`, `ladder`), or append a resume to it.
-fn record_command(out: &Path) -> Result<(), String> {
+fn record_command(out: &Path, resume: bool) -> Result<(), String> {
     let path = out.join(COMMAND_FILE);
-    let this = std::env::args().collect::<Vec<_>>().join(" ");
-    let text = match (is_resume(), std::fs::read_to_string(&path)) {
+    let this = this_command();
+    let text = match (resume, std::fs::read_to_string(&path)) {
         (true, Ok(chain)) => format!("{}; resumed: {this}", chain.trim()),
         (true, Err(_)) => format!("(started before psd recorded it); resumed: {this}"),
         (false, _) => this,
@@ -250,7 +254,7 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
     check_same_scene(dir, &bytes)?;
     let (threads, pool) = thread_pool(a.threads)?;
     let _lock = RunLock::acquire(dir)?;
-    record_command(dir)?;
+    record_command(dir, true)?;
     let mut bar = observer(a, dir)?;
     let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
     finish(bar, result, dir, threads)
@@ -311,7 +315,7 @@ fn finish(
     let started = out.join(COMMAND_FILE);
     let command = match std::fs::read_to_string(&started) {
         Ok(chain) => chain.trim().to_string(),
-        Err(_) => std::env::args().collect::<Vec<_>>().join(" "),
+        Err(_) => this_command(),
     };
     let scene = dem::scene::Scene::from_toml(&result.scene_toml).map_err(|e| e.to_string())?;
     dem::output::write_run(out, &scene, &result, command, threads)?;

@@ -93,8 +93,9 @@ fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, SceneError> {
     }
 }
 
-/// A number short enough for a message (1e300, not 301 digits).
-fn short(v: f64) -> String {
+/// A number short enough for a message (1e300, not 301 digits); the command line's messages
+/// use it too.
+pub fn short(v: f64) -> String {
     if v != 0.0 && v.is_finite() && !(1e-4..1e6).contains(&v.abs()) {
         format!("{v:e}")
     } else {

@@ -407,7 +407,6 @@ pub(crate) fn free_parameters(
     free
 }
 
-/// Number of distinct values (relative tolerance 1e-9).
 /// Whether a displacement history changes direction at least once.
 fn reverses(u: &[f64]) -> bool {
     let mut last = 0.0;
@@ -423,6 +422,7 @@ fn reverses(u: &[f64]) -> bool {
     false
 }
 
+/// Number of distinct values (relative tolerance 1e-9).
 fn distinct(mut v: Vec<f64>) -> usize {
     v.sort_by(f64::total_cmp);
     v.dedup_by(|a, b| (*a - *b).abs() <= 1e-9 * b.abs().max(1.0));
