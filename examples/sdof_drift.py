@@ -9,11 +9,13 @@ It makes examples/.venv with openseespy and matplotlib on first use (PyPI), expo
 law's OpenSees card with `psd-fit export` (cargo builds psd-fit if needed), and runs the frame
 (50 t on a storey spring of period 0.5 s, 2 % mass-proportional damping) under an earthquake-like ground
 motion (random-phase sines of 0.5-5 Hz under the envelope t exp(-t / 2 s), 12 s) scaled to peak
-ground accelerations of 0.05-0.5 g, bare and with one damper at 1 MPa and at 3 MPa, each card
-designed for a 60 mm stroke. Writes examples/sdof_drift.png and examples/sdof_drift.csv.
+ground accelerations of 0.05-0.5 g, bare and with one damper at 1 MPa and at 3 MPa: the whole
+law (Phi_u(|u|), memory, degradation) through OpenSees' genericClient element served by
+`psd-fit serve-opensees`, and the per-amplitude BoucWen card designed for a 60 mm stroke.
+Writes examples/sdof_drift.png and examples/sdof_drift.csv.
 
-The card is the per-amplitude BoucWen equivalent of the law (its header states its errors
-against the full law); tests/opensees.rs checks the same SDOF set-up in CI.
+The card is the BoucWen equivalent of the law at one amplitude (its header states its errors
+against the full law); tests/opensees.rs checks the same SDOF set-up in CI, for both.
 """
 
 import math
@@ -72,6 +74,24 @@ def export_card(p_mpa, out):
     )
 
 
+class LawServer:
+    """`psd-fit serve-opensees` for one genericClient element: the whole law at p_mpa."""
+
+    def __init__(self, p_mpa):
+        self.proc = subprocess.Popen(
+            ["cargo", "run", "--release", "--quiet", "--", "serve-opensees",
+             "data/law/default.json", "--p-mpa", str(p_mpa), "--port", "0"],
+            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        line = self.proc.stdout.readline()
+        if not line.startswith("listening on "):
+            raise RuntimeError("psd-fit serve-opensees did not start: %r" % line)
+        self.port = int(line.rsplit(":", 1)[1])
+
+    def wait(self):
+        if self.proc.wait(timeout=30) != 0:
+            raise RuntimeError("psd-fit serve-opensees failed")
+
+
 def ground_motion(dt, pga):
     """The earthquake-like record (m/s^2), the same every run (a fixed congruential sequence)."""
     seed = 12345
@@ -87,8 +107,10 @@ def ground_motion(dt, pga):
     return [a * pga * 9.81 / peak for a in ag]
 
 
-def peak_drift(ops, card, ag, dt):
-    """Peak |u| (m) and the damper's peak |F| (N) of the frame; card None: no damper."""
+def peak_drift(ops, damper, ag, dt):
+    """Peak |u| (m) and the damper's peak |F| (N) of the frame. damper: None (bare), a card
+    module (the BoucWen card in parallel with the storey spring) or a p in MPa (the whole law,
+    a genericClient element beside the spring)."""
     m = 5.0e4
     k = m * (2.0 * math.pi / 0.5) ** 2
     ops.wipe()
@@ -99,8 +121,13 @@ def peak_drift(ops, card, ag, dt):
     ops.mass(2, m)
     ops.uniaxialMaterial("Elastic", 1, k)
     mats = [1]
-    if card is not None:
-        tags = card.define_materials()
+    server = None
+    if isinstance(damper, (int, float)):
+        server = LawServer(damper)
+        ops.element("genericClient", 2, "-node", 1, 2, "-dof", 1, "-dof", 1,
+                    "-server", server.port, "127.0.0.1")
+    elif damper is not None:
+        tags = damper.define_materials()
         mats.append(tags[60])
     ops.uniaxialMaterial("Parallel", 100, *mats)
     ops.element("zeroLength", 1, 1, 2, "-mat", 100, "-dir", 1)
@@ -123,7 +150,11 @@ def peak_drift(ops, card, ag, dt):
             raise RuntimeError("an analysis step failed")
         u = ops.nodeDisp(2, 1)
         u_max = max(u_max, abs(u))
-        f_max = max(f_max, abs(ops.eleForce(1)[1] - k * u))
+        f = ops.eleForce(2)[1] if server else ops.eleForce(1)[1] - k * u
+        f_max = max(f_max, abs(f))
+    ops.wipe()
+    if server:
+        server.wait()
     return u_max, f_max
 
 
@@ -157,20 +188,28 @@ def main():
         for p in (1, 3):
             u, f = peak_drift(ops, cards[p], ag, dt)
             row += [u * 1e3, f / 1e3]
+        for p in (1, 3):
+            u, f = peak_drift(ops, p, ag, dt)
+            row += [u * 1e3, f / 1e3]
         rows.append(row)
-        print("PGA %.2f g: peak drift bare %.1f mm, 1 MPa damper %.1f mm (%.1f kN), "
-              "3 MPa damper %.1f mm (%.1f kN)" % tuple(row))
+        print("PGA %.2f g: peak drift bare %.1f mm; 60 mm card: 1 MPa %.1f mm (%.1f kN), "
+              "3 MPa %.1f mm (%.1f kN); whole law: 1 MPa %.1f mm (%.1f kN), "
+              "3 MPa %.1f mm (%.1f kN)" % tuple(row))
     with open(os.path.join(HERE, "sdof_drift.csv"), "w") as f:
-        f.write("pga_g,drift_bare_mm,drift_p1_mm,damper_p1_kn,drift_p3_mm,damper_p3_kn\n")
+        # the card's columns keep their names; the whole law's follow them
+        f.write("pga_g,drift_bare_mm,drift_p1_mm,damper_p1_kn,drift_p3_mm,damper_p3_kn,"
+                "drift_p1_law_mm,damper_p1_law_kn,drift_p3_law_mm,damper_p3_law_kn\n")
         for r in rows:
             f.write(",".join("%.6g" % x for x in r) + "\n")
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
     ax.plot(pgas, [r[1] for r in rows], "o-", label="no damper")
-    ax.plot(pgas, [r[2] for r in rows], "s-", label="sand damper, p = 1 MPa")
-    ax.plot(pgas, [r[4] for r in rows], "^-", label="sand damper, p = 3 MPa")
+    ax.plot(pgas, [r[6] for r in rows], "s-", color="C1", label="p = 1 MPa, whole law")
+    ax.plot(pgas, [r[2] for r in rows], "s--", color="C1", alpha=0.6, label="p = 1 MPa, 60 mm card")
+    ax.plot(pgas, [r[8] for r in rows], "^-", color="C2", label="p = 3 MPa, whole law")
+    ax.plot(pgas, [r[4] for r in rows], "^--", color="C2", alpha=0.6, label="p = 3 MPa, 60 mm card")
     ax.set_xlabel("peak ground acceleration (g)")
     ax.set_ylabel("peak storey drift (mm)")
-    ax.set_title("50 t frame, T = 0.5 s, 2 % damping; default law, 60 mm card")
+    ax.set_title("50 t frame, T = 0.5 s, 2 % damping; default law")
     ax.grid(True, alpha=0.3)
     ax.legend()
     fig.tight_layout()

@@ -180,7 +180,7 @@ fn check_amplitudes(a: &[f64]) -> Result<Vec<f64>, String> {
 }
 
 /// The design point: the given pressure and radius, or the data's smallest pressure and radius.
-fn design_conditions(
+pub fn design_conditions(
     f: &LawFile,
     p_mpa: Option<f64>,
     r_mm: Option<f64>,

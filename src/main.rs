@@ -5,6 +5,7 @@ mod design;
 mod fitcli;
 mod ladder;
 mod limits;
+mod opensees_server;
 mod pending;
 mod plots;
 mod progress;
@@ -42,6 +43,9 @@ enum Command {
     /// Size a damper: the pressure that meets a target peak force or Q_d at a design stroke,
     /// inside the law's envelope, with the law's uncertainty and the OpenSees card.
     Design(design::DesignArgs),
+    /// Serve the whole law to OpenSees `genericClient` elements over TCP: Phi_u(|u|), memory and
+    /// degradation included, for any displacement history.
+    ServeOpensees(opensees_server::ServeArgs),
     /// Check a law against runs; exits 1 when a case exceeds a bound.
     Check(fitcli::CheckArgs),
     /// Write a Markdown report with PNG/SVG plots of runs, the law and the published peaks.
@@ -75,6 +79,7 @@ fn main() -> ExitCode {
         Command::Predict(a) => fitcli::run_predict(a),
         Command::Export(a) => fitcli::run_export(a),
         Command::Design(a) => design::run_design(a),
+        Command::ServeOpensees(a) => opensees_server::run_serve(a),
         Command::Check(a) => match fitcli::run_check(a) {
             Ok(true) => Ok(()),
             Ok(false) => return ExitCode::from(1),

@@ -398,6 +398,21 @@ fn bad_command_lines() {
             "--checkpoint-every-min",
         ),
         (
+            "serve-no-connections",
+            vec!["serve-opensees", l, "--p-mpa", "1", "--connections", "0"],
+            "--connections",
+        ),
+        (
+            "serve-bad-host",
+            vec!["serve-opensees", l, "--p-mpa", "1", "--host", "not a host"],
+            "--host",
+        ),
+        (
+            "serve-pressure",
+            vec!["serve-opensees", l, "--p-mpa", "1e308"],
+            "--p-mpa",
+        ),
+        (
             "resume-nothing",
             vec!["simulate", "--resume", o],
             "checkpoint.bin",

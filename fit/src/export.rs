@@ -13,7 +13,7 @@
 //! Q Phi_u(u) M(s) z, so each design amplitude A gets the constant Phi_A that minimizes the
 //! squared force error over the law's own loop at A (Phi_A = sum (F/Q) z / sum z^2), and the
 //! card's errors against the full law (NRMSE, first-cycle peak, energy) are stated; they are
-//! what a replay of the card measures (fit/tests/opensees.rs). The CSI Wen link is Bouc-Wen with beta = gamma = 0.5 and no
+//! what a replay of the card measures (tests/opensees.rs; the whole law: `psd-fit serve-opensees`). The CSI Wen link is Bouc-Wen with beta = gamma = 0.5 and no
 //! degradation: exact only for such a law; otherwise the same equivalent and its stated error.
 
 use crate::boucwen::BoucWen;
@@ -236,7 +236,10 @@ fn header(file: &LawFile, c: &Conditions, comment: &str, what: &str) -> String {
 /// What the OpenSees cards are and are not.
 const OPENSEES_EXACTNESS: &str = "one BoucWen card per design amplitude: exact for a constant \
 Phi_u without memory or direction terms; otherwise the equivalent constant Phi_A at that \
-amplitude, with its errors against the full law (NRMSE, first-cycle peak, energy) stated per card.";
+amplitude, with its errors against the full law (NRMSE, first-cycle peak, energy) stated per card. \
+The whole law (Phi_u(|u|), memory, degradation) for any history, exact to round-off: run \
+`psd-fit serve-opensees LAW --p-mpa P` and use element genericClient (README, \"The whole law in \
+OpenSees\").";
 
 /// One card's error line.
 fn card_errors(r: &DesignRow) -> String {

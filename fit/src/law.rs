@@ -227,6 +227,7 @@ impl DamperLaw {
 }
 
 /// Incremental evaluation of a law: one call per displacement sample.
+#[derive(Clone)]
 pub struct Predictor<'a> {
     law: &'a DamperLaw,
     q: f64,

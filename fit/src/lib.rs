@@ -32,6 +32,7 @@ pub mod boucwen;
 pub mod calibrate;
 pub mod convex;
 pub mod data;
+pub mod element;
 pub mod export;
 pub mod law;
 pub mod metrics;

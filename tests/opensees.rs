@@ -8,7 +8,7 @@
 use fit::calibrate::{LawFile, Range, Validity, EQUATIONS, LAW_VERSION};
 use fit::law::{Conditions, DamperLaw};
 use fit::phi::Phi;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// No openseespy: fail where the replay is required (CI), else say so and skip.
@@ -234,9 +234,11 @@ fn exported_card_replays_in_opensees() {
     }
 }
 
-/// The SDOF script: a mass on a linear spring with the damper card in parallel (one zeroLength
-/// element, a Parallel material), under a ground acceleration, Newmark average acceleration.
-/// Prints the number of failed steps, then u (m) and the damper's force (N) per step.
+/// The SDOF script: a mass on a linear spring with the damper in parallel, under a ground
+/// acceleration, Newmark average acceleration. The damper is either a BoucWen card (one
+/// zeroLength element, a Parallel material) or the whole law through a genericClient element
+/// served by `psd-fit serve-opensees` (cfg "port"). Prints the number of failed steps, then u
+/// (m) and the damper's force (N) per step.
 const SDOF: &str = r#"
 cfg = json.loads(sys.argv[1])
 ag = [float(x) for x in open(sys.argv[2]).read().split()]
@@ -248,9 +250,16 @@ ops.node(2, 0.0)
 ops.fix(1, 1)
 ops.mass(2, m)
 ops.uniaxialMaterial('Elastic', 100, k)
-ops.uniaxialMaterial('BoucWen', 1, *cfg['card'])
-ops.uniaxialMaterial('Parallel', 200, 100, 1)
-ops.element('zeroLength', 1, 1, 2, '-mat', 200, '-dir', 1)
+if 'card' in cfg:
+    ops.uniaxialMaterial('BoucWen', 1, *cfg['card'])
+    ops.uniaxialMaterial('Parallel', 200, 100, 1)
+    ops.element('zeroLength', 1, 1, 2, '-mat', 200, '-dir', 1)
+    damper = lambda u: ops.eleForce(1)[1] - k * u
+else:
+    ops.element('zeroLength', 1, 1, 2, '-mat', 100, '-dir', 1)
+    ops.element('genericClient', 2, '-node', 1, 2, '-dof', 1, '-dof', 1,
+                '-server', cfg['port'], '127.0.0.1')
+    damper = lambda u: ops.eleForce(2)[1]
 ops.timeSeries('Path', 1, '-dt', dt, '-values', *ag)
 ops.pattern('UniformExcitation', 1, 1, '-accel', 1)
 ops.constraints('Plain')
@@ -266,7 +275,8 @@ for i in range(len(ag)):
         failed += 1
         break
     u = ops.nodeDisp(2, 1)
-    out.append((u, ops.eleForce(1)[1] - k * u))
+    out.append((u, damper(u)))
+ops.wipe()
 print(failed)
 print(' '.join(repr(u) for u, _ in out))
 print(' '.join(repr(f) for _, f in out))
@@ -288,7 +298,14 @@ fn ground_motions(dt: f64) -> Vec<(&'static str, Vec<f64>)> {
             }
         })
         .collect();
-    // a fixed linear congruential sequence for the phases: the record is the same every run
+    let quake = random_phase_record(dt, 0.5, 12.0, 0.4 * g);
+    vec![("sine-1hz", sine), ("earthquake", quake)]
+}
+
+/// An earthquake-like record of `duration` s at step dt: 40 random-phase sines of f_min to 10
+/// f_min under the envelope t exp(-t / 2 s), scaled to `peak`. A fixed linear congruential
+/// sequence draws the phases, so the record is the same every run.
+fn random_phase_record(dt: f64, f_min: f64, duration: f64, peak: f64) -> Vec<f64> {
     let mut seed: u64 = 12345;
     let mut uniform = || {
         seed = seed
@@ -299,12 +316,12 @@ fn ground_motions(dt: f64) -> Vec<(&'static str, Vec<f64>)> {
     let waves: Vec<(f64, f64)> = (0..40)
         .map(|i| {
             (
-                0.5 + 4.5 * i as f64 / 39.0,
+                f_min * (1.0 + 9.0 * i as f64 / 39.0),
                 2.0 * std::f64::consts::PI * uniform(),
             )
         })
         .collect();
-    let mut quake: Vec<f64> = (0..n(12.0))
+    let mut x: Vec<f64> = (0..(duration / dt).round() as usize)
         .map(|k| {
             let t = k as f64 * dt;
             let s: f64 = waves
@@ -314,15 +331,22 @@ fn ground_motions(dt: f64) -> Vec<(&'static str, Vec<f64>)> {
             t * (-t / 2.0).exp() * s
         })
         .collect();
-    let peak = quake.iter().fold(0.0f64, |m, a| m.max(a.abs()));
-    quake.iter_mut().for_each(|a| *a *= 0.4 * g / peak);
-    vec![("sine-1hz", sine), ("earthquake", quake)]
+    let top = x.iter().fold(0.0f64, |m, a| m.max(a.abs()));
+    x.iter_mut().for_each(|a| *a *= peak / top);
+    x
+}
+
+/// The damper in the SDOF: a BoucWen card, or the port of a `psd-fit serve-opensees`.
+#[derive(Clone, Copy)]
+enum Damper<'a> {
+    Card(&'a [f64; 9]),
+    Client(u16),
 }
 
 /// Run the SDOF in OpenSees: (failed steps, u per step, damper force per step).
 fn sdof(
     py: &PathBuf,
-    card: &[f64; 9],
+    damper: Damper,
     ag: &[f64],
     dt: f64,
     name: &str,
@@ -331,7 +355,11 @@ fn sdof(
     // 50 t on a spring of period 0.5 s: the damper's strength (18 kN) is 4 % of m g
     let m = 5e4;
     let k = m * (2.0 * std::f64::consts::PI / 0.5f64).powi(2);
-    let cfg = serde_json::json!({"dt": dt, "m": m, "k": k, "card": card.to_vec()});
+    let mut cfg = serde_json::json!({"dt": dt, "m": m, "k": k});
+    match damper {
+        Damper::Card(card) => cfg["card"] = serde_json::json!(card.to_vec()),
+        Damper::Client(port) => cfg["port"] = serde_json::json!(port),
+    }
     let o = Command::new(py)
         .arg("-c")
         .arg(format!("{PRELUDE}{SDOF}"))
@@ -387,7 +415,7 @@ fn sdof_transient_with_the_card_in_parallel() {
     let default = LawFile::from_json(
         &std::fs::read_to_string(concat!(
             env!("CARGO_MANIFEST_DIR"),
-            "/../data/law/default.json"
+            "/data/law/default.json"
         ))
         .unwrap(),
         "default.json",
@@ -407,7 +435,7 @@ fn sdof_transient_with_the_card_in_parallel() {
                 let phi_a = fit::export::design_row(law, &c, 0.06, 3).phi_equivalent;
                 let card = fit::export::opensees_args(law, &c, phi_a);
                 let tag = format!("{which}-{name}-{dt}");
-                let (failed, u, theirs) = sdof(&py, &card, &ag, dt, &tag);
+                let (failed, u, theirs) = sdof(&py, Damper::Card(&card), &ag, dt, &tag);
                 assert_eq!(failed, 0, "{tag}: a failed analysis step");
                 assert_eq!(u.len(), ag.len(), "{tag}");
                 assert!(u.iter().chain(&theirs).all(|x| x.is_finite()), "{tag}");
@@ -432,6 +460,223 @@ fn sdof_transient_with_the_card_in_parallel() {
                     assert!(en.abs() <= 0.05, "{tag}: energy error {en}");
                 }
             }
+        }
+    }
+}
+
+/// A running `psd-fit serve-opensees` for `law` at 1 MPa and R = 30 mm, on a free port.
+struct Server {
+    child: std::process::Child,
+    port: u16,
+}
+
+impl Server {
+    fn start(law: &Path, connections: u32) -> Server {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_psd-fit"))
+            .arg("serve-opensees")
+            .arg(law)
+            .args(["--p-mpa", "1", "--radius-mm", "30", "--port", "0"])
+            .args(["--connections", &connections.to_string()])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut line = String::new();
+        std::io::BufRead::read_line(
+            &mut std::io::BufReader::new(child.stdout.take().unwrap()),
+            &mut line,
+        )
+        .unwrap();
+        let port = line
+            .trim()
+            .rsplit(':')
+            .next()
+            .and_then(|p| p.parse().ok())
+            .unwrap_or_else(|| panic!("serve-opensees printed {line:?}"));
+        Server { child, port }
+    }
+
+    /// The server ends by itself when its clients have: a hang or an error fails the test.
+    fn finish(mut self) {
+        for _ in 0..100 {
+            if let Some(status) = self.child.try_wait().unwrap() {
+                assert!(status.success(), "serve-opensees: {status}");
+                return;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        }
+        let _ = self.child.kill();
+        panic!("serve-opensees did not end after its client closed");
+    }
+}
+
+/// Errors of OpenSees' damper forces against the law on the same displacement history
+/// (from rest at u = 0): (NRMSE, relative peak |F| error, relative energy error).
+fn against_the_law(law: &DamperLaw, u: &[f64], theirs: &[f64]) -> (f64, f64, f64) {
+    let c = Conditions {
+        pressure: 1e6,
+        radius: 0.03,
+    };
+    let mut hist = vec![0.0];
+    hist.extend(u);
+    let ours: Vec<f64> = law.simulate(&c, &hist, None)[1..].to_vec();
+    let peak = |f: &[f64]| f.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    let energy = |f: &[f64]| -> f64 {
+        hist.windows(2)
+            .zip(
+                std::iter::once(0.0)
+                    .chain(f.iter().copied())
+                    .collect::<Vec<_>>()
+                    .windows(2),
+            )
+            .map(|(u, f)| 0.5 * (f[0] + f[1]) * (u[1] - u[0]))
+            .sum()
+    };
+    (
+        fit::metrics::nrmse(theirs, &ours),
+        peak(theirs) / peak(&ours) - 1.0,
+        energy(theirs) / energy(&ours) - 1.0,
+    )
+}
+
+fn default_law() -> (PathBuf, DamperLaw) {
+    let path = PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/law/default.json"
+    ));
+    let law = LawFile::from_json(&std::fs::read_to_string(&path).unwrap(), "default.json")
+        .unwrap()
+        .law;
+    (path, law)
+}
+
+/// Static displacement control of one genericClient element (a weak spring in parallel keeps
+/// the stiffness matrix regular where the damper slides); prints failed steps, then forces.
+const DRIVE_CLIENT: &str = r#"
+cfg = json.loads(sys.argv[1])
+us = [float(x) for x in open(sys.argv[2]).read().split()]
+ops.wipe()
+ops.model('basic', '-ndm', 1, '-ndf', 1)
+ops.node(1, 0.0)
+ops.node(2, 0.0)
+ops.fix(1, 1)
+ops.uniaxialMaterial('Elastic', 100, 1e5)
+ops.element('zeroLength', 1, 1, 2, '-mat', 100, '-dir', 1)
+ops.element('genericClient', 2, '-node', 1, 2, '-dof', 1, '-dof', 1,
+            '-server', cfg['port'], '127.0.0.1')
+ops.timeSeries('Linear', 1)
+ops.pattern('Plain', 1, 1)
+ops.load(2, 1.0)
+ops.constraints('Plain')
+ops.numberer('Plain')
+ops.system('BandGeneral')
+ops.test('NormDispIncr', 1e-12, 50)
+ops.algorithm('Newton')
+ops.integrator('DisplacementControl', 2, 1, us[0])
+ops.analysis('Static')
+failed, out, prev = 0, [], 0.0
+for u in us:
+    ops.integrator('DisplacementControl', 2, 1, u - prev)
+    if ops.analyze(1) != 0:
+        failed += 1
+        break
+    prev = u
+    out.append(ops.eleForce(2)[1])
+ops.wipe()
+print(failed)
+print(' '.join(repr(f) for f in out))
+"#;
+
+/// The whole law in OpenSees (`psd-fit serve-opensees` behind a genericClient element), driven
+/// by displacement: sines of 20, 40 and 60 mm (3 cycles, 400 steps a cycle) and an
+/// earthquake-like history peaking at 60 mm. The forces are the law's on the same history to
+/// round-off (the element is one increment from its last commit, whatever Newton tries); the
+/// 60 mm BoucWen card's errors on the same histories are printed beside them.
+#[test]
+fn whole_law_through_genericclient_under_displacement_control() {
+    let Some(py) = venv() else { return };
+    let (path, law) = default_law();
+    let c = Conditions {
+        pressure: 1e6,
+        radius: 0.03,
+    };
+    let mut cases: Vec<(String, Vec<f64>)> = [0.02, 0.04, 0.06]
+        .iter()
+        .map(|&a| {
+            let u = fit::data::Case::sinusoid("s", c, a, 1.0, 3, 400).u;
+            (format!("sine-{}mm", a * 1e3), u[1..].to_vec())
+        })
+        .collect();
+    cases.push((
+        "earthquake-60mm".into(),
+        random_phase_record(0.005, 0.2, 12.0, 0.06),
+    ));
+    let phi_a = fit::export::design_row(&law, &c, 0.06, 3).phi_equivalent;
+    let card = fit::export::opensees_args(&law, &c, phi_a);
+    for (name, u) in &cases {
+        let server = Server::start(&path, 1);
+        let hist = write_series(&format!("drive-{name}"), u);
+        let o = Command::new(&py)
+            .arg("-c")
+            .arg(format!("{PRELUDE}{DRIVE_CLIENT}"))
+            .arg(serde_json::json!({"port": server.port}).to_string())
+            .arg(&hist)
+            .output()
+            .unwrap();
+        assert!(
+            o.status.success(),
+            "openseespy: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        server.finish();
+        let text = String::from_utf8_lossy(&o.stdout);
+        let mut lines = text.lines();
+        assert_eq!(lines.next(), Some("0"), "{name}: a failed analysis step");
+        let theirs: Vec<f64> = lines
+            .next()
+            .unwrap_or("")
+            .split_whitespace()
+            .map(|x| x.parse().unwrap())
+            .collect();
+        assert_eq!(theirs.len(), u.len(), "{name}");
+        let (e, pk, en) = against_the_law(&law, u, &theirs);
+        let mut hist0 = vec![0.0];
+        hist0.extend(u);
+        let card_f = replay(&py, &card, &hist0, &format!("card-{name}"));
+        let (ce, cpk, cen) = against_the_law(&law, u, &card_f[1..]);
+        println!(
+            "{name}: whole law NRMSE {e:.1e}, peak {pk:+.1e}, energy {en:+.1e}; \
+             60 mm card NRMSE {ce:.3}, peak {cpk:+.3}, energy {cen:+.3}"
+        );
+        assert!(e <= 1e-9 && pk.abs() <= 1e-9 && en.abs() <= 1e-9, "{name}");
+    }
+}
+
+/// The whole law inside the SDOF transient: sine burst and earthquake-like record, analysis
+/// steps 0.005 and 0.01 s, Newmark with Newton: every step converges, and the damper force is
+/// the law's own on the displacement history OpenSees produced.
+#[test]
+fn whole_law_through_genericclient_in_an_sdof_transient() {
+    let Some(py) = venv() else { return };
+    let (path, law) = default_law();
+    for dt in [0.005, 0.01] {
+        for (name, ag) in ground_motions(dt) {
+            let server = Server::start(&path, 1);
+            let tag = format!("client-{name}-{dt}");
+            let (failed, u, theirs) = sdof(&py, Damper::Client(server.port), &ag, dt, &tag);
+            server.finish();
+            assert_eq!(failed, 0, "{tag}: a failed analysis step");
+            assert_eq!(u.len(), ag.len(), "{tag}");
+            let (e, pk, en) = against_the_law(&law, &u, &theirs);
+            let drift = u.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+            println!(
+                "{tag}: peak drift {:.1} mm, damper peak {:.1} kN, NRMSE {e:.1e}, peak {pk:+.1e}, \
+                 energy {en:+.1e}",
+                drift * 1e3,
+                theirs.iter().fold(0.0f64, |m, x| m.max(x.abs())) / 1e3
+            );
+            assert!(drift > 0.005, "{tag}: the damper must move");
+            assert!(e <= 1e-9 && pk.abs() <= 1e-9 && en.abs() <= 1e-9, "{tag}");
         }
     }
 }
