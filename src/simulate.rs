@@ -334,6 +334,23 @@ fn finish(
             out.display()
         ));
     }
+    // the isotropic preparation stops before loading when it misses its state; the other
+    // consolidations load anyway (their state is the user's choice), but a sample whose plates
+    // never held p is not at the pressure the run is labelled with
+    let prep = &result.preparation;
+    if !prep.servo_converged {
+        return Err(format!(
+            "the plates did not hold p = {} MPa within {} % in preparation.max_servo_time_s \
+             (they carried {:.3} / {:.3} MPa): the loading ran in a sample at another pressure; \
+             raise preparation.max_servo_time_s, or check that the grains can carry p (outputs \
+             in {}, run.json says servo_converged: false)",
+            result.resolved.pressure / 1e6,
+            100.0 * result.resolved.tolerance,
+            prep.pressure_bottom_mpa,
+            prep.pressure_top_mpa,
+            out.display()
+        ));
+    }
     if !bar.quiet {
         let p = &result.preparation;
         eprintln!(

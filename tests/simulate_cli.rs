@@ -109,3 +109,38 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
         let _ = std::fs::remove_dir_all(d);
     }
 }
+
+/// A frictional preparation whose servo runs out of time (2 ms) loads anyway, as the user's
+/// consolidation asked, but the run ends with exit 2 and a message naming
+/// preparation.max_servo_time_s, and its run.json says servo_converged: false: a run not at
+/// the pressure it is labelled with never looks like a good one.
+#[test]
+fn an_unconverged_servo_fails_the_run() {
+    let dir = tmp("servo");
+    let scene = dir.join("short-servo.toml");
+    std::fs::write(
+        &scene,
+        "[grains]\nradius_min_mm = 8.0\nradius_max_mm = 16.0\n[housing]\nlength_mm = 310.0\n\
+         [loading]\ncycles = 1\namplitude_mm = 5.0\nfrequency_hz = 50.0\n\
+         [preparation]\nconsolidation = \"frictional\"\nmax_servo_time_s = 0.002\n",
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = common::bin()
+        .args(["simulate", "--quiet", "--threads", "1"])
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("did not hold p = 1 MPa") && err.contains("preparation.max_servo_time_s"),
+        "{err}"
+    );
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+    assert_eq!(run["preparation"]["servo_converged"], false);
+    let _ = std::fs::remove_dir_all(dir);
+}
