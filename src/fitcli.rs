@@ -31,6 +31,11 @@ fn default_runs() -> Vec<PathBuf> {
     crate::rundata::dirs_with(&data_dir().join(DEFAULT_RUNS), "run.json", 3).unwrap_or_default()
 }
 
+/// The finest DEM run of the damper (K = 1, the resolution ladder's reference): scored, never
+/// fitted, whenever `calibrate` uses the default data, so every law.json says how far the law
+/// is from the DEM's best answer as well as from the runs it was fitted to.
+pub const REFERENCE_RUN: &str = "dem/ladder/k1";
+
 pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
     inputs
         .iter()
@@ -93,6 +98,10 @@ pub struct CalibrateArgs {
     /// Design amplitudes of the printed table (mm).
     #[arg(long, default_value = "20,40,60", value_delimiter = ',')]
     amplitudes_mm: Vec<f64>,
+    /// Runs or loop CSVs to score the law on without fitting them (set "reference" in the
+    /// table and law.json); default with the default data: the K = 1 run, data/dem/ladder/k1.
+    #[arg(long, num_args = 1..)]
+    reference: Vec<PathBuf>,
 }
 
 /// The variants table: each law family's parameter count and held-out errors.
@@ -234,8 +243,20 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
         variants: a.variants,
         ..Options::default()
     };
+    let reference = if !a.reference.is_empty() {
+        load_inputs(&a.reference)?
+    } else if a.inputs.is_empty() && data_dir().join(REFERENCE_RUN).join("run.json").exists() {
+        load_inputs(&[data_dir().join(REFERENCE_RUN)])?
+    } else {
+        vec![]
+    };
     let start = std::time::Instant::now();
-    let file = calibrate(&cases, &peaks, &opt)?;
+    let mut file = calibrate(&cases, &peaks, &opt)?;
+    file.cases.extend(
+        reference
+            .iter()
+            .map(|c| fit::validation::report(&file.law, c, "reference")),
+    );
     let elapsed = start.elapsed().as_secs_f64();
     let json = serde_json::to_vec_pretty(&file).map_err(|e| e.to_string())?;
     write_atomic(&a.out, &json)?;

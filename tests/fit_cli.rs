@@ -69,6 +69,8 @@ fn calibrate_predict_export_check() {
     let mut args = vec!["calibrate"];
     args.extend(loops.iter().map(|s| s.as_str()));
     args.extend(["--no-peaks", "--degree", "3", "--out", &law]);
+    // a loop of the generating law, scored without being fitted
+    args.extend(["--reference", &loops[0]]);
     let o = run(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     let out = String::from_utf8_lossy(&o.stdout);
@@ -91,6 +93,15 @@ fn calibrate_predict_export_check() {
     }
     let pi = j["law"]["pi_sd"].as_f64().unwrap();
     assert!((pi - 20.0).abs() / 20.0 < 0.05, "pi_sd {pi}");
+    let reference: Vec<&serde_json::Value> = j["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|c| c["set"] == "reference")
+        .collect();
+    assert_eq!(reference.len(), 1, "one reference row");
+    let e = reference[0]["metrics"]["nrmse"].as_f64().unwrap();
+    assert!(e < 0.05, "the generating law's own loop: NRMSE {e}");
     let p0 = &j["parameters"][0];
     assert_eq!(p0["name"], "pi_sd");
     assert!(p0["std_error"].as_f64().unwrap() > 0.0);
