@@ -261,17 +261,17 @@ fn table_and_plot(
         let pk = r.peaks();
         let e = r.energy_per_cycle()?;
         let (pe, ee) = ((pk[0].1 - ref_peak) / ref_peak, (e[0] - ref_e) / ref_e);
-        let gs = r.num("grains") * r.num("steps");
+        let gs = (r.summary.grains as f64) * (r.summary.steps as f64);
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {:.2e} | {:.0} | {:.1e} | {} | {} | {:+.1}% | {:+.1}% |",
             v.name,
             v.what,
-            r.num("grains"),
-            r.num("steps"),
+            (r.summary.grains as f64),
+            (r.summary.steps as f64),
             gs,
-            r.num("wall_s"),
-            r.num("energy_closure"),
+            r.summary.wall_s,
+            r.summary.energy_closure,
             pk.iter()
                 .map(|c| format!("{:.1}", c.1))
                 .collect::<Vec<_>>()
@@ -285,7 +285,7 @@ fn table_and_plot(
         );
         series.push(Series::markers(
             format!("{} peak", v.name),
-            vec![(r.num("wall_s"), 100.0 * pe.abs())],
+            vec![(r.summary.wall_s, 100.0 * pe.abs())],
             plots::color(k),
         ));
     }
@@ -319,7 +319,7 @@ fn table_and_plot(
         let ee = (r.energy_per_cycle()?[0] - ref_e) / ref_e;
         let mut s = Series::rings(
             format!("{} energy", v.name),
-            vec![(r.num("wall_s"), 100.0 * ee.abs())],
+            vec![(r.summary.wall_s, 100.0 * ee.abs())],
             plots::color(k),
         );
         s.name.clear(); // one legend entry per variant

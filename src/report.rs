@@ -111,14 +111,14 @@ fn runs_table(md: &mut String, runs: &[Run]) -> Result<(), String> {
             "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1e} | {} | {} |",
             r.name,
             r.configuration(),
-            r.num("grains"),
+            (r.summary.grains as f64),
             r.shape(),
             r.r_min_mm(),
-            r.num("pressure_mpa"),
-            r.num("u0_mm"),
-            r.num("freq_hz"),
-            r.num("wall_s"),
-            r.num("energy_closure"),
+            r.summary.pressure_mpa,
+            r.summary.u0_mm,
+            r.summary.freq_hz,
+            r.summary.wall_s,
+            r.summary.energy_closure,
             peaks.join(" / "),
             e.join(" / ")
         );
@@ -140,7 +140,7 @@ fn run_section(
     let u = r.trace.col("u_mm")?;
     let f = r.trace.col("force_kn")?;
     let cyc = r.cycle_of_samples()?;
-    let n = r.num("cycles").max(1.0) as usize;
+    let n = r.cycles();
     let mut series = Vec::new();
     for c in 0..n {
         let pts = (0..u.len())
@@ -332,8 +332,8 @@ fn matching_peaks<'a>(r: &Run, peaks: &'a [Peak]) -> Option<&'a Peak> {
         return None;
     }
     peaks.iter().find(|p| {
-        (p.conditions.pressure / 1e6 - r.num("pressure_mpa")).abs() < 1e-6
-            && (p.u0 * 1e3 - r.num("u0_mm")).abs() < 1e-6
+        (p.conditions.pressure / 1e6 - r.summary.pressure_mpa).abs() < 1e-6
+            && (p.u0 * 1e3 - r.summary.u0_mm).abs() < 1e-6
     })
 }
 
@@ -370,7 +370,7 @@ fn summary_plots(
     for u0 in [40.0, 60.0] {
         let set: Vec<&Run> = runs
             .iter()
-            .filter(|r| r.configuration() == "base" && (r.num("u0_mm") - u0).abs() < 1e-6)
+            .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
             .collect();
         if set.is_empty() {
             continue;
@@ -381,7 +381,7 @@ fn summary_plots(
                 .filter_map(|r| {
                     let p = r.peaks();
                     let c = c.min(p.len().checked_sub(1)?);
-                    Some((r.num("pressure_mpa"), p[c].1))
+                    Some((r.summary.pressure_mpa, p[c].1))
                 })
                 .collect();
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -495,7 +495,7 @@ fn end_stiffening(r: &Run) -> Result<f64, String> {
     );
     let cyc = r.cycle_of_samples()?;
     let last = *cyc.last().unwrap_or(&0);
-    let u0 = r.num("u0_mm");
+    let u0 = r.summary.u0_mm;
     let (mut mid, mut end) = (Vec::new(), Vec::new());
     for i in 0..u.len() {
         if cyc[i] != last || v[i] <= 0.0 {
@@ -559,10 +559,10 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
             let pts: Vec<(f64, f64)> = runs
                 .iter()
-                .filter(|r| r.configuration() == "base" && (r.num("u0_mm") - u0).abs() < 1e-6)
+                .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
                 .filter_map(|r| {
                     let p = r.peaks();
-                    Some((r.num("pressure_mpa"), p[c.min(p.len().checked_sub(1)?)].1))
+                    Some((r.summary.pressure_mpa, p[c.min(p.len().checked_sub(1)?)].1))
                 })
                 .collect();
             if pts.len() >= 3 {
@@ -598,8 +598,8 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         };
         let same_point = |b: &&Run| {
             b.configuration() == "base"
-                && b.num("pressure_mpa") == r.num("pressure_mpa")
-                && b.num("u0_mm") == r.num("u0_mm")
+                && b.summary.pressure_mpa == r.summary.pressure_mpa
+                && b.summary.u0_mm == r.summary.u0_mm
         };
         let base = runs
             .iter()

@@ -53,6 +53,9 @@ impl Table {
 pub struct Run {
     pub dir: PathBuf,
     pub name: String,
+    /// run.json as the run contract types it.
+    pub summary: contract::RunSummary,
+    /// run.json whole (the full scene for the ladder's comparison of scenes).
     pub json: serde_json::Value,
     pub trace: Table,
     pub zones: Table,
@@ -65,8 +68,11 @@ impl Run {
             .map_err(|e| format!("{}: {e} (not a finished simulate run)", dir.display()))?;
         let json: serde_json::Value =
             serde_json::from_str(&text).map_err(|e| format!("{}/run.json: {e}", dir.display()))?;
+        let summary: contract::RunSummary = serde_json::from_value(json.clone())
+            .map_err(|e| format!("{}/run.json: {e}", dir.display()))?;
         let measure = dir.join("measure.csv");
         Ok(Run {
+            summary,
             name: run_name(dir),
             trace: Table::read(&dir.join("trace.csv"))?,
             zones: Table::read(&dir.join("zones.csv"))?,
@@ -80,73 +86,56 @@ impl Run {
         })
     }
 
-    pub fn num(&self, key: &str) -> f64 {
-        self.json[key].as_f64().unwrap_or(f64::NAN)
+    pub fn configuration(&self) -> &str {
+        &self.summary.configuration
     }
 
-    pub fn configuration(&self) -> String {
-        self.json["configuration"]
-            .as_str()
-            .unwrap_or("?")
-            .to_string()
-    }
-
-    pub fn shape(&self) -> String {
-        self.json["scene"]["grains"]["shape"]
-            .as_str()
-            .unwrap_or("sphere")
-            .to_string()
+    pub fn shape(&self) -> &str {
+        &self.summary.scene.grains.shape
     }
 
     /// Smallest grain radius (mm): the resolution (2 mm is the reference's K = 1).
     pub fn r_min_mm(&self) -> f64 {
-        self.json["scene"]["grains"]["radius_min_mm"]
-            .as_f64()
-            .unwrap_or(f64::NAN)
+        self.summary.scene.grains.radius_min_mm
+    }
+
+    /// Loading cycles (at least 1).
+    pub fn cycles(&self) -> usize {
+        (self.summary.cycles as usize).max(1)
     }
 
     /// (cycle, max kN, min kN) as run.json reports them.
     pub fn peaks(&self) -> Vec<(u32, f64, f64)> {
-        self.json["peak_force_kn"]
-            .as_array()
-            .map(|a| {
-                a.iter()
-                    .map(|c| {
-                        (
-                            c["cycle"].as_u64().unwrap_or(0) as u32,
-                            c["max_kn"].as_f64().unwrap_or(f64::NAN),
-                            c["min_kn"].as_f64().unwrap_or(f64::NAN),
-                        )
-                    })
-                    .collect()
-            })
-            .unwrap_or_default()
+        self.summary
+            .peak_force_kn
+            .iter()
+            .map(|c| (c.cycle, c.max_kn, c.min_kn))
+            .collect()
     }
 
-    /// Cycle index (from 0) of each trace sample.
+    /// Cycle index (from 0) of each trace sample (`contract::cycle_of`).
     pub fn cycle_of_samples(&self) -> Result<Vec<usize>, String> {
-        let f = self.num("freq_hz");
-        let cycles = self.num("cycles").max(1.0) as usize;
+        let (f, n) = (self.summary.freq_hz, self.cycles() as u32);
         Ok(self
             .trace
             .col("t_s")?
             .iter()
-            .map(|t| ((t * f * (1.0 - 1e-9)) as usize).min(cycles - 1))
+            .map(|&t| contract::cycle_of(t, f, n))
             .collect())
     }
 
-    /// Input work per cycle (J): the energy the damper took in over each cycle.
+    /// Input work per cycle (J): the energy the damper took in over each cycle, the input
+    /// work at the last sample of each cycle differenced (a cycle the trace does not reach
+    /// took in nothing).
     pub fn energy_per_cycle(&self) -> Result<Vec<f64>, String> {
         let w = self.trace.col("w_in_j")?;
         let cyc = self.cycle_of_samples()?;
-        let n = self.num("cycles").max(1.0) as usize;
-        // the input work at the last sample of each cycle, differenced
-        let mut end = vec![f64::NAN; n];
+        let mut end = vec![f64::NAN; self.cycles()];
         for (k, w) in cyc.iter().zip(&w) {
             end[*k] = *w;
         }
         let mut start = 0.0;
-        let mut out = Vec::with_capacity(n);
+        let mut out = Vec::with_capacity(end.len());
         for e in end {
             let e = if e.is_nan() { start } else { e };
             out.push(e - start);

@@ -69,7 +69,7 @@ pub fn trace_csv(r: &RunResult) -> IoResult<Vec<u8>> {
     })
 }
 
-const CLASS_NAMES: [&str; 3] = ["grain_grain", "grain_piston", "grain_housing_plates"];
+use contract::{ClassSplit, CLASS_NAMES};
 
 pub fn zones_csv(r: &RunResult) -> IoResult<Vec<u8>> {
     csv_bytes(|w| {
@@ -128,13 +128,6 @@ pub fn measure_csv(r: &RunResult) -> IoResult<Vec<u8>> {
     })
 }
 
-#[derive(Serialize)]
-pub struct ClassSplit {
-    pub grain_grain: f64,
-    pub grain_piston: f64,
-    pub grain_housing_and_plates: f64,
-}
-
 /// The run summary. Field names are a contract with scripts: add, never rename.
 #[derive(Serialize)]
 pub struct RunJson<'a> {
@@ -159,6 +152,8 @@ pub struct RunJson<'a> {
     pub dissipated_j: f64,
     pub input_work_j: f64,
     pub peak_force_kn: &'a [crate::protocol::CyclePeak],
+    /// R (mm) when the piston is one sphere (the law's R), else null.
+    pub sphere_radius_mm: Option<f64>,
     pub rolling_resistance: bool,
     /// Slip plus dashpot work by contact class (J).
     pub dissipation_by_class_j: ClassSplit,
@@ -193,6 +188,10 @@ impl<'a> RunJson<'a> {
             dissipated_j: r.dissipated_j,
             input_work_j: r.trace.last().map(|t| t.w_in_j).unwrap_or(0.0),
             peak_force_kn: &r.peaks,
+            sphere_radius_mm: match scene.piston.bodies.as_slice() {
+                [crate::scene::Body::Sphere { radius_mm, .. }] => Some(*radius_mm),
+                _ => None,
+            },
             rolling_resistance: r.rolling,
             dissipation_by_class_j: ClassSplit {
                 grain_grain: r.dissipation_by_class_j[0],

@@ -269,59 +269,39 @@ pub fn read_loop_csv(path: &Path) -> Result<Case, String> {
     })
 }
 
-/// A `psd-fit simulate` output directory (run.json + trace.csv).
+/// A `psd-fit simulate` output directory (run.json + trace.csv, read as the run contract
+/// types them).
 pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
     let d = dir.display().to_string();
-    let run: serde_json::Value = serde_json::from_slice(
-        &std::fs::read(dir.join("run.json"))
-            .map_err(|e| format!("{d}/run.json: {e} (is this a finished simulate run?)"))?,
-    )
-    .map_err(|e| format!("{d}/run.json: {e}"))?;
-    let num = |k: &str| {
-        run[k]
-            .as_f64()
-            .ok_or_else(|| format!("{d}/run.json: missing number `{k}`"))
-    };
-    let bodies = run["scene"]["piston"]["bodies"]
-        .as_array()
-        .ok_or_else(|| format!("{d}/run.json: missing scene.piston.bodies"))?;
-    let radius_mm = match bodies.as_slice() {
-        [b] if b["kind"] == "sphere" => b["radius_mm"]
-            .as_f64()
-            .ok_or_else(|| format!("{d}/run.json: sphere without radius_mm"))?,
-        _ => {
-            return Err(format!(
-                "{d}: the piston is not one sphere; the law F = Pi p R^2 Phi(u/R) is calibrated \
-                 for a single sphere of radius R"
-            ))
-        }
-    };
-    let freq = num("freq_hz")?;
-    let text = std::fs::read_to_string(dir.join("trace.csv"))
-        .map_err(|e| format!("{d}/trace.csv: {e}"))?;
-    let mut rd = csv::Reader::from_reader(text.as_bytes());
-    let h = rd
-        .headers()
-        .map_err(|e| format!("{d}/trace.csv: {e}"))?
-        .clone();
-    let col = |n: &str| field(&h, n).ok_or_else(|| format!("{d}/trace.csv: missing column {n}"));
+    let run = contract::RunSummary::read(dir)?;
+    let radius_mm = run.sphere_radius_mm().ok_or_else(|| {
+        format!(
+            "{d}: the piston is not one sphere; the law F = Pi p R^2 Phi(u/R) is calibrated \
+             for a single sphere of radius R"
+        )
+    })?;
+    let freq = run.freq_hz;
     // the force averaged over each sample interval where the run has it (runs from
     // 2026-12-16 on): the instantaneous force aliases the grain-scale chatter
-    let cf = match field(&h, "force_avg_kn") {
-        Some(c) => c,
-        None => col("force_kn")?,
-    };
-    let (ct, cu, cv) = (col("t_s")?, col("u_mm")?, col("v_m_s")?);
+    let trace = contract::Trace::read(&dir.join("trace.csv"))?;
     let (mut t, mut u, mut v, mut f) = (vec![], vec![], vec![], vec![]);
-    for (k, r) in rd.records().enumerate() {
-        let r = r.map_err(|e| format!("{d}/trace.csv: row {}: {e}", k + 1))?;
-        let at = |c: usize, n: &str| number(&r[c], &format!("{d}/trace.csv row {} {n}", k + 1));
-        t.push(at(ct, "t_s")?);
-        u.push(at(cu, "u_mm")? * 1e-3);
-        v.push(at(cv, "v_m_s")?);
-        f.push(at(cf, "force_kn")? * 1e3);
+    for (k, (r, force)) in trace.rows.iter().zip(trace.force_kn()).enumerate() {
+        for (x, n) in [
+            (r.t_s, "t_s"),
+            (r.u_mm, "u_mm"),
+            (r.v_m_s, "v_m_s"),
+            (force, "force_kn"),
+        ] {
+            if !x.is_finite() {
+                return Err(format!("{d}/trace.csv row {} {n}: must be finite", k + 1));
+            }
+        }
+        t.push(r.t_s);
+        u.push(r.u_mm * 1e-3);
+        v.push(r.v_m_s);
+        f.push(force * 1e3);
     }
-    let cycles = num("cycles")?;
+    let cycles = run.cycles;
     if !(1.0..=MAX_CYCLES as f64).contains(&cycles) || cycles.fract() != 0.0 {
         return Err(format!(
             "{d}/run.json: cycles = {cycles}: give a whole number of cycles in 1..{MAX_CYCLES}"
@@ -330,7 +310,7 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
     let cycles = cycles as u32;
     let cycle = t
         .iter()
-        .map(|&x| ((x * freq) as u32 + 1).min(cycles))
+        .map(|&x| contract::cycle_of(x, freq, cycles) as u32 + 1)
         .collect();
     let name = dir
         .file_name()
@@ -341,15 +321,13 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
         kind: CaseKind::Dem,
         source: format!(
             "{d} (psd {} `{}`, configuration {})",
-            run["version"].as_str().unwrap_or("?"),
-            run["command"].as_str().unwrap_or("?"),
-            run["configuration"].as_str().unwrap_or("?")
+            run.version, run.command, run.configuration
         ),
         conditions: Conditions {
-            pressure: num("pressure_mpa")? * 1e6,
+            pressure: run.pressure_mpa * 1e6,
             radius: radius_mm * 1e-3,
         },
-        u0: num("u0_mm")? * 1e-3,
+        u0: run.u0_mm * 1e-3,
         freq: Some(freq),
         cycles,
         t,

@@ -102,34 +102,8 @@ fn prep_progress(
     Ok(())
 }
 
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct TraceRow {
-    pub t_s: f64,
-    pub u_mm: f64,
-    pub v_m_s: f64,
-    pub force_kn: f64,
-    /// The piston force averaged over the steps nearest this sample (a window of one sample
-    /// interval centred on it; the first and last windows are cut at the run's ends): the
-    /// instantaneous `force_kn` aliases the grain-scale chatter.
-    #[serde(default)]
-    pub force_avg_kn: f64,
-    pub z_plate_bottom_mm: f64,
-    pub z_plate_top_mm: f64,
-    pub p_bottom_mpa: f64,
-    pub p_top_mpa: f64,
-    pub housing_radial_mpa: f64,
-    pub w_piston_j: f64,
-    pub w_plate_bottom_j: f64,
-    pub w_plate_top_j: f64,
-    pub w_housing_j: f64,
-    pub w_in_j: f64,
-    pub e_kinetic_j: f64,
-    pub e_strain_j: f64,
-    pub e_slip_j: f64,
-    pub e_dashpot_j: f64,
-    pub residual_j: f64,
-    pub closure: f64,
-}
+/// trace.csv's rows and run.json's cycle peaks: the run contract's types.
+pub use contract::{CyclePeak, TraceRow};
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ZoneRow {
@@ -141,25 +115,6 @@ pub struct ZoneRow {
 pub struct MeasureRow {
     pub t_s: f64,
     pub samples: Vec<ProbeSample>,
-}
-
-#[derive(Clone, Debug, Serialize, Deserialize)]
-pub struct CyclePeak {
-    pub cycle: u32,
-    pub max_kn: f64,
-    pub min_kn: f64,
-}
-
-impl CyclePeak {
-    /// A cycle not reached yet. Its bounds are the finite extremes, not infinities: JSON has
-    /// no infinity, and a checkpoint written before the last cycle must read back.
-    pub fn unreached(cycle: u32) -> Self {
-        CyclePeak {
-            cycle,
-            max_kn: f64::MIN,
-            min_kn: f64::MAX,
-        }
-    }
 }
 
 #[derive(Clone, Debug, Serialize)]
@@ -685,7 +640,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             }
             let force_kn = self.piston_force() / 1e3;
             let peaks = &mut state.peaks;
-            let cycle = ((t * res.frequency) as usize).min(peaks.len() - 1);
+            let cycle = contract::cycle_of(t, res.frequency, peaks.len() as u32);
             peaks[cycle].max_kn = peaks[cycle].max_kn.max(force_kn);
             peaks[cycle].min_kn = peaks[cycle].min_kn.min(force_kn);
             if let Some(p) = probes {
