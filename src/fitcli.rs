@@ -334,51 +334,11 @@ pub struct PredictArgs {
     out: PathBuf,
 }
 
-fn read_history(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
-    let p = path.display().to_string();
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
-    let text = fit::data::without_bom(&text);
-    let mut rd = csv::ReaderBuilder::new()
-        .comment(Some(b'#'))
-        .from_reader(text.as_bytes());
-    let h = rd.headers().map_err(|e| format!("{p}: {e}"))?.clone();
-    let col = |n: &str| {
-        h.iter()
-            .position(|x| x.trim() == n)
-            .ok_or_else(|| format!("{p}: missing column {n}"))
-    };
-    let (ct, cu) = (col("t_s")?, col("u_mm")?);
-    let (mut t, mut u) = (Vec::new(), Vec::new());
-    for (k, r) in rd.records().enumerate() {
-        let r = r.map_err(|e| format!("{p}: row {}: {e}", k + 1))?;
-        let num = |c: usize, n: &str| -> Result<f64, String> {
-            let v: f64 = r[c]
-                .trim()
-                .parse()
-                .map_err(|_| format!("{p}: row {} {n} = \"{}\": not a number", k + 1, &r[c]))?;
-            if !v.is_finite() {
-                return Err(format!("{p}: row {} {n}: must be finite", k + 1));
-            }
-            Ok(v)
-        };
-        let tv = num(ct, "t_s")?;
-        if t.last().map(|&l| tv <= l).unwrap_or(false) {
-            return Err(format!("{p}: row {} t_s = {tv}: time must increase", k + 1));
-        }
-        t.push(tv);
-        u.push(num(cu, "u_mm")? * 1e-3);
-    }
-    if t.len() < 2 {
-        return Err(format!("{p}: the history needs at least 2 rows"));
-    }
-    Ok((t, u))
-}
-
 pub fn run_predict(a: PredictArgs) -> Result<(), String> {
     let file = read_law(&a.law)?;
     let c = design_conditions(&file, Some(a.p_mpa), a.radius_mm)?;
     let (t, u) = match &a.history {
-        Some(h) => read_history(h)?,
+        Some(h) => fit::data::read_history(h)?,
         None => {
             let u0 = a
                 .u0_mm
@@ -407,16 +367,7 @@ pub fn run_predict(a: PredictArgs) -> Result<(), String> {
     for w in file.envelope_warnings(&c, u0, a.freq_hz, cycles) {
         eprintln!("warning: {w}");
     }
-    let v: Vec<f64> = (0..u.len())
-        .map(|k| {
-            let (i, j) = (k.saturating_sub(1), (k + 1).min(u.len() - 1));
-            if t[j] > t[i] {
-                (u[j] - u[i]) / (t[j] - t[i])
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let v = fit::data::velocity(&t, &u);
     let mut p = file.law.predictor(&c);
     p.u = u[0];
     let mut w = csv::Writer::from_writer(Vec::new());

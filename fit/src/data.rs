@@ -136,7 +136,9 @@ fn cycles_from_crossings(u: &[f64]) -> Vec<u32> {
 }
 
 /// Central-difference velocity (m/s) of a sampled displacement.
-fn velocity(t: &[f64], u: &[f64]) -> Vec<f64> {
+/// Velocity (m/s) of a sampled displacement u(t): centred differences, one-sided at the ends,
+/// 0 where two samples share a time.
+pub fn velocity(t: &[f64], u: &[f64]) -> Vec<f64> {
     let n = u.len();
     (0..n)
         .map(|k| {
@@ -148,6 +150,34 @@ fn velocity(t: &[f64], u: &[f64]) -> Vec<f64> {
             }
         })
         .collect()
+}
+
+/// A displacement history for `predict` (CSV with columns t_s and u_mm; `#` lines are
+/// comments): (t in s, u in m), time strictly increasing, at least two rows.
+pub fn read_history(path: &Path) -> Result<(Vec<f64>, Vec<f64>), String> {
+    let p = path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{p}: {e}"))?;
+    let text = without_bom(&text);
+    let mut rd = csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
+        .from_reader(text.as_bytes());
+    let h = rd.headers().map_err(|e| format!("{p}: {e}"))?.clone();
+    let col = |n: &str| field(&h, n).ok_or_else(|| format!("{p}: missing column {n}"));
+    let (ct, cu) = (col("t_s")?, col("u_mm")?);
+    let (mut t, mut u) = (Vec::new(), Vec::new());
+    for (k, r) in rd.records().enumerate() {
+        let r = r.map_err(|e| format!("{p}: row {}: {e}", k + 1))?;
+        let tv = number(&r[ct], &format!("{p}: row {} t_s", k + 1))?;
+        if t.last().map(|&l| tv <= l).unwrap_or(false) {
+            return Err(format!("{p}: row {} t_s = {tv}: time must increase", k + 1));
+        }
+        t.push(tv);
+        u.push(number(&r[cu], &format!("{p}: row {} u_mm", k + 1))? * 1e-3);
+    }
+    if t.len() < 2 {
+        return Err(format!("{p}: the history needs at least 2 rows"));
+    }
+    Ok((t, u))
 }
 
 /// A digitized (or any tabulated) loop CSV.
