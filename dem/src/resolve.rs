@@ -320,6 +320,128 @@ fn infer_configuration(s: &Scene, piston_friction: f64) -> &'static str {
     "custom"
 }
 
+/// The space the piston bodies must fit in (SI): housing and rod radii, housing length, the
+/// smallest grain radius (room for one grain beside a body) and the stroke amplitude.
+struct Bore {
+    housing_radius: f64,
+    rod_radius: f64,
+    length: f64,
+    grain_radius: f64,
+    amplitude: f64,
+}
+
+/// The piston section: each body's shape and contact parameters (the scene's grain-piston
+/// contact, its own friction where it sets one), checked to fit beside the rod in the housing,
+/// clear of the end plates over the stroke and of each other.
+fn piston_bodies(s: &Scene, bore: &Bore, piston: ContactParams) -> Result<Vec<BodySi>, SceneError> {
+    if s.piston.bodies.is_empty() {
+        return Err(SceneError(
+            "piston.bodies is empty: give at least one sphere or cube".into(),
+        ));
+    }
+    if s.piston.bodies.len() + 4 > MAX_WALLS {
+        return Err(SceneError(format!(
+            "piston.bodies has {} bodies: at most {}",
+            s.piston.bodies.len(),
+            MAX_WALLS - 4
+        )));
+    }
+    let (rh, rr, length, r_min, amplitude) = (
+        bore.housing_radius,
+        bore.rod_radius,
+        bore.length,
+        bore.grain_radius,
+        bore.amplitude,
+    );
+    let mm = 1e-3;
+    let mut bodies = Vec::new();
+    let mut extents: Vec<(f64, f64)> = Vec::new();
+    for (k, b) in s.piston.bodies.iter().enumerate() {
+        let field = format!("piston.bodies[{k}]");
+        let (shape, friction, half_len, reach) = match b {
+            Body::Sphere {
+                radius_mm,
+                offset_mm,
+                friction,
+            } => {
+                let r = in_range(&format!("{field}.radius_mm"), *radius_mm, 0.1, 1e4)? * mm;
+                (
+                    WallShape::Sphere(SphereBody {
+                        radius: r,
+                        offset: offset_mm * mm,
+                    }),
+                    friction,
+                    r,
+                    r,
+                )
+            }
+            Body::Cube {
+                edge_mm,
+                offset_mm,
+                friction,
+            } => {
+                let e = in_range(&format!("{field}.edge_mm"), *edge_mm, 0.1, 1e4)? * mm;
+                (
+                    WallShape::Cube(CubeBody {
+                        half: e / 2.0,
+                        offset: offset_mm * mm,
+                    }),
+                    friction,
+                    e / 2.0,
+                    e / 2.0 * 2f64.sqrt(),
+                )
+            }
+        };
+        let offset = match b {
+            Body::Sphere { offset_mm, .. } | Body::Cube { offset_mm, .. } => *offset_mm,
+        };
+        if !offset.is_finite() {
+            return Err(SceneError(format!(
+                "{field}.offset_mm = {offset}: must be finite"
+            )));
+        }
+        if reach + 2.0 * r_min > rh {
+            return Err(SceneError(format!(
+                "{field}: the body reaches {:.1} mm from the axis and does not fit in the \
+                 housing (inner radius {:.1} mm, with room for one grain)",
+                reach / mm,
+                rh / mm
+            )));
+        }
+        if half_len <= rr {
+            return Err(SceneError(format!(
+                "{field}: the body ({:.1} mm from the axis) is hidden inside the rod (radius \
+                 {:.1} mm)",
+                half_len / mm,
+                rr / mm
+            )));
+        }
+        let z = offset * mm;
+        if (z.abs() + half_len + amplitude) >= length / 2.0 {
+            return Err(SceneError(format!(
+                "{field}: at offset {offset} mm with stroke amplitude {} mm the body hits an \
+                 end plate (half length {} mm)",
+                s.loading.amplitude_mm,
+                length / 2.0 / mm
+            )));
+        }
+        for (j, &(zj, hj)) in extents.iter().enumerate() {
+            if (z - zj).abs() < half_len + hj {
+                return Err(SceneError(format!(
+                    "{field} overlaps piston.bodies[{j}]: move their offset_mm apart"
+                )));
+            }
+        }
+        extents.push((z, half_len));
+        let mut params = piston;
+        if let Some(f) = friction {
+            params.friction = in_range(&format!("{field}.friction"), *f, 0.0, 10.0)?;
+        }
+        bodies.push(BodySi { shape, params });
+    }
+    Ok(bodies)
+}
+
 impl Resolved {
     pub fn new(s: &Scene) -> Result<Resolved, SceneError> {
         let mm = 1e-3;
@@ -361,103 +483,17 @@ impl Resolved {
         if s.loading.cycles == 0 {
             return Err(SceneError("loading.cycles = 0: must be >= 1".into()));
         }
-        if s.piston.bodies.is_empty() {
-            return Err(SceneError(
-                "piston.bodies is empty: give at least one sphere or cube".into(),
-            ));
-        }
-        if s.piston.bodies.len() + 4 > MAX_WALLS {
-            return Err(SceneError(format!(
-                "piston.bodies has {} bodies: at most {}",
-                s.piston.bodies.len(),
-                MAX_WALLS - 4
-            )));
-        }
-        let mut bodies = Vec::new();
-        let mut extents: Vec<(f64, f64)> = Vec::new();
-        for (k, b) in s.piston.bodies.iter().enumerate() {
-            let field = format!("piston.bodies[{k}]");
-            let (shape, friction, half_len, reach) = match b {
-                Body::Sphere {
-                    radius_mm,
-                    offset_mm,
-                    friction,
-                } => {
-                    let r = in_range(&format!("{field}.radius_mm"), *radius_mm, 0.1, 1e4)? * mm;
-                    (
-                        WallShape::Sphere(SphereBody {
-                            radius: r,
-                            offset: offset_mm * mm,
-                        }),
-                        friction,
-                        r,
-                        r,
-                    )
-                }
-                Body::Cube {
-                    edge_mm,
-                    offset_mm,
-                    friction,
-                } => {
-                    let e = in_range(&format!("{field}.edge_mm"), *edge_mm, 0.1, 1e4)? * mm;
-                    (
-                        WallShape::Cube(CubeBody {
-                            half: e / 2.0,
-                            offset: offset_mm * mm,
-                        }),
-                        friction,
-                        e / 2.0,
-                        e / 2.0 * 2f64.sqrt(),
-                    )
-                }
-            };
-            let offset = match b {
-                Body::Sphere { offset_mm, .. } | Body::Cube { offset_mm, .. } => *offset_mm,
-            };
-            if !offset.is_finite() {
-                return Err(SceneError(format!(
-                    "{field}.offset_mm = {offset}: must be finite"
-                )));
-            }
-            if reach + 2.0 * r_min > rh {
-                return Err(SceneError(format!(
-                    "{field}: the body reaches {:.1} mm from the axis and does not fit in the \
-                     housing (inner radius {:.1} mm, with room for one grain)",
-                    reach / mm,
-                    rh / mm
-                )));
-            }
-            if half_len <= rr {
-                return Err(SceneError(format!(
-                    "{field}: the body ({:.1} mm from the axis) is hidden inside the rod (radius \
-                     {:.1} mm)",
-                    half_len / mm,
-                    rr / mm
-                )));
-            }
-            let z = offset * mm;
-            if (z.abs() + half_len + amplitude) >= length / 2.0 {
-                return Err(SceneError(format!(
-                    "{field}: at offset {offset} mm with stroke amplitude {} mm the body hits an \
-                     end plate (half length {} mm)",
-                    s.loading.amplitude_mm,
-                    length / 2.0 / mm
-                )));
-            }
-            for (j, &(zj, hj)) in extents.iter().enumerate() {
-                if (z - zj).abs() < half_len + hj {
-                    return Err(SceneError(format!(
-                        "{field} overlaps piston.bodies[{j}]: move their offset_mm apart"
-                    )));
-                }
-            }
-            extents.push((z, half_len));
-            let mut params = piston;
-            if let Some(f) = friction {
-                params.friction = in_range(&format!("{field}.friction"), *f, 0.0, 10.0)?;
-            }
-            bodies.push(BodySi { shape, params });
-        }
+        let bodies = piston_bodies(
+            s,
+            &Bore {
+                housing_radius: rh,
+                rod_radius: rr,
+                length,
+                grain_radius: r_min,
+                amplitude,
+            },
+            piston,
+        )?;
 
         let pressure = in_range("pressure.pressure_mpa", s.pressure.pressure_mpa, 1e-4, 1e3)? * 1e6;
         let tolerance = in_range("pressure.tolerance", s.pressure.tolerance, 1e-4, 0.5)?;
