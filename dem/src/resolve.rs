@@ -442,6 +442,133 @@ fn piston_bodies(s: &Scene, bore: &Bore, piston: ContactParams) -> Result<Vec<Bo
     Ok(bodies)
 }
 
+/// The preparation section: every number inside its physical range (the protocol reads them
+/// from the scene as they are).
+fn check_preparation(p: &crate::scene::Preparation) -> Result<(), SceneError> {
+    in_range("preparation.insertion_scale", p.insertion_scale, 0.3, 1.0)?;
+    in_range(
+        "preparation.growth_speed_m_s",
+        p.growth_speed_m_s,
+        1e-6,
+        100.0,
+    )?;
+    in_range("preparation.growth_friction", p.growth_friction, 0.0, 10.0)?;
+    in_range("preparation.local_damping", p.local_damping, 0.0, 0.95)?;
+    in_range("preparation.servo_gain", p.servo_gain, 1e-4, 1.0)?;
+    in_range(
+        "preparation.max_plate_speed_m_s",
+        p.max_plate_speed_m_s,
+        1e-6,
+        1e3,
+    )?;
+    in_range(
+        "preparation.max_servo_time_s",
+        p.max_servo_time_s,
+        1e-6,
+        1e3,
+    )?;
+    if let Some(mu) = p.consolidation_friction {
+        in_range("preparation.consolidation_friction", mu, 0.0, 10.0)?;
+    }
+    in_range(
+        "preparation.stress_tolerance",
+        p.stress_tolerance,
+        1e-3,
+        1.0,
+    )?;
+    in_range(
+        "preparation.porosity_tolerance",
+        p.porosity_tolerance,
+        1e-4,
+        0.5,
+    )?;
+    in_range("preparation.rest_ratio", p.rest_ratio, 1e-9, 1.0)?;
+    Ok(())
+}
+
+/// The energy zones' ring edges (radius) and band edges (height), m: the scene's, checked to
+/// lie inside the sand, or thirds of the annulus and of the housing length.
+fn zone_edges(s: &Scene, bore: &Bore) -> Result<([f64; 2], [f64; 2]), SceneError> {
+    let (rh, rr, length) = (bore.housing_radius, bore.rod_radius, bore.length);
+    let mm = 1e-3;
+    let third = (rh - rr) / 3.0;
+    let ring_edges = match s.zones.ring_edges_mm {
+        Some([a, b]) => {
+            let (a, b) = (a * mm, b * mm);
+            if !(a > rr && a < b && b < rh) {
+                return Err(SceneError(format!(
+                    "zones.ring_edges_mm = [{}, {}]: need rod radius < first < second < \
+                     housing radius ({} .. {} mm)",
+                    a / mm,
+                    b / mm,
+                    rr / mm,
+                    rh / mm
+                )));
+            }
+            [a, b]
+        }
+        None => [rr + third, rr + 2.0 * third],
+    };
+    let band_edges = match s.zones.band_edges_mm {
+        Some([a, b]) => {
+            let (a, b) = (a * mm, b * mm);
+            if !(a < b && a > -length / 2.0 && b < length / 2.0) {
+                return Err(SceneError(format!(
+                    "zones.band_edges_mm = [{}, {}]: need -L/2 < lower < upper < L/2",
+                    a / mm,
+                    b / mm
+                )));
+            }
+            [a, b]
+        }
+        None => [-length / 6.0, length / 6.0],
+    };
+    Ok((ring_edges, band_edges))
+}
+
+/// The measurement spheres: their radius (m) and centres (m), at most `MAX_PROBES`, each in
+/// the sand between the rod and the housing and between the end plates.
+fn probes(s: &Scene, bore: &Bore) -> Result<(f64, Vec<V3>), SceneError> {
+    let (rh, rr, length) = (bore.housing_radius, bore.rod_radius, bore.length);
+    let mm = 1e-3;
+    let probe_radius = in_range("measure.radius_mm", s.measure.radius_mm, 0.1, 1e4)? * mm;
+    let probes: Vec<V3> = s
+        .measure
+        .centres_mm
+        .iter()
+        .map(|c| V3::new(c[0], c[1], c[2]) * mm)
+        .collect();
+    if probes.len() > MAX_PROBES {
+        return Err(SceneError(format!(
+            "measure.centres_mm: {} measurement spheres; at most {MAX_PROBES} (each is \
+             evaluated at every sample)",
+            probes.len()
+        )));
+    }
+    for (k, c) in probes.iter().enumerate() {
+        if !c.iter().all(|v| v.is_finite()) || c.z.abs() > length / 2.0 {
+            return Err(SceneError(format!(
+                "measure.centres_mm[{k}]: the centre must lie between the end plates"
+            )));
+        }
+        // a centre outside the sand measures the steel or the air (porosity 1, stress 0)
+        let rho = c.x.hypot(c.y);
+        if rho <= rr || rho >= rh {
+            return Err(SceneError(format!(
+                "measure.centres_mm[{k}] = [{}, {}, {}]: the centre is {:.1} mm from the \
+                 axis, outside the sand between the rod ({:.1} mm) and the housing ({:.1} mm)",
+                short(c.x / mm),
+                short(c.y / mm),
+                short(c.z / mm),
+                rho / mm,
+                rr / mm,
+                rh / mm
+            )));
+        }
+    }
+    Ok((probe_radius, probes))
+}
+
 impl Resolved {
     pub fn new(s: &Scene) -> Result<Resolved, SceneError> {
         let mm = 1e-3;
@@ -483,17 +610,14 @@ impl Resolved {
         if s.loading.cycles == 0 {
             return Err(SceneError("loading.cycles = 0: must be >= 1".into()));
         }
-        let bodies = piston_bodies(
-            s,
-            &Bore {
-                housing_radius: rh,
-                rod_radius: rr,
-                length,
-                grain_radius: r_min,
-                amplitude,
-            },
-            piston,
-        )?;
+        let bore = Bore {
+            housing_radius: rh,
+            rod_radius: rr,
+            length,
+            grain_radius: r_min,
+            amplitude,
+        };
+        let bodies = piston_bodies(s, &bore, piston)?;
 
         let pressure = in_range("pressure.pressure_mpa", s.pressure.pressure_mpa, 1e-4, 1e3)? * 1e6;
         let tolerance = in_range("pressure.tolerance", s.pressure.tolerance, 1e-4, 0.5)?;
@@ -533,113 +657,9 @@ impl Resolved {
             None => period / SAMPLES_PER_CYCLE,
         };
 
-        let p = &s.preparation;
-        in_range("preparation.insertion_scale", p.insertion_scale, 0.3, 1.0)?;
-        in_range(
-            "preparation.growth_speed_m_s",
-            p.growth_speed_m_s,
-            1e-6,
-            100.0,
-        )?;
-        in_range("preparation.growth_friction", p.growth_friction, 0.0, 10.0)?;
-        in_range("preparation.local_damping", p.local_damping, 0.0, 0.95)?;
-        in_range("preparation.servo_gain", p.servo_gain, 1e-4, 1.0)?;
-        in_range(
-            "preparation.max_plate_speed_m_s",
-            p.max_plate_speed_m_s,
-            1e-6,
-            1e3,
-        )?;
-        in_range(
-            "preparation.max_servo_time_s",
-            p.max_servo_time_s,
-            1e-6,
-            1e3,
-        )?;
-        if let Some(mu) = p.consolidation_friction {
-            in_range("preparation.consolidation_friction", mu, 0.0, 10.0)?;
-        }
-        in_range(
-            "preparation.stress_tolerance",
-            p.stress_tolerance,
-            1e-3,
-            1.0,
-        )?;
-        in_range(
-            "preparation.porosity_tolerance",
-            p.porosity_tolerance,
-            1e-4,
-            0.5,
-        )?;
-        in_range("preparation.rest_ratio", p.rest_ratio, 1e-9, 1.0)?;
-
-        let third = (rh - rr) / 3.0;
-        let ring_edges = match s.zones.ring_edges_mm {
-            Some([a, b]) => {
-                let (a, b) = (a * mm, b * mm);
-                if !(a > rr && a < b && b < rh) {
-                    return Err(SceneError(format!(
-                        "zones.ring_edges_mm = [{}, {}]: need rod radius < first < second < \
-                         housing radius ({} .. {} mm)",
-                        a / mm,
-                        b / mm,
-                        rr / mm,
-                        rh / mm
-                    )));
-                }
-                [a, b]
-            }
-            None => [rr + third, rr + 2.0 * third],
-        };
-        let band_edges = match s.zones.band_edges_mm {
-            Some([a, b]) => {
-                let (a, b) = (a * mm, b * mm);
-                if !(a < b && a > -length / 2.0 && b < length / 2.0) {
-                    return Err(SceneError(format!(
-                        "zones.band_edges_mm = [{}, {}]: need -L/2 < lower < upper < L/2",
-                        a / mm,
-                        b / mm
-                    )));
-                }
-                [a, b]
-            }
-            None => [-length / 6.0, length / 6.0],
-        };
-        let probe_radius = in_range("measure.radius_mm", s.measure.radius_mm, 0.1, 1e4)? * mm;
-        let probes: Vec<V3> = s
-            .measure
-            .centres_mm
-            .iter()
-            .map(|c| V3::new(c[0], c[1], c[2]) * mm)
-            .collect();
-        if probes.len() > MAX_PROBES {
-            return Err(SceneError(format!(
-                "measure.centres_mm: {} measurement spheres; at most {MAX_PROBES} (each is \
-                 evaluated at every sample)",
-                probes.len()
-            )));
-        }
-        for (k, c) in probes.iter().enumerate() {
-            if !c.iter().all(|v| v.is_finite()) || c.z.abs() > length / 2.0 {
-                return Err(SceneError(format!(
-                    "measure.centres_mm[{k}]: the centre must lie between the end plates"
-                )));
-            }
-            // a centre outside the sand measures the steel or the air (porosity 1, stress 0)
-            let rho = c.x.hypot(c.y);
-            if rho <= rr || rho >= rh {
-                return Err(SceneError(format!(
-                    "measure.centres_mm[{k}] = [{}, {}, {}]: the centre is {:.1} mm from the \
-                     axis, outside the sand between the rod ({:.1} mm) and the housing ({:.1} mm)",
-                    short(c.x / mm),
-                    short(c.y / mm),
-                    short(c.z / mm),
-                    rho / mm,
-                    rr / mm,
-                    rh / mm
-                )));
-            }
-        }
+        check_preparation(&s.preparation)?;
+        let (ring_edges, band_edges) = zone_edges(s, &bore)?;
+        let (probe_radius, probes) = probes(s, &bore)?;
 
         let body_volume: f64 = bodies
             .iter()
