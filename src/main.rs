@@ -2,6 +2,7 @@
 //! layer, and prints; the work itself lives in the `dem` crate.
 
 mod design;
+mod fidelity;
 mod fitcli;
 mod ladder;
 mod limits;

@@ -83,6 +83,7 @@ pub fn run_report(a: ReportArgs) -> Result<(), String> {
         metrics_table(&mut md, &dirs, l)?;
     }
     fidelity(&mut md, &runs, &peaks)?;
+    crate::fidelity::scatter(&mut md, &runs)?;
     let path = a.out.join("report.md");
     write_atomic(&path, md.as_bytes()).map_err(|e| format!("writing {}: {e}", path.display()))?;
     eprintln!("report: {} ({} runs)", path.display(), runs.len());
@@ -320,11 +321,11 @@ fn run_section(
     Ok(())
 }
 
-/// Contact classes of zones.csv: column prefix and label.
+/// Contact classes of zones.csv: column prefix (the run contract's names) and label.
 const CLASSES: [(&str, &str); 3] = [
-    ("grain_grain", "grain-grain"),
-    ("grain_piston", "grain-piston"),
-    ("grain_housing_plates", "grain-housing and plates"),
+    (contract::CLASS_NAMES[0], "grain-grain"),
+    (contract::CLASS_NAMES[1], "grain-piston"),
+    (contract::CLASS_NAMES[2], "grain-housing and plates"),
 ];
 
 fn matching_peaks<'a>(r: &Run, peaks: &'a [Peak]) -> Option<&'a Peak> {
@@ -538,6 +539,8 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
             );
         }
     }
+    crate::fidelity::published_features(md, runs, peaks);
+    crate::fidelity::stress_state(md, runs);
     let _ = writeln!(
         md,
         "\n### Loop shape\n\n| run | cycle-1 F+ / later mean | end stiffening: mean F at u > 0.9 u0 over mean F at 0.3-0.6 u0, loading branch, last cycle |\n|---|---|---|"
@@ -565,7 +568,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
                     Some((r.summary.pressure_mpa, p[c.min(p.len().checked_sub(1)?)].1))
                 })
                 .collect();
-            if pts.len() >= 3 {
+            if distinct_x(&pts) >= 3 {
                 fitted = true;
                 let (a, b, r2) = line_fit(&pts);
                 let _ = writeln!(
@@ -635,6 +638,14 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     }
     let _ = writeln!(md);
     Ok(())
+}
+
+/// How many different x the points have (a line needs three to say anything).
+pub fn distinct_x(pts: &[(f64, f64)]) -> usize {
+    let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
+    x.sort_by(f64::total_cmp);
+    x.dedup();
+    x.len()
 }
 
 /// Least-squares line y = a + b x and its R^2.

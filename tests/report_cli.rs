@@ -107,3 +107,81 @@ fn report_and_ladder_refuse_bad_input() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--only k7: no such variant"));
     assert!(!out.join("report.md").exists() && !out.join("ladder.md").exists());
 }
+
+/// Two runs whose scenes differ only in the seed are replicates: the report's "DEM scatter"
+/// gives their per-cycle peak spread (max - min) / mean and the force NRMSE between them. The
+/// second copy of a committed run has every force 10 % higher: spread 0.1 / 1.05 = 9.5 % in
+/// every cycle (the input work is left as it was: energy spread 0). The stress-state table
+/// reads the isotropic run's state.
+#[test]
+fn scatter_of_replicates_and_the_stress_state() {
+    let dir = tmp("replicates");
+    let src = std::path::Path::new("data/dem/ladder/k4");
+    let (a, b) = (dir.join("replicates/seed1"), dir.join("replicates/seed2"));
+    for d in [&a, &b] {
+        std::fs::create_dir_all(d).unwrap();
+        for f in [
+            "trace.csv",
+            "zones.csv",
+            "measure.csv",
+            "run.json",
+            "scene.toml",
+        ] {
+            std::fs::copy(src.join(f), d.join(f)).unwrap();
+        }
+    }
+    let mut run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
+    run["scene"]["seed"] = serde_json::json!(2);
+    for c in run["peak_force_kn"].as_array_mut().unwrap() {
+        let m = c["max_kn"].as_f64().unwrap();
+        c["max_kn"] = serde_json::json!(1.1 * m);
+    }
+    std::fs::write(b.join("run.json"), run.to_string()).unwrap();
+    let trace = std::fs::read_to_string(b.join("trace.csv")).unwrap();
+    let mut lines = trace.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let cols: Vec<usize> = ["force_kn", "force_avg_kn"]
+        .iter()
+        .map(|n| head.iter().position(|h| h == n).unwrap())
+        .collect();
+    let mut out = head.join(",") + "\n";
+    for l in lines {
+        let mut v: Vec<String> = l.split(',').map(String::from).collect();
+        for &c in &cols {
+            v[c] = (1.1 * v[c].parse::<f64>().unwrap()).to_string();
+        }
+        out += &(v.join(",") + "\n");
+    }
+    std::fs::write(b.join("trace.csv"), out).unwrap();
+    let rep = dir.join("report");
+    let o = bin()
+        .arg("report")
+        .args([&a, &b])
+        .arg("--out")
+        .arg(&rep)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let md = std::fs::read_to_string(rep.join("report.md")).unwrap();
+    let row = md
+        .lines()
+        .find(|l| l.starts_with("| replicates/seed1, replicates/seed2 | 1, 2 |"))
+        .unwrap_or_else(|| panic!("no replicate row: {md}"));
+    assert!(
+        row.contains("| 9.5% / 9.5% / 9.5% | 0.0% / 0.0% / 0.0% |"),
+        "{row}"
+    );
+    let nrmse: f64 = row
+        .trim_end_matches(" |")
+        .rsplit("| ")
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(nrmse > 0.01 && nrmse < 0.2, "{row}");
+    assert!(
+        md.contains("| replicates/seed1 | isotropic | 1.000 |"),
+        "stress state: {md}"
+    );
+}

@@ -170,7 +170,26 @@ pub struct RunSummary {
     /// lack the field ([`RunSummary::sphere_radius_mm`] reads the scene then).
     #[serde(default)]
     pub sphere_radius_mm: Option<f64>,
+    pub preparation: PreparationView,
     pub scene: SceneView,
+}
+
+/// The sample's state after preparation, run.json's `preparation` (the fields before
+/// 2026-12-16 and the isotropic state's, which older runs lack).
+#[derive(Clone, Debug, Deserialize)]
+pub struct PreparationView {
+    pub porosity_final: f64,
+    pub pressure_bottom_mpa: f64,
+    pub pressure_top_mpa: f64,
+    pub housing_radial_mpa: f64,
+    pub servo_converged: bool,
+    #[serde(default)]
+    pub consolidation: Option<String>,
+    /// Mean grain-grain contacts per grain.
+    #[serde(default)]
+    pub coordination: Option<f64>,
+    #[serde(default)]
+    pub state_reached: Option<bool>,
 }
 
 impl RunSummary {
@@ -222,6 +241,8 @@ mod tests {
                 r#"{{"version": "0.1.0", "command": "c", "configuration": "base",
                 "pressure_mpa": 1.0, "u0_mm": 60.0, "freq_hz": 20.0, "cycles": 3,
                 "grains": 10, "steps": 100, "wall_s": 1.0, "energy_closure": 1e-4, "peak_force_kn": [],
+                "preparation": {{"porosity_final": 0.4, "pressure_bottom_mpa": 1.0,
+                "pressure_top_mpa": 1.0, "housing_radial_mpa": 0.4, "servo_converged": true}},
                 {extra} "scene": {{"piston": {{"bodies": {bodies}}},
                 "grains": {{"radius_min_mm": 3.0}}}}}}"#
             )

@@ -1,0 +1,258 @@
+//! The report's account of the DEM itself: the stress state each run was loaded from, which
+//! published features (reference section 4) the runs reproduce, and the seed-to-seed scatter
+//! of replicate runs, the noise floor a law cannot go below.
+//!
+//! Published features checked: the four peaks (the report's "DEM against the published
+//! peaks"), the amplitude effect F(60 mm) / F(40 mm) = 60/30 = 2.0 at 1 MPa and 100/80 = 1.25
+//! at 2 MPa, and the growth of the peak with p (peak ~ p^alpha: alpha = ln(80/30) / ln 2 = 1.42
+//! at 40 mm and ln(100/60) / ln 2 = 0.74 at 60 mm between the published 1 and 2 MPa). A feature
+//! counts as reproduced within 15 %.
+
+use crate::rundata::Run;
+use fit::data::Peak;
+use std::fmt::Write;
+
+/// Within this relative difference a DEM figure reproduces a published one.
+const AGREES: f64 = 0.15;
+
+/// The state after preparation of each run: the radial stress over p, both plates, the
+/// porosity and the coordination, and whether the run reached its preparation's state.
+pub fn stress_state(md: &mut String, runs: &[Run]) {
+    let _ = writeln!(
+        md,
+        "\n### Stress state after preparation\n\n| run | consolidation | sigma_r / p | plates / p | porosity | coordination | state reached |\n|---|---|---|---|---|---|---|"
+    );
+    for r in runs {
+        let (p, s) = (r.summary.pressure_mpa, &r.summary.preparation);
+        let opt = |v: Option<f64>| v.map(|x| format!("{x:.2}")).unwrap_or("-".into());
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.3} | {:.3} / {:.3} | {:.3} | {} | {} |",
+            r.name,
+            s.consolidation
+                .as_deref()
+                .unwrap_or("frictional (before 2026-12-16)"),
+            s.housing_radial_mpa / p,
+            s.pressure_bottom_mpa / p,
+            s.pressure_top_mpa / p,
+            s.porosity_final,
+            opt(s.coordination),
+            match s.state_reached {
+                Some(true) => "yes",
+                Some(false) => "no",
+                None => "-",
+            }
+        );
+    }
+}
+
+/// (first, last) cycle F+ (kN) of the base-configuration run at (p, u0), if there is one.
+fn peaks_at(runs: &[Run], p: f64, u0: f64) -> Option<(f64, f64)> {
+    let r = runs.iter().find(|r| {
+        r.configuration() == "base"
+            && (r.summary.pressure_mpa - p).abs() < 1e-6
+            && (r.summary.u0_mm - u0).abs() < 1e-6
+    })?;
+    let pk = r.peaks();
+    Some((pk.first()?.1, pk.last()?.1))
+}
+
+fn published(peaks: &[Peak], p: f64, u0: f64) -> Option<f64> {
+    peaks
+        .iter()
+        .find(|x| (x.conditions.pressure / 1e6 - p).abs() < 1e-6 && (x.u0 * 1e3 - u0).abs() < 1e-6)
+        .map(|x| x.force / 1e3)
+}
+
+fn verdict(dem: f64, published: f64) -> &'static str {
+    if (dem / published - 1.0).abs() <= AGREES {
+        "reproduced"
+    } else {
+        "not reproduced"
+    }
+}
+
+/// The published features against the runs: amplitude effect and pressure exponent, each
+/// with its verdict.
+pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
+    let _ = writeln!(
+        md,
+        "\n### Published features\n\nA feature counts as reproduced within {:.0} % of the published figure.\n\n| feature | published | DEM cycle 1 | DEM last cycle | verdict (cycle 1 / last) |\n|---|---|---|---|---|",
+        100.0 * AGREES
+    );
+    let mut rows = 0;
+    for p in [1.0, 2.0] {
+        let (Some(a), Some(b)) = (published(peaks, p, 60.0), published(peaks, p, 40.0)) else {
+            continue;
+        };
+        let (Some(big), Some(small)) = (peaks_at(runs, p, 60.0), peaks_at(runs, p, 40.0)) else {
+            continue;
+        };
+        let target = a / b;
+        let (r1, rl) = (big.0 / small.0, big.1 / small.1);
+        let _ = writeln!(
+            md,
+            "| F(60 mm) / F(40 mm) at {p} MPa | {target:.2} | {r1:.2} | {rl:.2} | {} / {} |",
+            verdict(r1, target),
+            verdict(rl, target)
+        );
+        rows += 1;
+    }
+    for u0 in [40.0, 60.0] {
+        let (Some(f1), Some(f2)) = (published(peaks, 1.0, u0), published(peaks, 2.0, u0)) else {
+            continue;
+        };
+        let (Some(d1), Some(d2)) = (peaks_at(runs, 1.0, u0), peaks_at(runs, 2.0, u0)) else {
+            continue;
+        };
+        let target = (f2 / f1).ln() / 2f64.ln();
+        let (a1, al) = (
+            (d2.0 / d1.0).ln() / 2f64.ln(),
+            (d2.1 / d1.1).ln() / 2f64.ln(),
+        );
+        let _ = writeln!(
+            md,
+            "| alpha of peak ~ p^alpha, 1 -> 2 MPa, {u0} mm | {target:.2} | {a1:.2} | {al:.2} | {} / {} |",
+            verdict(a1, target),
+            verdict(al, target)
+        );
+        rows += 1;
+    }
+    if rows == 0 {
+        let _ = writeln!(
+            md,
+            "| (none: needs base runs at 1 and 2 MPa with 40 and 60 mm) | | | | |"
+        );
+    }
+    // the exponent over every pressure of the runs: a power-law fit per amplitude and cycle
+    let _ = writeln!(md);
+    for u0 in [40.0, 60.0] {
+        for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
+            let pts: Vec<(f64, f64)> = runs
+                .iter()
+                .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
+                .filter_map(|r| {
+                    let pk = r.peaks();
+                    let f = pk.get(c.min(pk.len().checked_sub(1)?))?.1;
+                    (f > 0.0).then(|| (r.summary.pressure_mpa.ln(), f.ln()))
+                })
+                .collect();
+            if crate::report::distinct_x(&pts) >= 3 {
+                let (_, alpha, r2) = crate::report::line_fit(&pts);
+                let _ = writeln!(
+                    md,
+                    "- u0 = {u0} mm, {label}: peak ~ p^{alpha:.2} over {} runs (R^2 of the log-log line {r2:.3})",
+                    pts.len()
+                );
+            }
+        }
+    }
+}
+
+/// Runs that differ only in their seed, grouped (the scene in run.json without `seed`); a run
+/// seen twice (a linked directory) counts once.
+fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
+    let key = |r: &Run| {
+        let mut s = r.json["scene"].clone();
+        if let Some(o) = s.as_object_mut() {
+            o.remove("seed");
+        }
+        s
+    };
+    let mut groups: Vec<(serde_json::Value, Vec<&Run>)> = Vec::new();
+    for r in runs {
+        let k = key(r);
+        let seed = &r.json["scene"]["seed"];
+        match groups.iter_mut().find(|g| g.0 == k) {
+            Some(g) if g.1.iter().any(|x| &x.json["scene"]["seed"] == seed) => {}
+            Some(g) => g.1.push(r),
+            None => groups.push((k, vec![r])),
+        }
+    }
+    groups
+        .into_iter()
+        .map(|g| g.1)
+        .filter(|g| g.len() >= 2)
+        .collect()
+}
+
+/// (max - min) / mean of each cycle's value over the runs of a group.
+fn spread(per_run: &[Vec<f64>]) -> Vec<f64> {
+    let n = per_run.iter().map(Vec::len).min().unwrap_or(0);
+    (0..n)
+        .map(|c| {
+            let v: Vec<f64> = per_run.iter().map(|x| x[c]).collect();
+            let (lo, hi) = v
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            (hi - lo) / mean.abs()
+        })
+        .collect()
+}
+
+/// The seed-to-seed scatter of each group of replicates: the spread of the peak force and the
+/// energy per cycle, and the largest force NRMSE between two seeds' traces (the force on the
+/// same sample times, over the range of the first).
+pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
+    let _ = writeln!(md, "\n## DEM scatter\n");
+    let groups = replicate_groups(runs);
+    if groups.is_empty() {
+        let _ = writeln!(
+            md,
+            "No replicates among these runs (runs whose scenes differ only in `seed`): the \
+             seed-to-seed scatter is not measured here."
+        );
+        return Ok(());
+    }
+    let _ = writeln!(
+        md,
+        "Spread = (max - min) / mean over the seeds, per cycle.\n\n| runs | seeds | F+ spread per cycle | energy spread per cycle | force NRMSE between seeds, max |\n|---|---|---|---|---|"
+    );
+    let pct = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{:.1}%", 100.0 * x))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    for g in groups {
+        let peaks: Vec<Vec<f64>> = g
+            .iter()
+            .map(|r| r.peaks().iter().map(|c| c.1).collect())
+            .collect();
+        let energy = g
+            .iter()
+            .map(|r| r.energy_per_cycle())
+            .collect::<Result<Vec<_>, _>>()?;
+        let force = |r: &Run| {
+            r.trace
+                .col("force_avg_kn")
+                .or_else(|_| r.trace.col("force_kn"))
+        };
+        let mut worst: f64 = 0.0;
+        for (i, a) in g.iter().enumerate() {
+            for b in &g[i + 1..] {
+                let (fa, fb) = (force(a)?, force(b)?);
+                let n = fa.len().min(fb.len());
+                worst = worst.max(fit::metrics::nrmse(&fb[..n], &fa[..n]));
+            }
+        }
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {worst:.3} |",
+            g.iter()
+                .map(|r| r.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            g.iter()
+                .map(|r| r.json["scene"]["seed"].to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
+            pct(&spread(&peaks)),
+            pct(&spread(&energy)),
+        );
+    }
+    Ok(())
+}
