@@ -128,14 +128,10 @@ pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
     let _ = writeln!(md);
     for u0 in [40.0, 60.0] {
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
-            let pts: Vec<(f64, f64)> = runs
-                .iter()
-                .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
-                .filter_map(|r| {
-                    let pk = r.peaks();
-                    let f = pk.get(c.min(pk.len().checked_sub(1)?))?.1;
-                    (f > 0.0).then(|| (r.summary.pressure_mpa.ln(), f.ln()))
-                })
+            let pts: Vec<(f64, f64)> = crate::rundata::peak_vs_p(runs, u0, c)
+                .into_iter()
+                .filter(|&(p, f)| p > 0.0 && f > 0.0)
+                .map(|(p, f)| (p.ln(), f.ln()))
                 .collect();
             if crate::report::distinct_x(&pts) >= 3 {
                 let (_, alpha, r2) = crate::report::line_fit(&pts);

@@ -369,22 +369,11 @@ fn summary_plots(
     let mut series = Vec::new();
     let mut k = 0;
     for u0 in [40.0, 60.0] {
-        let set: Vec<&Run> = runs
-            .iter()
-            .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
-            .collect();
-        if set.is_empty() {
+        if crate::rundata::peak_vs_p(runs, u0, 0).is_empty() {
             continue;
         }
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
-            let mut pts: Vec<(f64, f64)> = set
-                .iter()
-                .filter_map(|r| {
-                    let p = r.peaks();
-                    let c = c.min(p.len().checked_sub(1)?);
-                    Some((r.summary.pressure_mpa, p[c].1))
-                })
-                .collect();
+            let mut pts = crate::rundata::peak_vs_p(runs, u0, c);
             pts.sort_by(|a, b| a.0.total_cmp(&b.0));
             series.push(Series::markers(
                 format!("DEM u0 {u0} mm, {label}"),
@@ -560,14 +549,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     let mut fitted = false;
     for u0 in [40.0, 60.0] {
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
-            let pts: Vec<(f64, f64)> = runs
-                .iter()
-                .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0).abs() < 1e-6)
-                .filter_map(|r| {
-                    let p = r.peaks();
-                    Some((r.summary.pressure_mpa, p[c.min(p.len().checked_sub(1)?)].1))
-                })
-                .collect();
+            let pts = crate::rundata::peak_vs_p(runs, u0, c);
             if distinct_x(&pts) >= 3 {
                 fitted = true;
                 let (a, b, r2) = line_fit(&pts);

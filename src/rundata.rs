@@ -145,6 +145,19 @@ impl Run {
     }
 }
 
+/// (p in MPa, F+ in kN) of every base-configuration run at amplitude `u0_mm`, in cycle
+/// `cycle` (from 0; past a run's last cycle: its last), in the order of `runs`.
+pub fn peak_vs_p(runs: &[Run], u0_mm: f64, cycle: usize) -> Vec<(f64, f64)> {
+    runs.iter()
+        .filter(|r| r.configuration() == "base" && (r.summary.u0_mm - u0_mm).abs() < 1e-6)
+        .filter_map(|r| {
+            let p = r.peaks();
+            let c = cycle.min(p.len().checked_sub(1)?);
+            Some((r.summary.pressure_mpa, p[c].1))
+        })
+        .collect()
+}
+
 /// A readable name: the last two path components (set/run).
 pub fn run_name(dir: &Path) -> String {
     let parts: Vec<String> = dir

@@ -11,6 +11,12 @@ use fit::phi::Phi;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
+/// The design point of every case: 1 MPa, R = 30 mm.
+const C: Conditions = Conditions {
+    pressure: 1e6,
+    radius: 0.03,
+};
+
 /// No openseespy: fail where the replay is required (CI), else say so and skip.
 fn unavailable(why: &str) -> Option<PathBuf> {
     if std::env::var("PSD_REQUIRE_OPENSEES").is_ok_and(|v| v == "1") {
@@ -146,10 +152,7 @@ fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
 #[test]
 fn stated_card_errors_are_what_a_replay_measures() {
     let Some(py) = venv() else { return };
-    let c = Conditions {
-        pressure: 1e6,
-        radius: 0.03,
-    };
+    let c = C;
     let law = DamperLaw {
         pi_sd: 20.0,
         phi: Phi {
@@ -198,10 +201,7 @@ fn stated_card_errors_are_what_a_replay_measures() {
 #[test]
 fn exported_card_replays_in_opensees() {
     let Some(py) = venv() else { return };
-    let c = Conditions {
-        pressure: 1e6,
-        radius: 0.03,
-    };
+    let c = C;
     for (beta, dnu) in [(0.5, 0.0), (0.8, 0.0), (0.6, 0.4)] {
         let law = DamperLaw {
             pi_sd: 15.0,
@@ -398,10 +398,7 @@ fn sdof(
 #[test]
 fn sdof_transient_with_the_card_in_parallel() {
     let Some(py) = venv() else { return };
-    let c = Conditions {
-        pressure: 1e6,
-        radius: 0.03,
-    };
+    let c = C;
     let exact = DamperLaw {
         pi_sd: 20.0,
         phi: Phi::constant(),
@@ -513,10 +510,7 @@ impl Server {
 /// Errors of OpenSees' damper forces against the law on the same displacement history
 /// (from rest at u = 0): (NRMSE, relative peak |F| error, relative energy error).
 fn against_the_law(law: &DamperLaw, u: &[f64], theirs: &[f64]) -> (f64, f64, f64) {
-    let c = Conditions {
-        pressure: 1e6,
-        radius: 0.03,
-    };
+    let c = C;
     let mut hist = vec![0.0];
     hist.extend(u);
     let ours: Vec<f64> = law.simulate(&c, &hist, None)[1..].to_vec();
@@ -596,10 +590,7 @@ print(' '.join(repr(f) for f in out))
 fn whole_law_through_genericclient_under_displacement_control() {
     let Some(py) = venv() else { return };
     let (path, law) = default_law();
-    let c = Conditions {
-        pressure: 1e6,
-        radius: 0.03,
-    };
+    let c = C;
     let mut cases: Vec<(String, Vec<f64>)> = [0.02, 0.04, 0.06]
         .iter()
         .map(|&a| {
