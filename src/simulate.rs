@@ -336,20 +336,31 @@ fn finish(
     }
     // the isotropic preparation stops before loading when it misses its state; the other
     // consolidations load anyway (their state is the user's choice), but a sample whose plates
-    // never held p is not at the pressure the run is labelled with
+    // ended outside the tolerance is not at the pressure the run is labelled with
     let prep = &result.preparation;
+    let (p, tol) = (result.resolved.pressure / 1e6, result.resolved.tolerance);
+    let off = |x: f64| !((x / p - 1.0).abs() <= tol);
     if !prep.servo_converged {
-        return Err(format!(
-            "the plates did not hold p = {} MPa within {} % in preparation.max_servo_time_s \
-             (they carried {:.3} / {:.3} MPa): the loading ran in a sample at another pressure; \
-             raise preparation.max_servo_time_s, or check that the grains can carry p (outputs \
-             in {}, run.json says servo_converged: false)",
-            result.resolved.pressure / 1e6,
-            100.0 * result.resolved.tolerance,
-            prep.pressure_bottom_mpa,
-            prep.pressure_top_mpa,
-            out.display()
-        ));
+        let plates = format!(
+            "{:.3} / {:.3} MPa against p = {p} MPa",
+            prep.pressure_bottom_mpa, prep.pressure_top_mpa
+        );
+        if off(prep.pressure_bottom_mpa) || off(prep.pressure_top_mpa) {
+            return Err(format!(
+                "the plates did not hold p = {p} MPa within {} % in \
+                 preparation.max_servo_time_s (they carried {plates}): the loading ran in a \
+                 sample at another pressure; raise preparation.max_servo_time_s, or check that \
+                 the grains can carry p (outputs in {}, run.json says servo_converged: false)",
+                100.0 * tol,
+                out.display()
+            ));
+        }
+        eprintln!(
+            "warning: the plates ended within {} % of p ({plates}) but never held there for the \
+             servo's hold window (run.json: servo_converged false); a longer \
+             preparation.max_servo_time_s settles them",
+            100.0 * tol
+        );
     }
     if !bar.quiet {
         let p = &result.preparation;

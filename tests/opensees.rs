@@ -124,14 +124,14 @@ fn write_series(name: &str, values: &[f64]) -> PathBuf {
     path
 }
 
-/// Forces of the OpenSees BoucWen card with `args` under the displacement history `us`.
-fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
-    let hist = write_series(&format!("opensees-{name}"), us);
+/// Run an openseespy script (the prelude, then `script`) with its JSON configuration and its
+/// data file; returns its standard output, panicking with its standard error if it failed.
+fn run_script(py: &Path, script: &str, cfg: &str, data: &Path) -> String {
     let o = Command::new(py)
         .arg("-c")
-        .arg(format!("{PRELUDE}{REPLAY}"))
-        .arg(serde_json::to_string(&args.to_vec()).unwrap())
-        .arg(&hist)
+        .arg(format!("{PRELUDE}{script}"))
+        .arg(cfg)
+        .arg(data)
         .output()
         .unwrap();
     assert!(
@@ -139,10 +139,21 @@ fn replay(py: &PathBuf, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
         "openseespy failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    String::from_utf8_lossy(&o.stdout)
-        .split_whitespace()
-        .map(|x| x.parse().unwrap())
-        .collect()
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Forces of the OpenSees BoucWen card with `args` under the displacement history `us`.
+fn replay(py: &Path, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
+    let hist = write_series(&format!("opensees-{name}"), us);
+    run_script(
+        py,
+        REPLAY,
+        &serde_json::to_string(&args.to_vec()).unwrap(),
+        &hist,
+    )
+    .split_whitespace()
+    .map(|x| x.parse().unwrap())
+    .collect()
 }
 
 /// A law the cards cannot follow exactly (stroke-dependent Phi_u both ways, degradation,
@@ -285,21 +296,25 @@ print(' '.join(repr(f) for _, f in out))
 /// Ground accelerations (m/s^2) at step dt: a 1 Hz sine burst (five cycles at 0.3 g, then
 /// three seconds free) and an earthquake-like record (random-phase sines of 0.5-5 Hz under the
 /// envelope t exp(-t / 2 s), peak 0.4 g, 12 s).
-fn ground_motions(dt: f64) -> Vec<(&'static str, Vec<f64>)> {
+fn ground_motions(dt: f64) -> Vec<(String, Vec<f64>)> {
     let g = 9.81;
-    let n = |t: f64| (t / dt).round() as usize;
-    let sine: Vec<f64> = (0..n(8.0))
+    let sine = sine_burst(dt, 0.3 * g);
+    let quake = random_phase_record(dt, 0.5, 12.0, 0.4 * g);
+    vec![("sine-1hz".into(), sine), ("earthquake".into(), quake)]
+}
+
+/// Five cycles of a 1 Hz ground sine of amplitude `a` (m/s^2), then three seconds free.
+fn sine_burst(dt: f64, a: f64) -> Vec<f64> {
+    (0..(8.0 / dt).round() as usize)
         .map(|k| {
             let t = k as f64 * dt;
             if t < 5.0 {
-                0.3 * g * (2.0 * std::f64::consts::PI * t).sin()
+                a * (2.0 * std::f64::consts::PI * t).sin()
             } else {
                 0.0
             }
         })
-        .collect();
-    let quake = random_phase_record(dt, 0.5, 12.0, 0.4 * g);
-    vec![("sine-1hz", sine), ("earthquake", quake)]
+        .collect()
 }
 
 /// An earthquake-like record of `duration` s at step dt: 40 random-phase sines of f_min to 10
@@ -344,13 +359,7 @@ enum Damper<'a> {
 }
 
 /// Run the SDOF in OpenSees: (failed steps, u per step, damper force per step).
-fn sdof(
-    py: &PathBuf,
-    damper: Damper,
-    ag: &[f64],
-    dt: f64,
-    name: &str,
-) -> (usize, Vec<f64>, Vec<f64>) {
+fn sdof(py: &Path, damper: Damper, ag: &[f64], dt: f64, name: &str) -> (usize, Vec<f64>, Vec<f64>) {
     let hist = write_series(&format!("sdof-{name}"), ag);
     // 50 t on a spring of period 0.5 s: the damper's strength (18 kN) is 4 % of m g
     let m = 5e4;
@@ -360,19 +369,7 @@ fn sdof(
         Damper::Card(card) => cfg["card"] = serde_json::json!(card.to_vec()),
         Damper::Client(port) => cfg["port"] = serde_json::json!(port),
     }
-    let o = Command::new(py)
-        .arg("-c")
-        .arg(format!("{PRELUDE}{SDOF}"))
-        .arg(cfg.to_string())
-        .arg(&hist)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "openseespy failed: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let text = String::from_utf8_lossy(&o.stdout);
+    let text = run_script(py, SDOF, &cfg.to_string(), &hist);
     let mut lines = text.lines();
     let failed = lines.next().unwrap().trim().parse().unwrap();
     let mut nums = || -> Vec<f64> {
@@ -607,20 +604,9 @@ fn whole_law_through_genericclient_under_displacement_control() {
     for (name, u) in &cases {
         let server = Server::start(&path, 1);
         let hist = write_series(&format!("drive-{name}"), u);
-        let o = Command::new(&py)
-            .arg("-c")
-            .arg(format!("{PRELUDE}{DRIVE_CLIENT}"))
-            .arg(serde_json::json!({"port": server.port}).to_string())
-            .arg(&hist)
-            .output()
-            .unwrap();
-        assert!(
-            o.status.success(),
-            "openseespy: {}",
-            String::from_utf8_lossy(&o.stderr)
-        );
+        let cfg = serde_json::json!({"port": server.port}).to_string();
+        let text = run_script(&py, DRIVE_CLIENT, &cfg, &hist);
         server.finish();
-        let text = String::from_utf8_lossy(&o.stdout);
         let mut lines = text.lines();
         assert_eq!(lines.next(), Some("0"), "{name}: a failed analysis step");
         let theirs: Vec<f64> = lines
@@ -643,15 +629,27 @@ fn whole_law_through_genericclient_under_displacement_control() {
     }
 }
 
-/// The whole law inside the SDOF transient: sine burst and earthquake-like record, analysis
-/// steps 0.005 and 0.01 s, Newmark with Newton: every step converges, and the damper force is
-/// the law's own on the displacement history OpenSees produced.
+/// The whole law inside the SDOF transient: 1 Hz sine bursts of 0.24, 0.44 and 0.63 g (peak
+/// drifts of about 20, 40 and 60 mm) and the earthquake-like record at 0.4 and 0.52 g (drift up
+/// to about 60 mm), analysis steps 0.005 and 0.01 s, Newmark with Newton: every step converges,
+/// and the damper force is the law's own on the displacement history OpenSees produced.
 #[test]
 fn whole_law_through_genericclient_in_an_sdof_transient() {
     let Some(py) = venv() else { return };
     let (path, law) = default_law();
     for dt in [0.005, 0.01] {
-        for (name, ag) in ground_motions(dt) {
+        // sine bursts that drive the frame to about 20, 40 and 60 mm, and the record
+        let mut motions: Vec<(String, Vec<f64>)> = [0.24, 0.44, 0.63]
+            .iter()
+            .map(|&a| (format!("sine-{a}g"), sine_burst(dt, a * 9.81)))
+            .collect();
+        motions.push(ground_motions(dt).pop().unwrap());
+        // the record scaled so that the frame's drift peaks near 60 mm
+        motions.push((
+            "earthquake-0.52g".into(),
+            random_phase_record(dt, 0.5, 12.0, 0.52 * 9.81),
+        ));
+        for (name, ag) in motions {
             let server = Server::start(&path, 1);
             let tag = format!("client-{name}-{dt}");
             let (failed, u, theirs) = sdof(&py, Damper::Client(server.port), &ag, dt, &tag);

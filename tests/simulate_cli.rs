@@ -110,10 +110,11 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
     }
 }
 
-/// A frictional preparation whose servo runs out of time (2 ms) loads anyway, as the user's
-/// consolidation asked, but the run ends with exit 2 and a message naming
-/// preparation.max_servo_time_s, and its run.json says servo_converged: false: a run not at
-/// the pressure it is labelled with never looks like a good one.
+/// A frictional preparation whose servo runs out of time (2 ms) with the plates outside the
+/// tolerance loads anyway, as the user's consolidation asked, but the run ends with exit 2 and
+/// a message naming preparation.max_servo_time_s, and its run.json says servo_converged:
+/// false: a run not at the pressure it is labelled with never looks like a good one. (Plates
+/// that end within the tolerance without having held it for the hold window only warn.)
 #[test]
 fn an_unconverged_servo_fails_the_run() {
     let dir = tmp("servo");
@@ -142,5 +143,10 @@ fn an_unconverged_servo_fails_the_run() {
     let run: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
     assert_eq!(run["preparation"]["servo_converged"], false);
+    let plate = run["preparation"]["pressure_top_mpa"].as_f64().unwrap();
+    assert!(
+        (plate - 1.0).abs() > 0.01,
+        "the plates are off: {plate} MPa"
+    );
     let _ = std::fs::remove_dir_all(dir);
 }
