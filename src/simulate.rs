@@ -339,7 +339,10 @@ fn finish(
     // ended outside the tolerance is not at the pressure the run is labelled with
     let prep = &result.preparation;
     let (p, tol) = (result.resolved.pressure / 1e6, result.resolved.tolerance);
-    let off = |x: f64| !((x / p - 1.0).abs() <= tol);
+    let off = |x: f64| {
+        let e = (x / p - 1.0).abs();
+        e.is_nan() || e > tol
+    };
     if !prep.servo_converged {
         let plates = format!(
             "{:.3} / {:.3} MPa against p = {p} MPa",
