@@ -72,6 +72,17 @@ fn verdict(dem: f64, published: f64) -> &'static str {
     }
 }
 
+/// One row of the features table: the published figure, the DEM's in cycle 1 and the last
+/// cycle, and the verdict of each.
+fn feature_row(md: &mut String, feature: &str, published: f64, (first, last): (f64, f64)) {
+    let _ = writeln!(
+        md,
+        "| {feature} | {published:.2} | {first:.2} | {last:.2} | {} / {} |",
+        verdict(first, published),
+        verdict(last, published)
+    );
+}
+
 /// The published features against the runs: amplitude effect and pressure exponent, each
 /// with its verdict.
 pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
@@ -88,14 +99,8 @@ pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
         let (Some(big), Some(small)) = (peaks_at(runs, p, 60.0), peaks_at(runs, p, 40.0)) else {
             continue;
         };
-        let target = a / b;
-        let (r1, rl) = (big.0 / small.0, big.1 / small.1);
-        let _ = writeln!(
-            md,
-            "| F(60 mm) / F(40 mm) at {p} MPa | {target:.2} | {r1:.2} | {rl:.2} | {} / {} |",
-            verdict(r1, target),
-            verdict(rl, target)
-        );
+        let label = format!("F(60 mm) / F(40 mm) at {p} MPa");
+        feature_row(md, &label, a / b, (big.0 / small.0, big.1 / small.1));
         rows += 1;
     }
     for u0 in [40.0, 60.0] {
@@ -105,16 +110,13 @@ pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
         let (Some(d1), Some(d2)) = (peaks_at(runs, 1.0, u0), peaks_at(runs, 2.0, u0)) else {
             continue;
         };
-        let target = (f2 / f1).ln() / 2f64.ln();
-        let (a1, al) = (
-            (d2.0 / d1.0).ln() / 2f64.ln(),
-            (d2.1 / d1.1).ln() / 2f64.ln(),
-        );
-        let _ = writeln!(
+        let alpha = |lo: f64, hi: f64| (hi / lo).ln() / 2f64.ln();
+        let label = format!("alpha of peak ~ p^alpha, 1 -> 2 MPa, {u0} mm");
+        feature_row(
             md,
-            "| alpha of peak ~ p^alpha, 1 -> 2 MPa, {u0} mm | {target:.2} | {a1:.2} | {al:.2} | {} / {} |",
-            verdict(a1, target),
-            verdict(al, target)
+            &label,
+            alpha(f1, f2),
+            (alpha(d1.0, d2.0), alpha(d1.1, d2.1)),
         );
         rows += 1;
     }

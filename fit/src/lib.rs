@@ -35,6 +35,7 @@ pub mod data;
 pub mod element;
 pub mod export;
 pub mod law;
+pub mod lawfile;
 pub mod metrics;
 pub mod nonlinear;
 pub mod phi;
