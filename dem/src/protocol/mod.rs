@@ -309,9 +309,19 @@ struct Protocol<S: Shape, R: Rolling> {
     growth_friction: f64,
     prep: crate::scene::Preparation,
     plate_area: f64,
+    /// Handles of the walls the servo and the read-out address (found by name).
     bottom: usize,
     top: usize,
     housing: usize,
+    /// The scene's friction, saved when the walls are built: the preparation changes it and
+    /// restores it from here (`set_friction`), whatever the walls' order.
+    scene_friction: SceneFriction,
+}
+
+/// Friction coefficients of grain-grain contacts and of each wall, in the system's wall order.
+struct SceneFriction {
+    grains: f64,
+    walls: Vec<f64>,
 }
 
 fn wall(
@@ -430,6 +440,21 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     fn assemble(scene: &Scene, res: Resolved, sys: System<S, R>, seed_grains: usize) -> Self {
         let prep = scene.preparation.clone();
         let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
+        let handle = |name: &str| {
+            sys.walls
+                .iter()
+                .position(|w| w.name == name)
+                .expect("damper_walls builds every named wall")
+        };
+        let (bottom, top, housing) = (
+            handle("plate_bottom"),
+            handle("plate_top"),
+            handle("housing"),
+        );
+        let scene_friction = SceneFriction {
+            grains: sys.gg.friction,
+            walls: sys.walls.iter().map(|w| w.params.friction).collect(),
+        };
         Protocol {
             scene: scene.clone(),
             growth_friction: prep.growth_friction,
@@ -438,9 +463,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             sys,
             seed_grains,
             plate_area,
-            bottom: 1,
-            top: 2,
-            housing: 0,
+            bottom,
+            top,
+            housing,
+            scene_friction,
         }
     }
 

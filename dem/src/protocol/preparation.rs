@@ -95,16 +95,9 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     }
 
     fn set_friction_capped(&mut self, to: Option<f64>, walls_at_most: bool) {
-        let res = &self.res;
-        let mut walls_mu: Vec<f64> = vec![
-            res.grain_housing.friction,
-            res.grain_plate.friction,
-            res.grain_plate.friction,
-            res.grain_rod.friction,
-        ];
-        walls_mu.extend(res.bodies.iter().map(|b| b.params.friction));
-        self.sys.gg.friction = to.unwrap_or(res.grain_grain.friction);
-        for (w, mu) in self.sys.walls.iter_mut().zip(walls_mu) {
+        let saved = &self.scene_friction;
+        self.sys.gg.friction = to.unwrap_or(saved.grains);
+        for (w, &mu) in self.sys.walls.iter_mut().zip(&saved.walls) {
             w.params.friction = match to {
                 Some(t) if walls_at_most => t.min(mu),
                 Some(t) => t,
