@@ -4,7 +4,7 @@
 use crate::contact::ContactParams;
 use crate::ledger::Zones;
 use crate::math::V3;
-use crate::poly::template::TemplateSpec;
+use crate::poly::template::{Template, TemplateSpec};
 use crate::poly::MAX_VERTICES;
 use crate::scene::Shape as GrainShape;
 use crate::scene::{Body, Material, PlateMode, Scene, SceneError};
@@ -75,6 +75,10 @@ pub struct Resolved {
     /// Template library of polyhedral grains (None: spheres).
     #[serde(skip)]
     pub polyhedra: Option<TemplateSpec>,
+    /// The template library `polyhedra` describes, built once here (the time step needs its
+    /// inertias) and handed to the engine by the run (`protocol::dispatch` takes it).
+    #[serde(skip)]
+    pub templates: Option<Vec<Template>>,
 }
 
 /// `v` if it is in `[lo, hi]`: every number of a scene has a stated physical range (the field
@@ -215,11 +219,10 @@ fn polyhedra(s: &Scene, materials: [&ContactParams; 4]) -> Result<TemplateSpec, 
 /// 140 mm test damper, the ledger closed to 0.17 at dt = 0.2 sqrt(m/k) and 0.059 at 0.1, with
 /// the dashpot work falling from 55 to 23 J. The factor is sqrt(3.5 m_eff / m) of the worst
 /// template (1 for spheres).
-fn rotation_factor(spec: Option<&TemplateSpec>) -> Result<f64, SceneError> {
-    let Some(spec) = spec else {
-        return Ok(1.0);
+fn rotation_factor(lib: Option<&[Template]>) -> f64 {
+    let Some(lib) = lib else {
+        return 1.0;
     };
-    let lib = crate::poly::template::library(spec).map_err(|e| SceneError(e.0))?;
     let m = 4.0 / 3.0 * PI; // unit density, unit equivalent radius
     let worst = lib
         .iter()
@@ -228,7 +231,7 @@ fn rotation_factor(spec: Option<&TemplateSpec>) -> Result<f64, SceneError> {
             rho / (1.0 + rho)
         })
         .fold(f64::INFINITY, f64::min);
-    Ok((3.5 * worst).sqrt().min(1.0))
+    (3.5 * worst).sqrt().min(1.0)
 }
 
 fn close(a: f64, b: f64) -> bool {
@@ -632,7 +635,12 @@ impl Resolved {
             GrainShape::Sphere => None,
             GrainShape::Polyhedron => Some(polyhedra(s, [&gg, &housing, &plate, &piston])?),
         };
-        let dt_critical = critical_dt(m_min, k_max) * rotation_factor(polyhedra.as_ref())?;
+        let templates = polyhedra
+            .as_ref()
+            .map(crate::poly::template::library)
+            .transpose()
+            .map_err(|e| SceneError(e.0))?;
+        let dt_critical = critical_dt(m_min, k_max) * rotation_factor(templates.as_deref());
         let n = &s.numerics;
         let safety = in_range("numerics.dt_safety", n.dt_safety, 1e-4, 1.0)?;
         let dt = match n.dt_s {
@@ -714,6 +722,7 @@ impl Resolved {
             probes,
             free_volume,
             polyhedra,
+            templates,
         };
         let n = r.expected_grains();
         if n > MAX_GRAINS {

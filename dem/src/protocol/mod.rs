@@ -14,7 +14,7 @@ use crate::grains::Grains;
 use crate::ledger::ZoneEnergy;
 use crate::math::V3;
 use crate::measure::{self, ProbeSample};
-use crate::poly::{template, Polyhedra};
+use crate::poly::Polyhedra;
 use crate::resolve::Resolved;
 use crate::scene::{PlateMode, Scene, SceneError};
 use crate::shape::{Shape, Spheres};
@@ -183,9 +183,8 @@ trait Job {
     fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError>;
 }
 
-fn dispatch(res: Resolved, job: impl Job) -> Result<RunResult, SceneError> {
-    if let Some(spec) = &res.polyhedra {
-        let lib = template::library(spec).map_err(|e| SceneError(e.0))?;
+fn dispatch(mut res: Resolved, job: impl Job) -> Result<RunResult, SceneError> {
+    if let (Some(lib), Some(spec)) = (res.templates.take(), &res.polyhedra) {
         let shape = Polyhedra::new(lib, spec.seed);
         return job.go::<Polyhedra, NoRolling>(res, shape);
     }
