@@ -57,11 +57,16 @@ fn peaks_at(runs: &[Run], p: f64, u0: f64) -> Option<(f64, f64)> {
     Some((pk.first()?.1, pk.last()?.1))
 }
 
-fn published(peaks: &[Peak], p: f64, u0: f64) -> Option<f64> {
+/// The published peak at p (MPa) and u0 (mm), if the reference gives one.
+pub fn published_peak(peaks: &[Peak], p: f64, u0: f64) -> Option<&Peak> {
     peaks
         .iter()
         .find(|x| (x.conditions.pressure / 1e6 - p).abs() < 1e-6 && (x.u0 * 1e3 - u0).abs() < 1e-6)
-        .map(|x| x.force / 1e3)
+}
+
+/// Its force (kN).
+fn published(peaks: &[Peak], p: f64, u0: f64) -> Option<f64> {
+    published_peak(peaks, p, u0).map(|x| x.force / 1e3)
 }
 
 fn verdict(dem: f64, published: f64) -> &'static str {
@@ -160,9 +165,9 @@ fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
     let mut groups: Vec<(serde_json::Value, Vec<&Run>)> = Vec::new();
     for r in runs {
         let k = key(r);
-        let seed = &r.json["scene"]["seed"];
+        let seed = r.summary.seed;
         match groups.iter_mut().find(|g| g.0 == k) {
-            Some(g) if g.1.iter().any(|x| &x.json["scene"]["seed"] == seed) => {}
+            Some(g) if g.1.iter().any(|x| x.summary.seed == seed) => {}
             Some(g) => g.1.push(r),
             None => groups.push((k, vec![r])),
         }
@@ -245,7 +250,7 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .collect::<Vec<_>>()
                 .join(", "),
             g.iter()
-                .map(|r| r.json["scene"]["seed"].to_string())
+                .map(|r| r.summary.seed.to_string())
                 .collect::<Vec<_>>()
                 .join(", "),
             pct(&spread(&peaks)),

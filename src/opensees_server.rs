@@ -124,6 +124,7 @@ fn serve(mut s: TcpStream, law: &DamperLaw, c: &Conditions, u_max: f64) -> Resul
     let mut element = LawElement::new(law, c);
     let mut msg = vec![0.0f64; m];
     let mut bytes = vec![0u8; 8 * m];
+    let mut out = vec![0u8; 8 * m];
     let mut warned = false;
     loop {
         let read = s.read_exact(&mut bytes);
@@ -137,7 +138,7 @@ fn serve(mut s: TcpStream, law: &DamperLaw, c: &Conditions, u_max: f64) -> Resul
             *x = f64::from_ne_bytes(b.try_into().unwrap());
         }
         let d = if n == 2 { msg[2] - msg[1] } else { msg[1] };
-        let reply: Option<Vec<f64>> = match msg[0] {
+        let reply: Option<Reply> = match msg[0] {
             SET_TRIAL => {
                 if !d.is_finite() {
                     // the client cannot be told "no"; NaN makes its Newton fail loudly
@@ -167,9 +168,9 @@ fn serve(mut s: TcpStream, law: &DamperLaw, c: &Conditions, u_max: f64) -> Resul
             END => return Ok(()),
             other => return Err(format!("action {other}: not one a genericClient sends")),
         };
-        if let Some(r) = reply {
-            let mut out = vec![0u8; 8 * m];
-            for (b, x) in out.chunks_exact_mut(8).zip(&r) {
+        if let Some((values, len)) = reply {
+            out.fill(0);
+            for (b, x) in out.chunks_exact_mut(8).zip(&values[..len]) {
                 b.copy_from_slice(&x.to_ne_bytes());
             }
             s.write_all(&out).map_err(|e| e.to_string())?;
@@ -177,21 +178,25 @@ fn serve(mut s: TcpStream, law: &DamperLaw, c: &Conditions, u_max: f64) -> Resul
     }
 }
 
+/// A reply's leading values (at most a 2 x 2 matrix) and how many there are; the rest of the
+/// message is zeros.
+type Reply = ([f64; 4], usize);
+
 /// Basic forces: F on the second node and -F on the first (d = u_j - u_i).
-fn forces(n: usize, f: f64) -> Vec<f64> {
+fn forces(n: usize, f: f64) -> Reply {
     if n == 2 {
-        vec![-f, f]
+        ([-f, f, 0.0, 0.0], 2)
     } else {
-        vec![f]
+        ([f, 0.0, 0.0, 0.0], 1)
     }
 }
 
 /// k [[1, -1], [-1, 1]] for two nodes, k for one.
-fn matrix(n: usize, k: f64) -> Vec<f64> {
+fn matrix(n: usize, k: f64) -> Reply {
     if n == 2 {
-        vec![k, -k, -k, k]
+        ([k, -k, -k, k], 4)
     } else {
-        vec![k]
+        ([k, 0.0, 0.0, 0.0], 1)
     }
 }
 

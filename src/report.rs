@@ -332,10 +332,7 @@ fn matching_peaks<'a>(r: &Run, peaks: &'a [Peak]) -> Option<&'a Peak> {
     if r.configuration() != "base" {
         return None;
     }
-    peaks.iter().find(|p| {
-        (p.conditions.pressure / 1e6 - r.summary.pressure_mpa).abs() < 1e-6
-            && (p.u0 * 1e3 - r.summary.u0_mm).abs() < 1e-6
-    })
+    crate::fidelity::published_peak(peaks, r.summary.pressure_mpa, r.summary.u0_mm)
 }
 
 fn summary_plots(
@@ -577,9 +574,8 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         // the base run of the same p, u0 and grains; for a grain-size configuration, the one
         // of the same mean radius (1-5 mm against 2-4 mm, both 3 mm, at any scale K)
         let mean_r = |x: &Run| {
-            let g = &x.json["scene"]["grains"];
-            g["radius_min_mm"].as_f64().unwrap_or(f64::NAN)
-                + g["radius_max_mm"].as_f64().unwrap_or(f64::NAN)
+            let g = &x.summary.scene.grains;
+            g.radius_min_mm + g.radius_max_mm
         };
         let same_point = |b: &&Run| {
             b.configuration() == "base"

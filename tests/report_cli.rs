@@ -132,7 +132,9 @@ fn scatter_of_replicates_and_the_stress_state() {
     }
     let mut run: serde_json::Value =
         serde_json::from_slice(&std::fs::read(b.join("run.json")).unwrap()).unwrap();
+    // a replicate's run.json: the scene's seed and the run's
     run["scene"]["seed"] = serde_json::json!(2);
+    run["seed"] = serde_json::json!(2);
     for c in run["peak_force_kn"].as_array_mut().unwrap() {
         let m = c["max_kn"].as_f64().unwrap();
         c["max_kn"] = serde_json::json!(1.1 * m);

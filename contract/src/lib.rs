@@ -136,6 +136,7 @@ pub struct Grains {
     #[serde(default = "sphere")]
     pub shape: String,
     pub radius_min_mm: f64,
+    pub radius_max_mm: f64,
 }
 
 fn sphere() -> String {
@@ -156,6 +157,8 @@ pub struct RunSummary {
     /// The command that started the run, then each resume.
     pub command: String,
     pub configuration: String,
+    /// The seed of the sample's random fill.
+    pub seed: u64,
     pub pressure_mpa: f64,
     pub u0_mm: f64,
     pub freq_hz: f64,
@@ -238,13 +241,13 @@ mod tests {
     fn sphere_radius_from_old_and_new_files() {
         let json = |extra: &str, bodies: &str| {
             format!(
-                r#"{{"version": "0.1.0", "command": "c", "configuration": "base",
+                r#"{{"version": "0.1.0", "command": "c", "configuration": "base", "seed": 1,
                 "pressure_mpa": 1.0, "u0_mm": 60.0, "freq_hz": 20.0, "cycles": 3,
                 "grains": 10, "steps": 100, "wall_s": 1.0, "energy_closure": 1e-4, "peak_force_kn": [],
                 "preparation": {{"porosity_final": 0.4, "pressure_bottom_mpa": 1.0,
                 "pressure_top_mpa": 1.0, "housing_radial_mpa": 0.4, "servo_converged": true}},
                 {extra} "scene": {{"piston": {{"bodies": {bodies}}},
-                "grains": {{"radius_min_mm": 3.0}}}}}}"#
+                "grains": {{"radius_min_mm": 3.0, "radius_max_mm": 6.0}}}}}}"#
             )
         };
         let one = r#"[{"kind": "sphere", "radius_mm": 30.0, "offset_mm": 0.0}]"#;

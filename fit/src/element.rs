@@ -76,11 +76,6 @@ impl<'a> LawElement<'a> {
     pub fn commit(&mut self) {
         self.committed = self.trial.clone();
     }
-
-    /// Committed deformation (m).
-    pub fn deformation(&self) -> f64 {
-        self.committed.u
-    }
 }
 
 #[cfg(test)]
