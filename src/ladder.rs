@@ -264,14 +264,14 @@ fn table_and_plot(
         let gs = (r.summary.grains as f64) * (r.summary.steps as f64);
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {:.2e} | {:.0} | {:.1e} | {} | {} | {:+.1}% | {:+.1}% |",
+            "| {} | {} | {} | {} | {:.2e} | {:.0} | {} | {} | {} | {:+.1}% | {:+.1}% |",
             v.name,
             v.what,
             (r.summary.grains as f64),
             (r.summary.steps as f64),
             gs,
             r.summary.wall_s,
-            r.summary.energy_closure,
+            crate::rundata::closure_cell(r.summary.energy_closure),
             pk.iter()
                 .map(|c| format!("{:.1}", c.1))
                 .collect::<Vec<_>>()

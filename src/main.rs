@@ -5,6 +5,7 @@ mod design;
 mod fidelity;
 mod fitcli;
 mod ladder;
+mod liggghts;
 mod limits;
 mod opensees_server;
 mod pending;
@@ -47,6 +48,13 @@ enum Command {
     /// Serve the whole law to OpenSees `genericClient` elements over TCP: Phi_u(|u|), memory and
     /// degradation included, for any displacement history.
     ServeOpensees(opensees_server::ServeArgs),
+    /// Write a LIGGGHTS 3.8 deck of the same damper (grains in psd's prepared state, walls as
+    /// STL meshes, the same contact law, servo and sinusoid), and beside it psd's own run of
+    /// that sample (DIR/psd, to `simulate --resume`).
+    ExportLiggghts(liggghts::ExportArgs),
+    /// Turn a LIGGGHTS run of an exported deck into a run directory (trace.csv, run.json with
+    /// "engine": "liggghts") that calibrate, check and report read.
+    ImportLiggghts(liggghts::ImportArgs),
     /// Check a law against runs; exits 1 when a case exceeds a bound.
     Check(fitcli::CheckArgs),
     /// Write a Markdown report with PNG/SVG plots of runs, the law and the published peaks.
@@ -81,6 +89,8 @@ fn main() -> ExitCode {
         Command::Export(a) => fitcli::run_export(a),
         Command::Design(a) => design::run_design(a),
         Command::ServeOpensees(a) => opensees_server::run_serve(a),
+        Command::ExportLiggghts(a) => liggghts::export(a),
+        Command::ImportLiggghts(a) => liggghts::import(a),
         Command::Check(a) => match fitcli::run_check(a) {
             Ok(true) => Ok(()),
             Ok(false) => return ExitCode::from(1),

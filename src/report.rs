@@ -109,7 +109,7 @@ fn runs_table(md: &mut String, runs: &[Run]) -> Result<(), String> {
             .collect();
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {:.1e} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.0} | {} | {} | {} |",
             r.name,
             r.configuration(),
             (r.summary.grains as f64),
@@ -119,7 +119,7 @@ fn runs_table(md: &mut String, runs: &[Run]) -> Result<(), String> {
             r.summary.u0_mm,
             r.summary.freq_hz,
             r.summary.wall_s,
-            r.summary.energy_closure,
+            crate::rundata::closure_cell(r.summary.energy_closure),
             peaks.join(" / "),
             e.join(" / ")
         );
@@ -182,6 +182,85 @@ fn run_section(
             log_x: false,
         },
     )?;
+    // the energy ledger and the zones: psd runs keep them, an imported LIGGGHTS run does not
+    let ledger = match &r.zones {
+        Some(zones) => Some(ledger_plots(dir, r, zones, &s)?),
+        None => None,
+    };
+    // shear stress-strain loops of the measurement spheres (sigma_xz against gamma_xz)
+    let mut shear = Vec::new();
+    if let Some(m) = &r.measure {
+        let (ts, sph, sxz, dxz) = (
+            m.col("t_s")?,
+            m.col("sphere")?,
+            m.col("sxz_pa")?,
+            m.col("dxz_1_s")?,
+        );
+        let spheres = sph.iter().fold(0.0f64, |a, b| a.max(*b)) as usize;
+        for q in 1..=spheres.min(8) {
+            let idx: Vec<usize> = (0..ts.len()).filter(|&i| sph[i] as usize == q).collect();
+            let mut gamma = 0.0;
+            let mut pts = Vec::with_capacity(idx.len());
+            for w in 0..idx.len() {
+                if w > 0 {
+                    let (a, b) = (idx[w - 1], idx[w]);
+                    gamma += (dxz[a] + dxz[b]) * (ts[b] - ts[a]); // 2 x integral of d_xz
+                }
+                pts.push((gamma * 100.0, sxz[idx[w]] / 1e3));
+            }
+            shear.push(Series::line(
+                format!("sphere {q}"),
+                pts,
+                plots::color(q - 1),
+            ));
+        }
+        plots::lines(
+            &dir.join(format!("{s}-shear")),
+            &Chart {
+                title: &format!("{}: measurement spheres, shear", r.name),
+                x: "radial-axial shear strain gamma_rz (%)",
+                y: "radial-axial shear stress tau_rz (kPa)",
+                series: shear,
+                log_x: false,
+            },
+        )?;
+    }
+    match ledger {
+        Some((slip, classes)) => {
+            let _ = writeln!(
+                md,
+                "![loops](plots/{s}-loops.png) ![energy](plots/{s}-energy.png)\n\n\
+                 ![zones](plots/{s}-zones.png) ![classes](plots/{s}-classes.png) \
+                 ![shear](plots/{s}-shear.png)\n\n\
+                 Slip dissipation by zone (kJ, zones 1-3 at the piston from the rod outwards, \
+                 4-9 the bands beside it): {}. By contact class (slip + dashpot, kJ): {}.\n",
+                slip.iter()
+                    .map(|v| format!("{v:.2}"))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                classes
+            );
+        }
+        None => {
+            let engine = r.summary.engine.as_deref().unwrap_or("psd");
+            let _ = writeln!(
+                md,
+                "![loops](plots/{s}-loops.png)\n\nA run of {engine}: no energy ledger and no \
+                 zones (psd keeps them; the work of the piston is in trace.csv).\n"
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The energy-ledger history and the dissipation by zone and by contact class of a psd run;
+/// returns the slip by zone and the class line for the text.
+fn ledger_plots(
+    dir: &Path,
+    r: &Run,
+    zones: &crate::rundata::Table,
+    s: &str,
+) -> Result<(Vec<f64>, String), String> {
     // energy histories
     let t = r.trace.col("t_s")?;
     let names = [
@@ -212,10 +291,9 @@ fn run_section(
         },
     )?;
     // dissipation by zone and by contact class (slip, dashpot) at the end
-    let last = r.zones.rows.last().ok_or("zones.csv: no rows")?;
+    let last = zones.rows.last().ok_or("zones.csv: no rows")?;
     let col = |name: String| -> Result<f64, String> {
-        let k = r
-            .zones
+        let k = zones
             .header
             .iter()
             .position(|h| *h == name)
@@ -267,58 +345,7 @@ fn run_section(
         .map(|(c, (a, b))| format!("{} {:.2}", c.1, a + b))
         .collect::<Vec<_>>()
         .join(", ");
-    // shear stress-strain loops of the measurement spheres (sigma_xz against gamma_xz)
-    let mut shear = Vec::new();
-    if let Some(m) = &r.measure {
-        let (ts, sph, sxz, dxz) = (
-            m.col("t_s")?,
-            m.col("sphere")?,
-            m.col("sxz_pa")?,
-            m.col("dxz_1_s")?,
-        );
-        let spheres = sph.iter().fold(0.0f64, |a, b| a.max(*b)) as usize;
-        for q in 1..=spheres.min(8) {
-            let idx: Vec<usize> = (0..ts.len()).filter(|&i| sph[i] as usize == q).collect();
-            let mut gamma = 0.0;
-            let mut pts = Vec::with_capacity(idx.len());
-            for w in 0..idx.len() {
-                if w > 0 {
-                    let (a, b) = (idx[w - 1], idx[w]);
-                    gamma += (dxz[a] + dxz[b]) * (ts[b] - ts[a]); // 2 x integral of d_xz
-                }
-                pts.push((gamma * 100.0, sxz[idx[w]] / 1e3));
-            }
-            shear.push(Series::line(
-                format!("sphere {q}"),
-                pts,
-                plots::color(q - 1),
-            ));
-        }
-        plots::lines(
-            &dir.join(format!("{s}-shear")),
-            &Chart {
-                title: &format!("{}: measurement spheres, shear", r.name),
-                x: "radial-axial shear strain gamma_rz (%)",
-                y: "radial-axial shear stress tau_rz (kPa)",
-                series: shear,
-                log_x: false,
-            },
-        )?;
-    }
-    let _ = writeln!(
-        md,
-        "![loops](plots/{s}-loops.png) ![energy](plots/{s}-energy.png)\n\n\
-         ![zones](plots/{s}-zones.png) ![classes](plots/{s}-classes.png) \
-         ![shear](plots/{s}-shear.png)\n\n\
-         Slip dissipation by zone (kJ, zones 1-3 at the piston from the rod outwards, 4-9 the \
-         bands beside it): {}. By contact class (slip + dashpot, kJ): {}.\n",
-        slip.iter()
-            .map(|v| format!("{v:.2}"))
-            .collect::<Vec<_>>()
-            .join(", "),
-        classes
-    );
-    Ok(())
+    Ok((slip, classes))
 }
 
 /// Contact classes of zones.csv: column prefix (the run contract's names) and label.

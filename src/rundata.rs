@@ -58,7 +58,8 @@ pub struct Run {
     /// run.json whole (the full scene for the ladder's comparison of scenes).
     pub json: serde_json::Value,
     pub trace: Table,
-    pub zones: Table,
+    /// zones.csv; None for a run of another engine (`import-liggghts`), which keeps none.
+    pub zones: Option<Table>,
     pub measure: Option<Table>,
 }
 
@@ -71,11 +72,17 @@ impl Run {
         let summary: contract::RunSummary = serde_json::from_value(json.clone())
             .map_err(|e| format!("{}/run.json: {e}", dir.display()))?;
         let measure = dir.join("measure.csv");
+        let zones = dir.join("zones.csv");
+        let imported = summary.engine.as_deref().is_some_and(|e| e != "psd");
         Ok(Run {
             summary,
             name: run_name(dir),
             trace: Table::read(&dir.join("trace.csv"))?,
-            zones: Table::read(&dir.join("zones.csv"))?,
+            zones: if imported && !zones.is_file() {
+                None
+            } else {
+                Some(Table::read(&zones)?)
+            },
             measure: if measure.is_file() {
                 Some(Table::read(&measure)?)
             } else {
@@ -217,4 +224,13 @@ pub fn expand(inputs: &[PathBuf]) -> Result<Vec<PathBuf>, String> {
         out.extend(found);
     }
     Ok(out)
+}
+
+/// A table cell for a run's energy-ledger closure: the number, or what a run of another engine
+/// (which keeps no ledger) has instead.
+pub fn closure_cell(closure: Option<f64>) -> String {
+    match closure {
+        Some(c) => format!("{c:.1e}"),
+        None => "no ledger".into(),
+    }
 }

@@ -40,18 +40,23 @@ pub struct TraceRow {
     pub z_plate_top_mm: f64,
     pub p_bottom_mpa: f64,
     pub p_top_mpa: f64,
-    pub housing_radial_mpa: f64,
+    /// The housing's radial stress; None where the engine does not measure it (a LIGGGHTS
+    /// run's `zcylinder` wall reports no force).
+    pub housing_radial_mpa: Option<f64>,
     pub w_piston_j: f64,
     pub w_plate_bottom_j: f64,
     pub w_plate_top_j: f64,
     pub w_housing_j: f64,
     pub w_in_j: f64,
     pub e_kinetic_j: f64,
-    pub e_strain_j: f64,
-    pub e_slip_j: f64,
-    pub e_dashpot_j: f64,
-    pub residual_j: f64,
-    pub closure: f64,
+    /// psd's energy ledger (stored strain energy, slip and dashpot work, the closure residual
+    /// and its ratio to the input work); None in a run of another engine, which keeps no
+    /// ledger (`psd-fit import-liggghts`).
+    pub e_strain_j: Option<f64>,
+    pub e_slip_j: Option<f64>,
+    pub e_dashpot_j: Option<f64>,
+    pub residual_j: Option<f64>,
+    pub closure: Option<f64>,
 }
 
 /// trace.csv read back.
@@ -167,7 +172,12 @@ pub struct RunSummary {
     /// Preparation and loading steps.
     pub steps: u64,
     pub wall_s: f64,
-    pub energy_closure: f64,
+    /// The energy ledger's closure; None (null) for a run of another engine.
+    pub energy_closure: Option<f64>,
+    /// The engine that made the run: None for psd (runs before the field), "liggghts" for
+    /// an imported one.
+    #[serde(default)]
+    pub engine: Option<String>,
     pub peak_force_kn: Vec<CyclePeak>,
     /// The piston's sphere radius (mm) when the piston is one sphere; runs before 2026-12-16
     /// lack the field ([`RunSummary::sphere_radius_mm`] reads the scene then).

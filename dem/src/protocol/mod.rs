@@ -177,13 +177,70 @@ pub fn run(
     )
 }
 
+/// A sample prepared for loading, at loading step 0: the grains and plates as the loading
+/// stage finds them, and the checkpoint from which [`resume`] loads exactly this sample. An
+/// export to another engine (LIGGGHTS) starts from it, and psd's own run of the same sample
+/// resumes it, so that the two engines load one sample.
+pub struct PreparedSample {
+    /// The scene as it will load (cycles override applied).
+    pub scene: Scene,
+    pub resolved: Resolved,
+    pub preparation: PrepReport,
+    /// Grain centres (m), leapfrog half-step velocities (m/s) and angular velocities (rad/s),
+    /// radii (m) and masses (kg), in the system's order.
+    pub x: Vec<V3>,
+    pub v: Vec<V3>,
+    pub w: Vec<V3>,
+    pub r: Vec<f64>,
+    pub m: Vec<f64>,
+    /// Plate positions along the axis (m).
+    pub plate_bottom_z: f64,
+    pub plate_top_z: f64,
+    /// Mean grain contacts of the two plates: the servo law divides its correction by it.
+    pub plate_contacts: f64,
+    pub prep_steps: u64,
+    /// Checkpoint bytes at loading step 0 (a run directory's `checkpoint.bin`).
+    pub checkpoint: Vec<u8>,
+}
+
+/// Prepare a scene's sample and stop where loading would start (see [`PreparedSample`]).
+pub fn prepare(
+    scene: &Scene,
+    cycles: Option<u32>,
+    obs: &mut dyn Observer,
+) -> Result<PreparedSample, SceneError> {
+    let mut scene = scene.clone();
+    if let Some(c) = cycles {
+        scene.loading.cycles = c;
+    }
+    let res = Resolved::new(&scene)?;
+    dispatch(res, Prepare { scene: &scene, obs })
+}
+
+struct Prepare<'a, 'o> {
+    scene: &'a Scene,
+    obs: &'o mut dyn Observer,
+}
+
+impl Job for Prepare<'_, '_> {
+    type Out = PreparedSample;
+    fn go<S: Shape, R: Rolling>(
+        self,
+        res: Resolved,
+        shape: S,
+    ) -> Result<PreparedSample, SceneError> {
+        Protocol::<S, R>::new(self.scene, res, shape)?.prepared(self.obs)
+    }
+}
+
 /// A run to start with the shape and rolling model a scene asks for: a sphere scene compiles
 /// no polyhedron code and a scene without rolling resistance no rolling state.
 trait Job {
-    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError>;
+    type Out;
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<Self::Out, SceneError>;
 }
 
-fn dispatch(mut res: Resolved, job: impl Job) -> Result<RunResult, SceneError> {
+fn dispatch<J: Job>(mut res: Resolved, job: J) -> Result<J::Out, SceneError> {
     if let (Some(lib), Some(spec)) = (res.templates.take(), &res.polyhedra) {
         let shape = Polyhedra::new(lib, spec.seed);
         return job.go::<Polyhedra, NoRolling>(res, shape);
@@ -202,6 +259,7 @@ struct NewRun<'a, 'o> {
 }
 
 impl Job for NewRun<'_, '_> {
+    type Out = RunResult;
     fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError> {
         Protocol::<S, R>::new(self.scene, res, shape)?.run(self.obs, self.stop)
     }
@@ -215,6 +273,7 @@ struct Resume<'a, 'o> {
 }
 
 impl Job for Resume<'_, '_> {
+    type Out = RunResult;
     fn go<S: Shape, R: Rolling>(
         mut self,
         res: Resolved,
@@ -532,6 +591,40 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
 
     fn run(mut self, obs: &mut dyn Observer, stop: Option<u64>) -> Result<RunResult, SceneError> {
         let start = Instant::now();
+        let state = self.start_loading(obs)?;
+        let prep_s = start.elapsed().as_secs_f64();
+        self.load(state, prep_s, obs, stop)
+    }
+
+    /// Prepare the sample and hand it over at loading step 0, with its checkpoint.
+    fn prepared(mut self, obs: &mut dyn Observer) -> Result<PreparedSample, SceneError> {
+        let start = Instant::now();
+        let mut state = self.start_loading(obs)?;
+        state.elapsed_s = start.elapsed().as_secs_f64();
+        let checkpoint = self.checkpoint(&state);
+        let s = &self.sys;
+        let g = &s.grains;
+        let contacts = 0.5 * (s.wall_contacts[self.bottom] + s.wall_contacts[self.top]) as f64;
+        Ok(PreparedSample {
+            scene: self.scene.clone(),
+            preparation: state.preparation,
+            x: g.x.clone(),
+            v: g.v.clone(),
+            w: g.w.clone(),
+            r: g.r.clone(),
+            m: g.m.clone(),
+            plate_bottom_z: s.walls[self.bottom].z,
+            plate_top_z: s.walls[self.top].z,
+            plate_contacts: contacts,
+            prep_steps: state.prep_steps,
+            checkpoint,
+            resolved: self.res,
+        })
+    }
+
+    /// Prepare the sample and set the loading stage up: no local damping, a fresh ledger, the
+    /// piston at u(0) moving at its loading speed.
+    fn start_loading(&mut self, obs: &mut dyn Observer) -> Result<LoadingState, SceneError> {
         let preparation = self.prepare(obs)?;
         let prep_steps = self.sys.steps;
         self.sys.local_damping = 0.0;
@@ -556,8 +649,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             avg_steps: 0,
             avg_row: None,
         };
-        let prep_s = start.elapsed().as_secs_f64();
-        self.load(state, prep_s, obs, stop)
+        Ok(state)
     }
 
     /// Stop a run that has gone unphysical, with a message that says what to change: a
@@ -687,18 +779,18 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                     z_plate_top_mm: self.sys.walls[self.top].z * 1e3,
                     p_bottom_mpa: pb / 1e6,
                     p_top_mpa: pt / 1e6,
-                    housing_radial_mpa: ph / 1e6,
+                    housing_radial_mpa: Some(ph / 1e6),
                     w_piston_j: self.group_work(Group::Piston),
                     w_plate_bottom_j: self.group_work(Group::PlateBottom),
                     w_plate_top_j: self.group_work(Group::PlateTop),
                     w_housing_j: self.group_work(Group::Fixed),
                     w_in_j: l.input_work(),
                     e_kinetic_j: l.kinetic,
-                    e_strain_j: l.zones.total_strain(),
-                    e_slip_j: l.zones.total_slip(),
-                    e_dashpot_j: l.zones.total_dashpot(),
-                    residual_j: l.residual(),
-                    closure: l.closure(),
+                    e_strain_j: Some(l.zones.total_strain()),
+                    e_slip_j: Some(l.zones.total_slip()),
+                    e_dashpot_j: Some(l.zones.total_dashpot()),
+                    residual_j: Some(l.residual()),
+                    closure: Some(l.closure()),
                 });
                 state.zones.push(ZoneRow {
                     t_s: t,

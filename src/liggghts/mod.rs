@@ -1,0 +1,173 @@
+//! `psd-fit export-liggghts` and `psd-fit import-liggghts`: the same damper in LIGGGHTS 3.8,
+//! the path past one machine (LIGGGHTS runs the deck under MPI on a cluster), and back into a
+//! run directory that `calibrate`, `check` and `report` read.
+//!
+//! The export prepares the sample with psd (or takes a run directory's scene and prepares it
+//! again: the preparation is deterministic for a seed) and writes, beside the deck, `psd/`: a
+//! run directory holding the checkpoint of that sample at loading step 0, so that
+//! `psd-fit simulate --resume DIR/psd` loads the very sample LIGGGHTS loads.
+
+mod deck;
+mod import;
+pub mod stl;
+
+use crate::progress::Bar;
+use dem::output::write_atomic;
+use std::path::{Path, PathBuf};
+
+pub use import::{import, ImportArgs};
+
+#[derive(clap::Args)]
+pub struct ExportArgs {
+    /// A scene file (TOML) or a run directory (the scene its run.json records, or its
+    /// scene.toml, is prepared again: the preparation is deterministic for a seed).
+    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    source: Option<PathBuf>,
+    /// Built-in preset instead of a scene file.
+    #[arg(long)]
+    preset: Option<String>,
+    /// Output directory of the deck.
+    #[arg(long)]
+    out: PathBuf,
+    /// Override the number of loading cycles.
+    #[arg(long)]
+    cycles: Option<u32>,
+    /// Worker threads of the preparation (results do not depend on it).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The scene of a source: a preset, a scene file, or a run directory's scene.toml.
+fn source_scene(a: &ExportArgs) -> Result<(dem::scene::Scene, Option<PathBuf>), String> {
+    match (&a.source, &a.preset) {
+        (Some(dir), None) if dir.is_dir() => {
+            // the scene as the run ran it (run.json), else the scene it was started from
+            let (json, toml) = (dir.join("run.json"), dir.join("scene.toml"));
+            let scene = if json.is_file() {
+                let v: serde_json::Value = serde_json::from_slice(
+                    &std::fs::read(&json).map_err(|e| format!("{}: {e}", json.display()))?,
+                )
+                .map_err(|e| format!("{}: {e}", json.display()))?;
+                serde_json::from_value(v["scene"].clone())
+                    .map_err(|e| format!("{}: scene: {e}", json.display()))?
+            } else if toml.is_file() {
+                crate::simulate::load_scene(Some(&toml), None)?
+            } else {
+                return Err(format!(
+                    "{}: not a run directory (neither run.json nor scene.toml): give a run \
+                     directory, a scene file or --preset NAME",
+                    dir.display()
+                ));
+            };
+            Ok((scene, Some(dir.clone())))
+        }
+        (path, preset) => Ok((
+            crate::simulate::load_scene(path.as_ref(), preset.as_deref())?,
+            None,
+        )),
+    }
+}
+
+/// A run directory's own preparation must be the one the export made again.
+fn check_same_preparation(
+    dir: &Path,
+    sample: &dem::protocol::PreparedSample,
+) -> Result<(), String> {
+    let Ok(summary) = contract::RunSummary::read(dir) else {
+        return Ok(()); // an unfinished run: no run.json to compare with
+    };
+    let p = &summary.preparation;
+    let here = &sample.preparation;
+    let same = summary.grains == here.grains
+        && p.porosity_final == here.porosity_final
+        && p.pressure_bottom_mpa == here.pressure_bottom_mpa
+        && p.pressure_top_mpa == here.pressure_top_mpa;
+    if !same {
+        return Err(format!(
+            "{}: preparing its scene again gave another sample ({} grains, porosity {:.6}, \
+             plates {:.4} / {:.4} MPa) than its run.json records ({} grains, porosity {:.6}, \
+             plates {:.4} / {:.4} MPa): the run was made by another psd version; export its \
+             scene.toml with this version and compare against a run of this version",
+            dir.display(),
+            here.grains,
+            here.porosity_final,
+            here.pressure_bottom_mpa,
+            here.pressure_top_mpa,
+            summary.grains,
+            p.porosity_final,
+            p.pressure_bottom_mpa,
+            p.pressure_top_mpa
+        ));
+    }
+    Ok(())
+}
+
+pub fn export(a: ExportArgs) -> Result<(), String> {
+    let (scene, run_dir) = source_scene(&a)?;
+    if a.cycles == Some(0) {
+        return Err("--cycles 0: give at least 1 cycle".into());
+    }
+    // refuse what LIGGGHTS cannot run before the preparation is paid for
+    let res = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
+    deck::refuse_unsupported(&res)?;
+    let threads = a.threads.unwrap_or_else(|| {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    });
+    if threads == 0 {
+        return Err("--threads 0: give at least 1 thread".into());
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| format!("thread pool: {e}"))?;
+    let mut bar = Bar::new(a.quiet);
+    let sample = pool
+        .install(|| dem::protocol::prepare(&scene, a.cycles, &mut bar))
+        .map_err(|e| e.to_string())?;
+    bar.finish();
+    if let Some(dir) = &run_dir {
+        check_same_preparation(dir, &sample)?;
+    }
+    let command = std::env::args().collect::<Vec<_>>().join(" ");
+    let deck = deck::build(&sample, &command)?;
+    let out = &a.out;
+    std::fs::create_dir_all(out.join("meshes"))
+        .map_err(|e| format!("creating {}: {e}", out.join("meshes").display()))?;
+    for (name, bytes) in &deck.files {
+        write_atomic(&out.join(name), bytes)?;
+    }
+    let json = serde_json::to_vec_pretty(&deck.info).map_err(|e| e.to_string())?;
+    write_atomic(&out.join("export.json"), &json)?;
+    // psd's own run of the same sample: a run directory at loading step 0
+    let psd = out.join("psd");
+    std::fs::create_dir_all(&psd).map_err(|e| format!("creating {}: {e}", psd.display()))?;
+    write_atomic(&psd.join("scene.toml"), sample.scene.to_toml().as_bytes())?;
+    write_atomic(
+        &psd.join("command.txt"),
+        format!("{command} (prepared by the export; loaded with psd-fit simulate --resume)\n")
+            .as_bytes(),
+    )?;
+    write_atomic(&psd.join(crate::simulate::CHECKPOINT), &sample.checkpoint)?;
+    if !a.quiet {
+        let p = &sample.preparation;
+        eprintln!(
+            "{} grains, porosity {:.3}, plates {:.3} / {:.3} MPa, housing {:.3} MPa -> {}\n\
+             LIGGGHTS: cd {} && mpirun -np 2 liggghts -in in.psd -log log.liggghts > screen.txt\n\
+             psd, the same sample: psd-fit simulate --resume {}",
+            p.grains,
+            p.porosity_final,
+            p.pressure_bottom_mpa,
+            p.pressure_top_mpa,
+            p.housing_radial_mpa,
+            out.display(),
+            out.display(),
+            psd.display()
+        );
+    }
+    Ok(())
+}
