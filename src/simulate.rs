@@ -408,6 +408,10 @@ pub struct BenchArgs {
     /// Thread counts to time, comma separated (the sample is prepared once per count).
     #[arg(long, default_value = "1")]
     threads: String,
+    /// Also time LIGGGHTS 3.8 on the same damper (`export-liggghts`' deck, as many MPI ranks
+    /// as threads) and print psd / LIGGGHTS; says so where LIGGGHTS is not installed.
+    #[arg(long)]
+    vs_liggghts: bool,
 }
 
 /// `psd-fit bench`: prepare the scene, time a number of loading steps, print grain-steps/s.
@@ -417,13 +421,19 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
     if a.steps == 0 {
         return Err("--steps 0: give at least 1 step".into());
     }
-    for t in a.threads.split(',') {
-        let threads: usize = t
-            .trim()
-            .parse()
-            .ok()
-            .filter(|&n| n > 0)
-            .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))?;
+    let counts = a
+        .threads
+        .split(',')
+        .map(|t| {
+            t.trim()
+                .parse()
+                .ok()
+                .filter(|&n: &usize| n > 0)
+                .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))
+        })
+        .collect::<Result<Vec<usize>, String>>()?;
+    let mut psd = Vec::new();
+    for &threads in &counts {
         let (_, pool) = thread_pool(Some(threads))?;
         let limits = dem::protocol::RunLimits {
             cycles: None,
@@ -448,6 +458,23 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             "preparation": r.preparation,
         });
         println!("{line}");
+        psd.push(r.loading_grain_steps / r.loading_wall_s.max(1e-9));
+    }
+    if a.vs_liggghts {
+        match crate::liggghts::bench(&scene, a.steps, &counts) {
+            Ok(speeds) => {
+                for ((n, l), p) in counts.iter().zip(&speeds).zip(&psd) {
+                    let line = serde_json::json!({
+                        "threads_or_ranks": n,
+                        "liggghts_grain_steps_per_s": l,
+                        "psd_grain_steps_per_s": p,
+                        "psd_over_liggghts": p / l,
+                    });
+                    println!("{line}");
+                }
+            }
+            Err(e) => println!("{}", serde_json::json!({ "liggghts": e })),
+        }
     }
     Ok(())
 }

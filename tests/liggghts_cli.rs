@@ -390,3 +390,32 @@ fn what_liggghts_cannot_run_is_refused_before_the_preparation() {
     let err = run_fails(&["import-liggghts", o, "--out", o]);
     assert!(err.contains("export.json"), "{err}");
 }
+
+/// `bench --vs-liggghts` where LIGGGHTS cannot be found: psd's own timing, then a line that
+/// says what to install (never a failure, never a made-up ratio).
+#[test]
+fn bench_says_when_liggghts_is_not_installed() {
+    let empty = tmp("lg-no-path");
+    let out = bin()
+        .args(["bench", "--preset", "ci", "--steps", "50", "--vs-liggghts"])
+        .env("PATH", &empty)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert!(lines[0]["grain_steps_per_s"].as_f64().unwrap() > 0.0);
+    let msg = lines[1]["liggghts"].as_str().unwrap();
+    assert!(
+        msg.contains("not installed") && msg.contains("apt-get install liggghts"),
+        "{msg}"
+    );
+}

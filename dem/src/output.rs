@@ -148,6 +148,10 @@ pub struct RunJson<'a> {
     pub threads: usize,
     pub wall_s: f64,
     pub grain_steps_per_s: f64,
+    /// Wall time and speed of the loading stage alone (the preparation's differ: local
+    /// damping, growth).
+    pub loading_wall_s: f64,
+    pub loading_grain_steps_per_s: f64,
     pub energy_closure: f64,
     pub dissipated_j: f64,
     pub input_work_j: f64,
@@ -184,6 +188,8 @@ impl<'a> RunJson<'a> {
             threads,
             wall_s: r.wall_s,
             grain_steps_per_s: r.grain_steps / r.wall_s.max(1e-9),
+            loading_wall_s: r.loading_wall_s,
+            loading_grain_steps_per_s: r.loading_grain_steps / r.loading_wall_s.max(1e-9),
             energy_closure: r.energy_closure,
             dissipated_j: r.dissipated_j,
             input_work_j: r.trace.last().map(|t| t.w_in_j).unwrap_or(0.0),

@@ -159,8 +159,9 @@ pub fn refuse_unsupported(res: &dem::resolve::Resolved) -> Result<(), String> {
     Ok(())
 }
 
-/// Build the deck for `sample`. `command` is recorded in export.json.
-pub fn build(sample: &PreparedSample, command: &str) -> Result<Deck, String> {
+/// Build the deck for `sample`. `command` is recorded in export.json; `steps` cuts the
+/// loading short (benchmarks).
+pub fn build(sample: &PreparedSample, command: &str, steps: Option<u64>) -> Result<Deck, String> {
     let res = &sample.resolved;
     let scene = &sample.scene;
     refuse_unsupported(res)?;
@@ -253,8 +254,7 @@ pub fn build(sample: &PreparedSample, command: &str) -> Result<Deck, String> {
         -z_lim,
         z_lim
     );
-    for i in 0..n {
-        let (r, m, x) = (sample.r[i], sample.m[i], sample.x[i]);
+    for (i, ((&r, &m), x)) in sample.r.iter().zip(&sample.m).zip(&sample.x).enumerate() {
         let rho = m / (4.0 / 3.0 * PI * r.powi(3));
         let _ = writeln!(
             data,
@@ -269,8 +269,7 @@ pub fn build(sample: &PreparedSample, command: &str) -> Result<Deck, String> {
         );
     }
     data += "\nVelocities\n\n";
-    for i in 0..n {
-        let (v, w) = (sample.v[i], sample.w[i]);
+    for (i, (v, w)) in sample.v.iter().zip(&sample.w).enumerate() {
         let _ = writeln!(
             data,
             "{} {:e} {:e} {:e} {:e} {:e} {:e}",
@@ -291,6 +290,7 @@ pub fn build(sample: &PreparedSample, command: &str) -> Result<Deck, String> {
     let prep = &scene.preparation;
     let dt = res.dt;
     let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
+    let full = steps.map_or(full, |s| s.min(full));
     let every = ((res.sample_interval / dt).round() as u64).max(1);
     let nc = sample.plate_contacts.max(1.0);
 

@@ -57,7 +57,7 @@ fn numeric_rows(path: &Path, width: usize) -> Result<Vec<Vec<f64>>, String> {
 }
 
 /// "Loop time of T on P procs for N steps with M atoms" from LIGGGHTS' log.
-fn loop_time(log: &str) -> Option<(f64, u32, u64)> {
+pub(super) fn loop_time(log: &str) -> Option<(f64, u32, u64)> {
     log.lines().rev().find_map(|l| {
         let w: Vec<&str> = l.split_whitespace().collect();
         if w.len() >= 9 && w[0] == "Loop" && w[1] == "time" {
@@ -182,6 +182,7 @@ pub fn import(a: ImportArgs) -> Result<(), String> {
         "mpi_ranks": ranks,
         "wall_s": wall_s,
         "loading_wall_s": wall_s,
+        "loading_grain_steps_per_s": grain_steps / wall_s.max(1e-9),
         "grain_steps_per_s": grain_steps / wall_s.max(1e-9),
         "energy_closure": null,
         "input_work_j": trace.last().map(|t| t.w_in_j).unwrap_or(0.0),

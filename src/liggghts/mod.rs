@@ -134,15 +134,9 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
         check_same_preparation(dir, &sample)?;
     }
     let command = std::env::args().collect::<Vec<_>>().join(" ");
-    let deck = deck::build(&sample, &command)?;
+    let deck = deck::build(&sample, &command, None)?;
+    write_deck(&a.out, &deck)?;
     let out = &a.out;
-    std::fs::create_dir_all(out.join("meshes"))
-        .map_err(|e| format!("creating {}: {e}", out.join("meshes").display()))?;
-    for (name, bytes) in &deck.files {
-        write_atomic(&out.join(name), bytes)?;
-    }
-    let json = serde_json::to_vec_pretty(&deck.info).map_err(|e| e.to_string())?;
-    write_atomic(&out.join("export.json"), &json)?;
     // psd's own run of the same sample: a run directory at loading step 0
     let psd = out.join("psd");
     std::fs::create_dir_all(&psd).map_err(|e| format!("creating {}: {e}", psd.display()))?;
@@ -170,4 +164,80 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
         );
     }
     Ok(())
+}
+
+/// Write a deck's files and export.json into `out`.
+fn write_deck(out: &Path, deck: &deck::Deck) -> Result<(), String> {
+    std::fs::create_dir_all(out.join("meshes"))
+        .map_err(|e| format!("creating {}: {e}", out.join("meshes").display()))?;
+    for (name, bytes) in &deck.files {
+        write_atomic(&out.join(name), bytes)?;
+    }
+    let json = serde_json::to_vec_pretty(&deck.info).map_err(|e| e.to_string())?;
+    write_atomic(&out.join("export.json"), &json)
+}
+
+/// Whether `liggghts` (and, for several ranks, `mpirun`) can be started.
+fn installed(program: &str) -> bool {
+    std::process::Command::new(program)
+        .arg("--version")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .stdin(std::process::Stdio::null())
+        .status()
+        .is_ok()
+}
+
+/// LIGGGHTS' speed on `scene`'s damper for `steps` loading steps on each of `ranks` MPI ranks,
+/// in grain-steps/s (the loop time of its log): `psd-fit bench --vs-liggghts`. Err with what
+/// to install where LIGGGHTS is missing.
+pub fn bench(scene: &dem::scene::Scene, steps: u64, ranks: &[usize]) -> Result<Vec<f64>, String> {
+    if !installed("liggghts") {
+        return Err("liggghts is not installed (Debian: apt-get install liggghts)".into());
+    }
+    if ranks.iter().any(|&r| r > 1) && !installed("mpirun") {
+        return Err("mpirun is not installed (Debian: apt-get install openmpi-bin)".into());
+    }
+    let res = dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
+    deck::refuse_unsupported(&res)?;
+    let sample = dem::protocol::prepare(scene, None, &mut dem::protocol::Silent)
+        .map_err(|e| e.to_string())?;
+    let deck = deck::build(&sample, "psd-fit bench --vs-liggghts", Some(steps))?;
+    let dir = std::env::temp_dir().join(format!("psd-bench-liggghts-{}", std::process::id()));
+    write_deck(&dir, &deck)?;
+    let mut speeds = Vec::new();
+    for &n in ranks {
+        let log = format!("log.{n}");
+        let screen = std::fs::File::create(dir.join(format!("screen.{n}")))
+            .map_err(|e| format!("{}: {e}", dir.display()))?;
+        let mut cmd = if n > 1 {
+            let mut c = std::process::Command::new("mpirun");
+            // SAFETY: geteuid has no preconditions.
+            if unsafe { libc::geteuid() } == 0 {
+                c.arg("--allow-run-as-root");
+            }
+            c.args(["-np", &n.to_string(), "liggghts"]);
+            c
+        } else {
+            std::process::Command::new("liggghts")
+        };
+        // the Debian build segfaults with STL meshes under `-screen none`: screen to a file
+        let st = cmd
+            .args(["-in", "in.psd", "-log", &log])
+            .current_dir(&dir)
+            .stdout(screen)
+            .stderr(std::process::Stdio::null())
+            .status()
+            .map_err(|e| format!("starting liggghts: {e}"))?;
+        let text = std::fs::read_to_string(dir.join(&log)).unwrap_or_default();
+        let Some((wall, _, done)) = import::loop_time(&text).filter(|_| st.success()) else {
+            return Err(format!(
+                "liggghts failed on {n} ranks (exit {st}); its output is in {}",
+                dir.display()
+            ));
+        };
+        speeds.push(sample.x.len() as f64 * done as f64 / wall.max(1e-9));
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(speeds)
 }
