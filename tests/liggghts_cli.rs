@@ -51,22 +51,27 @@ fn stl_triangles(path: &Path) -> (usize, f64) {
     (v.len() / 3, vol)
 }
 
-#[test]
-fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
-    let (deck, straight) = (tmp("lg-deck"), tmp("lg-straight"));
-    let d = deck.to_str().unwrap();
-    run_ok(&[
+/// The `ci` damper's deck for one cycle into `out`.
+fn export_ci(out: &str, extra: &[&str]) {
+    let mut args = vec![
         "export-liggghts",
         "--preset",
         "ci",
         "--out",
-        d,
+        out,
         "--cycles",
         "1",
-        "--threads",
-        "2",
         "--quiet",
-    ]);
+    ];
+    args.extend_from_slice(extra);
+    run_ok(&args);
+}
+
+#[test]
+fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
+    let (deck, straight) = (tmp("lg-deck"), tmp("lg-straight"));
+    let d = deck.to_str().unwrap();
+    export_ci(d, &["--threads", "2"]);
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(deck.join("export.json")).unwrap()).unwrap();
     let n = info["grains"].as_u64().unwrap() as usize;
@@ -217,16 +222,7 @@ fn fake_liggghts_output(deck: &Path, from: &Path, steps: u64) {
 fn an_imported_liggghts_run_is_a_run_directory_report_and_check_read() {
     let (deck, run, rep) = (tmp("lg-imp-deck"), tmp("lg-imp-run"), tmp("lg-imp-report"));
     let d = deck.to_str().unwrap();
-    run_ok(&[
-        "export-liggghts",
-        "--preset",
-        "ci",
-        "--out",
-        d,
-        "--cycles",
-        "1",
-        "--quiet",
-    ]);
+    export_ci(d, &[]);
     let psd = deck.join("psd");
     run_ok(&[
         "simulate",

@@ -140,15 +140,7 @@ pub fn refuse_unsupported(res: &dem::resolve::Resolved) -> Result<(), String> {
                 .into(),
         );
     }
-    let rolling = [
-        res.grain_grain,
-        res.grain_housing,
-        res.grain_plate,
-        res.grain_rod,
-    ]
-    .iter()
-    .chain(res.bodies.iter().map(|b| &b.params))
-    .any(|p| p.rolling_friction > 0.0);
+    let rolling = dem::protocol::uses_rolling(res);
     if rolling {
         return Err(
             "contact.*.rolling_friction > 0: psd's elastic-plastic rolling spring has no exact \

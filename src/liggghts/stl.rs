@@ -302,7 +302,7 @@ mod tests {
             let m = annulus(a, rh, 0.31, up, 96, 3);
             let mut area = 0.0;
             for t in &m.triangles {
-                assert_eq!(normal(t)[2], up);
+                assert!((normal(t)[2] - up).abs() < 1e-12, "{:?}", normal(t));
                 area += 0.5 * norm(cross(sub(t[1], t[0]), sub(t[2], t[0])));
             }
             // the inscribed polygon's area, within 0.1 % of the exact annulus

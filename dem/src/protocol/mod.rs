@@ -347,7 +347,9 @@ pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneEr
     )
 }
 
-fn uses_rolling(res: &Resolved) -> bool {
+/// Whether any contact of the scene has rolling resistance (the engine then carries the
+/// rolling state; an export to LIGGGHTS refuses it).
+pub fn uses_rolling(res: &Resolved) -> bool {
     [
         res.grain_grain,
         res.grain_housing,
