@@ -28,15 +28,8 @@ pub struct Args {
     /// Minutes between checkpoints during loading (also written on SIGINT/SIGTERM).
     #[arg(long, default_value_t = 10.0)]
     checkpoint_every_min: f64,
-    /// Override the number of loading cycles.
-    #[arg(long)]
-    cycles: Option<u32>,
-    /// Worker threads (default: all cores). Results do not depend on it.
-    #[arg(long)]
-    threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    run: RunOptions,
     /// Refuse a run whose loading would take more grain-steps than this (expected grains x
     /// cycles / (f dt)); 1e13 is about a month on one core. Raise it deliberately for a long run.
     #[arg(long, default_value_t = DEFAULT_MAX_GRAIN_STEPS)]
@@ -44,6 +37,31 @@ pub struct Args {
     /// Write grain and wall snapshots (VTK XML, ParaView) every N loading steps to OUT/vtk/.
     #[arg(long)]
     vtk_every: Option<u64>,
+}
+
+/// The options of every command that prepares and runs a sample (`simulate`,
+/// `export-liggghts`).
+#[derive(clap::Args)]
+pub struct RunOptions {
+    /// Override the number of loading cycles.
+    #[arg(long)]
+    pub cycles: Option<u32>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress bar.
+    #[arg(long)]
+    pub quiet: bool,
+}
+
+impl RunOptions {
+    /// Refuse `--cycles 0`.
+    pub fn check_cycles(&self) -> Result<(), String> {
+        if self.cycles == Some(0) {
+            return Err("--cycles 0: give at least 1 cycle".into());
+        }
+        Ok(())
+    }
 }
 
 pub fn load_scene(path: Option<&PathBuf>, preset: Option<&str>) -> Result<Scene, String> {
@@ -64,17 +82,15 @@ pub fn run(a: Args) -> Result<(), String> {
     }
     let out = a.out.clone().expect("clap requires --out without --resume");
     let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
-    if a.cycles == Some(0) {
-        return Err("--cycles 0: give at least 1 cycle".into());
-    }
+    a.run.check_cycles()?;
     // validate before any output is touched
     let resolved = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     check_budget(
         &resolved,
-        a.cycles.unwrap_or(scene.loading.cycles),
+        a.run.cycles.unwrap_or(scene.loading.cycles),
         a.max_grain_steps,
     )?;
-    let (threads, pool) = thread_pool(a.threads)?;
+    let (threads, pool) = thread_pool(a.run.threads)?;
     check_observer_args(&a)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
     let _lock = RunLock::acquire(&out)?;
@@ -88,7 +104,7 @@ pub fn run(a: Args) -> Result<(), String> {
     record_command(&out, false)?;
     let mut bar = observer(&a, &out)?;
     let limits = dem::protocol::RunLimits {
-        cycles: a.cycles,
+        cycles: a.run.cycles,
         loading_steps: None,
     };
     let result = pool.install(|| dem::protocol::run(&scene, limits, &mut bar));
@@ -180,7 +196,7 @@ fn record_command(out: &Path, resume: bool) -> Result<(), String> {
 /// At most this many worker threads per available core (more only adds switching).
 const THREADS_PER_CORE: usize = 4;
 
-fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), String> {
+pub fn thread_pool(threads: Option<usize>) -> Result<(usize, rayon::ThreadPool), String> {
     let cores = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
@@ -217,7 +233,7 @@ fn check_observer_args(a: &Args) -> Result<(), String> {
 
 fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
     check_observer_args(a)?;
-    let mut bar = Bar::new(a.quiet);
+    let mut bar = Bar::new(a.run.quiet);
     bar.checkpoints = Some(Checkpoints::new(
         out.join(CHECKPOINT),
         a.checkpoint_every_min,
@@ -231,7 +247,7 @@ fn observer(a: &Args, out: &Path) -> Result<Bar, String> {
 fn resume(dir: &Path, a: &Args) -> Result<(), String> {
     // the checkpoint carries the scene and its cycles: flags that would change them cannot
     // be honoured
-    if a.cycles.is_some() || a.out.is_some() {
+    if a.run.cycles.is_some() || a.out.is_some() {
         return Err(
             "--resume continues the run in DIR as its checkpoint holds it: --cycles and --out \
              cannot change it (start a new run for that)"
@@ -252,7 +268,7 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
         )
     })?;
     check_same_scene(dir, &bytes)?;
-    let (threads, pool) = thread_pool(a.threads)?;
+    let (threads, pool) = thread_pool(a.run.threads)?;
     let _lock = RunLock::acquire(dir)?;
     record_command(dir, true)?;
     let mut bar = observer(a, dir)?;

@@ -29,15 +29,8 @@ pub struct ExportArgs {
     /// Output directory of the deck.
     #[arg(long)]
     out: PathBuf,
-    /// Override the number of loading cycles.
-    #[arg(long)]
-    cycles: Option<u32>,
-    /// Worker threads of the preparation (results do not depend on it).
-    #[arg(long)]
-    threads: Option<usize>,
-    /// No progress bar.
-    #[arg(long)]
-    quiet: bool,
+    #[command(flatten)]
+    run: crate::simulate::RunOptions,
 }
 
 /// The scene of a source: a preset, a scene file, or a run directory's scene.toml.
@@ -107,27 +100,14 @@ fn check_same_preparation(
 
 pub fn export(a: ExportArgs) -> Result<(), String> {
     let (scene, run_dir) = source_scene(&a)?;
-    if a.cycles == Some(0) {
-        return Err("--cycles 0: give at least 1 cycle".into());
-    }
+    a.run.check_cycles()?;
     // refuse what LIGGGHTS cannot run before the preparation is paid for
     let res = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     deck::refuse_unsupported(&res)?;
-    let threads = a.threads.unwrap_or_else(|| {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    });
-    if threads == 0 {
-        return Err("--threads 0: give at least 1 thread".into());
-    }
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .map_err(|e| format!("thread pool: {e}"))?;
-    let mut bar = Bar::new(a.quiet);
+    let (_, pool) = crate::simulate::thread_pool(a.run.threads)?;
+    let mut bar = Bar::new(a.run.quiet);
     let sample = pool
-        .install(|| dem::protocol::prepare(&scene, a.cycles, &mut bar))
+        .install(|| dem::protocol::prepare(&scene, a.run.cycles, &mut bar))
         .map_err(|e| e.to_string())?;
     bar.finish();
     if let Some(dir) = &run_dir {
@@ -147,7 +127,7 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
             .as_bytes(),
     )?;
     write_atomic(&psd.join(crate::simulate::CHECKPOINT), &sample.checkpoint)?;
-    if !a.quiet {
+    if !a.run.quiet {
         let p = &sample.preparation;
         eprintln!(
             "{} grains, porosity {:.3}, plates {:.3} / {:.3} MPa, housing {:.3} MPa -> {}\n\
