@@ -1,12 +1,11 @@
 //! Triangulated surfaces of the damper's walls for LIGGGHTS meshes (ASCII STL, metres).
 //!
 //! psd's walls are exact surfaces (cylinder, plane, sphere, box); LIGGGHTS meets grains with
-//! triangles. Curved surfaces are faceted so that the faceted surface lies as close to the
-//! exact one as the contact overlaps resolve: the facets of a cylinder of radius a with n
-//! segments sit at distance a from the axis and their edges at a / cos(pi / n), so the mean
-//! error is below a (1 / cos(pi / n) - 1) (2e-5 m for the 20 mm rod at n = 96, against
-//! overlaps of 1e-5 to 1e-4 m). A sphere is an icosahedron subdivided `level` times, with its
-//! vertices at the radius that puts the facets' centres on average on the sphere.
+//! triangles. The facets of a cylinder of radius a with n segments sit at distance a from the
+//! axis and their edges at a / cos(pi / n): the edges stand a (1 / cos(pi / n) - 1) proud
+//! (0.1 mm for the 20 mm rod at n = 32, along the axis the grains slide on; the deck's
+//! counts and why are in `deck.rs`). A sphere is an icosahedron subdivided `level` times, with
+//! its vertices at the radius that puts the facets' planes at the sphere's radius on average.
 
 use std::f64::consts::PI;
 
