@@ -59,21 +59,22 @@ impl BoucWen {
     }
 
     /// Advance z over the displacement increment du with strength factor nu.
+    pub fn step(&self, z: f64, du: f64, nu: f64) -> f64 {
+        self.step_cached(z, du, nu, &mut Saturation::default())
+    }
+
+    /// [`BoucWen::step`] with the saturated |z| taken from `cache` (a predictor keeps one).
     ///
     /// Sub-steps are at most `H_MAX` u_y and at most 1 / stiffness, up to `MAX_SUBSTEPS`;
     /// where that resolves the dynamics the trapezoidal rule (second order) is used, otherwise
     /// backward Euler (L-stable, for stiff exponents and tiny u_y). Once z is saturated and the
     /// motion keeps loading, z stays: the fast path of the plateau.
     #[inline]
-    pub fn step(&self, z: f64, du: f64, nu: f64) -> f64 {
+    pub fn step_cached(&self, z: f64, du: f64, nu: f64, cache: &mut Saturation) -> f64 {
         if du == 0.0 {
             return z;
         }
-        let sat = if nu == 1.0 {
-            1.0
-        } else {
-            nu.powf(-1.0 / self.n)
-        };
+        let sat = cache.at(nu, self.n);
         if z * du > 0.0 && z.abs() >= sat * (1.0 - 1e-13) {
             // saturated and still loading: z stays at (or, when degradation has just lowered
             // the strength, relaxes within a fraction of u_y to) the saturated value
@@ -84,18 +85,16 @@ impl BoucWen {
         let m = (h.abs() * (1.0 / H_MAX).max(k))
             .ceil()
             .clamp(1.0, MAX_SUBSTEPS);
-        let hs = h / m;
-        let theta = if hs.abs() * k <= 1.0 { 0.5 } else { 1.0 };
-        let mut z = z;
+        let theta = if h.abs() / m * k <= 1.0 { 0.5 } else { 1.0 };
+        // for du < 0 the mirror image y = -z obeys the same equation with -du
+        let (sign, hs) = (h.signum(), h.abs() / m);
+        let mut y = sign * z;
+        let mut f = self.rhs(y, nu).0;
         for _ in 0..m as usize {
-            z = if hs > 0.0 {
-                self.solve_substep(z, hs, nu, theta)
-            } else {
-                -self.solve_substep(-z, -hs, nu, theta)
-            };
+            (y, f) = self.solve_substep(y, f, hs, nu, theta);
         }
         // the exact solution never passes saturation; the trapezoidal rule can by round-off
-        z.clamp(-sat, sat)
+        (sign * y).clamp(-sat, sat)
     }
 
     /// Right-hand side f(z) = 1 - nu |z|^n (gamma + beta sgn z) for du > 0, and |z|^(n-1).
@@ -117,30 +116,34 @@ impl BoucWen {
         (1.0 - nu * an1 * a * c, an1, c)
     }
 
-    /// One theta-method sub-step for h = du/u_y > 0:
-    /// g(z) = z - z0 - h ((1 - theta) f(z0) + theta f(z)) = 0.
+    /// One theta-method sub-step for h = du/u_y > 0 from z0, where f(z0) = f0:
+    /// g(z) = z - z0 - h ((1 - theta) f0 + theta f(z)) = 0.
     /// For z >= 0 the bracket of f is beta + gamma = 1 and for z < 0 it is gamma - beta <= 0,
     /// so f decreases in z on both sides and g' = 1 - h theta f'(z) >= 1: g increases strictly
     /// and the root is unique. Newton from the explicit predictor, safeguarded by bisection.
+    /// Returns the root and f there (from the last Newton evaluation, moved by f' times the
+    /// last step of at most 1e-15: the next sub-step's f0 without another power of |z|).
     #[inline]
-    fn solve_substep(&self, z0: f64, h: f64, nu: f64, theta: f64) -> f64 {
+    fn solve_substep(&self, z0: f64, f0: f64, h: f64, nu: f64, theta: f64) -> (f64, f64) {
         let n = self.n;
-        let f0 = self.rhs(z0, nu).0;
         let explicit = z0 + h * (1.0 - theta) * f0;
-        let eval = |z: f64| -> (f64, f64) {
+        let eval = |z: f64| -> (f64, f64, f64) {
             let (f, an1, c) = self.rhs(z, nu);
             // d/dz (|z|^n) = n |z|^(n-1) sgn(z)
             let df = -nu * c * n * an1 * z.signum();
-            (z - explicit - h * theta * f, 1.0 - h * theta * df)
+            (z - explicit - h * theta * f, 1.0 - h * theta * df, f)
         };
         // root bounds: below min(z0, 0) g < 0 and above max(z0, 1) + h g > 0
         let (mut lo, mut hi) = (z0.min(0.0) - 1e-12, z0.max(1.0) + h * (1.0 - theta) + 1e-12);
         let mut z = (z0 + h * f0).clamp(lo, hi);
+        let mut f = f0;
         for _ in 0..100 {
-            let (r, dr) = eval(z);
+            let (r, dr, fz) = eval(z);
+            f = fz;
             let step = r / dr;
             if step.abs() <= 1e-15 * (1.0 + z.abs()) {
-                return z - step;
+                // f' = (1 - dr) / (h theta)
+                return (z - step, fz - (1.0 - dr) / (h * theta) * step);
             }
             if r > 0.0 {
                 hi = z;
@@ -155,10 +158,48 @@ impl BoucWen {
                 0.5 * (lo + hi)
             };
             if hi - lo <= 1e-15 * (1.0 + z.abs()) {
-                return z;
+                return (z, self.rhs(z, nu).0);
             }
         }
-        z
+        (z, f)
+    }
+}
+
+/// The saturated |z| = nu^(-1/n), cached by the caller: nu = 1 + dnu eps creeps up by a tiny
+/// amount each step, and a power of nu costs more than the rest of a plateau step.
+///
+/// Anchored at the last nu where the power was taken: for nu = nu_a (1 + d) with |d| <= 3e-5,
+/// (1 + d)^(-a) = 1 - a d [1 - (a+1) d / 2 [1 - (a+2) d / 3]] (a = 1/n <= 1) leaves out
+/// a (a+1) (a+2) (a+3) d^4 / 24 <= 1e-18: the power to round-off, and never drifting, because
+/// the anchor is exact.
+#[derive(Clone, Copy, Debug)]
+pub struct Saturation {
+    nu: f64,
+    sat: f64,
+}
+
+impl Default for Saturation {
+    fn default() -> Self {
+        Saturation { nu: 1.0, sat: 1.0 }
+    }
+}
+
+impl Saturation {
+    /// nu^(-1/n) for the exponent n of the Bouc-Wen this cache serves.
+    #[inline]
+    pub fn at(&mut self, nu: f64, n: f64) -> f64 {
+        let d = nu / self.nu - 1.0;
+        if d == 0.0 {
+            return self.sat;
+        }
+        if d.abs() <= 3e-5 {
+            let a = 1.0 / n;
+            return self.sat
+                * (1.0 - a * d * (1.0 - (a + 1.0) * d / 2.0 * (1.0 - (a + 2.0) * d / 3.0)));
+        }
+        self.nu = nu;
+        self.sat = nu.powf(-1.0 / n);
+        self.sat
     }
 }
 

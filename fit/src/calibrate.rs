@@ -27,7 +27,7 @@ pub struct Options {
     pub seed: u64,
     pub particles: usize,
     pub swarm_iterations: u64,
-    pub polish_iterations: u64,
+    pub polish_jacobians: usize,
     /// Run leave-one-case-out validation.
     pub leave_one_out: bool,
     /// Which extensions of the Makris law to fit.
@@ -119,7 +119,7 @@ impl Default for Options {
             seed: 1,
             particles: 24,
             swarm_iterations: 30,
-            polish_iterations: 200,
+            polish_jacobians: 30,
             leave_one_out: true,
             family: Family::FULL,
             smoothing: 1e-6,
@@ -201,9 +201,13 @@ pub(crate) fn fit_law(
         seed: opt.seed,
         particles: opt.particles,
         swarm_iterations: opt.swarm_iterations,
-        polish_iterations: opt.polish_iterations,
+        polish_jacobians: opt.polish_jacobians,
     };
-    for round in 0..3 {
+    // a fit from scratch alternates three times; a warm start (a held-out fold, from the full
+    // law) is one round: its z history is already close
+    let full = start.is_none();
+    let rounds = if full { 3 } else { 1 };
+    for round in 0..rounds {
         let z: Vec<Vec<f64>> = cases.iter().map(|c| z_history(&law, c)).collect();
         let s = fit_strength(
             cases,
@@ -222,8 +226,10 @@ pub(crate) fn fit_law(
         if cases.is_empty() {
             break;
         }
-        let full = start.is_none();
-        law = fit_shape(&law, cases, free, &search, round == 0 && full, full)?;
+        // the global search and the starts at other exponents n in the first round only: the
+        // polish converges, and later rounds refine the basin the first one found
+        let first = round == 0 && full;
+        law = fit_shape(&law, cases, free, &search, first, first)?;
     }
     Ok(law)
 }

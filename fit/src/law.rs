@@ -31,8 +31,8 @@
 //!   stays continuous. Without it (the Makris law) one Phi_u serves both;
 //! - c: optional viscous coefficient (N s/m), 0 when the data show no rate effect.
 
-use crate::boucwen::BoucWen;
-use crate::phi::Phi;
+use crate::boucwen::{BoucWen, Saturation};
+use crate::phi::{Phi, PhiEval};
 use serde::{Deserialize, Serialize};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -211,7 +211,9 @@ impl DamperLaw {
             z: 0.0,
             eps: 0.0,
             travel: 0.0,
-            scratch: [0.0; 40],
+            phi: self.phi.evaluator(),
+            phi_toward: self.phi_toward.as_ref().map(Phi::evaluator),
+            saturation: Saturation::default(),
         }
     }
 
@@ -239,7 +241,9 @@ pub struct Predictor<'a> {
     pub eps: f64,
     /// Travel of the piston so far, integral |du| (m).
     pub travel: f64,
-    scratch: [f64; 40],
+    phi: PhiEval,
+    phi_toward: Option<PhiEval>,
+    saturation: Saturation,
 }
 
 impl Predictor<'_> {
@@ -249,12 +253,12 @@ impl Predictor<'_> {
         let du = u - self.u;
         let nu = 1.0 + self.law.dnu * self.eps.max(0.0);
         let z_old = self.z;
-        self.z = self.bw.step(self.z, du, nu);
-        let branch = match &self.law.phi_toward {
+        self.z = self.bw.step_cached(self.z, du, nu, &mut self.saturation);
+        let branch = match &self.phi_toward {
             Some(t) if u * self.z < 0.0 => t,
-            _ => &self.law.phi,
+            _ => &self.phi,
         };
-        let phi = branch.eval_with(u / self.radius, &mut self.scratch);
+        let phi = branch.eval(u / self.radius);
         self.eps += phi * 0.5 * (z_old + self.z) * du / self.radius;
         self.u = u;
         self.travel += du.abs();

@@ -36,6 +36,7 @@ pub mod element;
 pub mod export;
 pub mod law;
 pub mod lawfile;
+pub mod levenberg;
 pub mod metrics;
 pub mod nonlinear;
 pub mod phi;

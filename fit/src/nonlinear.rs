@@ -2,8 +2,9 @@
 //! loops, with Pi_SD and Phi_u held at the convex stage's values.
 //!
 //! A seeded particle swarm searches the bounded box (argmin's ParticleSwarm takes bounds
-//! natively); Nelder-Mead then polishes in unbounded coordinates theta = lo + (hi - lo)
-//! sigmoid(w), the smooth reparameterization that keeps every trial inside the bounds.
+//! natively); Levenberg-Marquardt (fit/src/levenberg.rs) then polishes on the residuals, in
+//! unbounded coordinates theta = lo + (hi - lo) sigmoid(w), the smooth reparameterization that
+//! keeps every trial inside the bounds.
 //! Parameters the data cannot identify are held fixed (`free`). The search also scales Pi_SD
 //! by a factor in [1/2, 2] (`SCALE`): Pi_SD and the degradation both set the force level, and
 //! searching them together keeps the shape from compensating a scale the convex stage got from
@@ -12,7 +13,6 @@
 use crate::data::Case;
 use crate::law::DamperLaw;
 use argmin::core::{CostFunction, Error, Executor, State};
-use argmin::solver::neldermead::NelderMead;
 use argmin::solver::particleswarm::ParticleSwarm;
 use rand_xoshiro::rand_core::SeedableRng;
 
@@ -89,7 +89,7 @@ struct Problem<'a> {
     base: DamperLaw,
     cases: &'a [Case],
     free: Vec<usize>,
-    /// Nelder-Mead works on sigmoid coordinates, the swarm on the bounded values.
+    /// The polish works on sigmoid coordinates, the swarm on the bounded values.
     transformed: bool,
 }
 
@@ -145,7 +145,8 @@ pub struct SearchOptions {
     pub seed: u64,
     pub particles: usize,
     pub swarm_iterations: u64,
-    pub polish_iterations: u64,
+    /// Most Jacobians of each Levenberg-Marquardt polish.
+    pub polish_jacobians: usize,
 }
 
 /// Fit the free shape parameters of `law` to `cases`; returns the law with them set. `global`
@@ -201,60 +202,40 @@ pub fn fit_shape(
             }
         }
     }
-    let iterations = if starts.len() > 1 {
-        opt.polish_iterations / 2
-    } else {
-        opt.polish_iterations
-    };
+    // each start polished to convergence (Levenberg-Marquardt converges where the simplex
+    // crept), the lowest cost kept
+    let p = problem(true);
     let mut best: Option<(f64, Vec<f64>)> = None;
     for start in &starts {
-        let w = polish(&problem(true), &bounded, start, iterations).map_err(err)?;
-        let c = problem(true).cost(&w).map_err(err)?;
+        let w0: Vec<f64> = (0..dims)
+            .map(|k| {
+                let (lo, hi) = p.bounds(k);
+                logit((start[k] - lo) / (hi - lo))
+            })
+            .collect();
+        let (w, c) = polish(&p, &w0, opt.polish_jacobians);
         if best.as_ref().map(|b| c < b.0).unwrap_or(true) {
             best = Some((c, w));
         }
     }
-    let (_, mut w) = best.ok_or("calibrate: the polish found no finite cost")?;
-    if starts.len() > 1 {
-        // finish the winner with the full iteration budget
-        let p = problem(true);
-        let start: Vec<f64> = (0..dims).map(|k| p.value(&w, k)).collect();
-        w = polish(&p, &bounded, &start, opt.polish_iterations).map_err(err)?;
-    }
-    Ok(problem(true).law(&w))
+    let (_, w) = best.ok_or("calibrate: the polish found no finite cost")?;
+    Ok(p.law(&w))
 }
 
-/// Nelder-Mead from `start` (bounded values) in sigmoid coordinates; returns the coordinates.
-fn polish(
-    problem: &Problem,
-    bounded: &Problem,
-    start: &[f64],
-    iterations: u64,
-) -> Result<Vec<f64>, Error> {
-    let dims = start.len();
-    let w0: Vec<f64> = (0..dims)
-        .map(|k| {
-            let (lo, hi) = bounded.bounds(k);
-            logit((start[k] - lo) / (hi - lo))
-        })
-        .collect();
-    let mut simplex = vec![w0.clone()];
-    for k in 0..dims {
-        let mut p = w0.clone();
-        p[k] += 0.5;
-        simplex.push(p);
-    }
-    let nm = NelderMead::new(simplex).with_sd_tolerance(1e-12)?;
-    let res = Executor::new(
-        Problem {
-            base: problem.base.clone(),
-            cases: problem.cases,
-            free: problem.free.clone(),
-            transformed: true,
-        },
-        nm,
-    )
-    .configure(|s| s.max_iters(iterations))
-    .run()?;
-    Ok(res.state.get_best_param().cloned().unwrap_or(w0))
+/// Levenberg-Marquardt (fit/src/levenberg.rs) from the sigmoid coordinates `w0`, on the
+/// residuals whose squares sum to [`case_cost`]; returns the coordinates and the cost.
+fn polish(problem: &Problem, w0: &[f64], jacobians: usize) -> (Vec<f64>, f64) {
+    let residuals = |w: &[f64]| -> Vec<f64> {
+        let law = problem.law(w);
+        problem
+            .cases
+            .iter()
+            .flat_map(|c| {
+                let r = case_residuals(&law, c);
+                let scale = 1.0 / (r.len().max(1) as f64).sqrt();
+                r.into_iter().map(move |x| x * scale)
+            })
+            .collect()
+    };
+    crate::levenberg::minimize(residuals, w0, jacobians)
 }

@@ -52,22 +52,9 @@ impl Phi {
         b[0]
     }
 
-    /// Fast evaluation into a caller's scratch buffer (no allocation), for the law's hot loop.
-    #[inline]
-    pub fn eval_with(&self, x: f64, scratch: &mut [f64]) -> f64 {
-        let m = self.coefficients.len();
-        if m == 1 {
-            return self.coefficients[0];
-        }
-        let t = (x.abs() / self.x_max).min(1.0);
-        let b = &mut scratch[..m];
-        b.copy_from_slice(&self.coefficients);
-        for r in 1..m {
-            for k in 0..m - r {
-                b[k] = b[k] * (1.0 - t) + b[k + 1] * t;
-            }
-        }
-        b[0]
+    /// The evaluator of the law's hot loop (see [`PhiEval`]).
+    pub fn evaluator(&self) -> PhiEval {
+        PhiEval::new(self)
     }
 
     /// Checks a law file's Phi: finite, c_0 = 1, nondecreasing, x_max > 0.
@@ -84,8 +71,10 @@ impl Phi {
                 self.x_max
             ));
         }
-        if self.coefficients.is_empty() || self.coefficients.len() > 40 {
-            return Err(format!("{name}.coefficients: give 1 to 40 coefficients"));
+        if self.coefficients.is_empty() || self.coefficients.len() > MAX_COEFFICIENTS {
+            return Err(format!(
+                "{name}.coefficients: give 1 to {MAX_COEFFICIENTS} coefficients"
+            ));
         }
         if self.coefficients.iter().any(|c| !c.is_finite()) {
             return Err(format!(
@@ -112,6 +101,61 @@ impl Phi {
     }
 }
 
+/// Most Bernstein coefficients a law file may give (checked by [`Phi::validate`]).
+pub const MAX_COEFFICIENTS: usize = 40;
+
+/// Phi_u prepared for the law's hot loop: O(m) per evaluation, no allocation.
+///
+/// With b_k = c_k C(m, k) and s = t / (1 - t),
+/// Phi = sum_k c_k C(m,k) t^k (1-t)^(m-k) = (1-t)^m sum_k b_k s^k (Horner in s) for t <= 1/2,
+/// and t^m sum_k b_k (1/s)^(m-k) (Horner in 1/s from the other end) for t > 1/2 (Volk and
+/// Schumaker's scheme). Both variables are <= 1 and the b_k >= 0 (validated), so every term is
+/// positive: no cancellation, the accuracy of de Casteljau at m multiplications instead of
+/// m^2 / 2.
+#[derive(Clone, Debug)]
+pub struct PhiEval {
+    x_max: f64,
+    /// b_k = c_k C(m, k), k = 0..=m (the first `len` entries).
+    scaled: [f64; MAX_COEFFICIENTS],
+    len: usize,
+}
+
+impl PhiEval {
+    pub fn new(phi: &Phi) -> PhiEval {
+        let len = phi.coefficients.len().min(MAX_COEFFICIENTS);
+        let mut scaled = [0.0; MAX_COEFFICIENTS];
+        let c = binomials(len.max(1) - 1);
+        for k in 0..len {
+            scaled[k] = phi.coefficients[k] * c[k];
+        }
+        PhiEval {
+            x_max: phi.x_max,
+            scaled,
+            len,
+        }
+    }
+
+    /// Phi_u(x), x = |u|/R (held at c_m beyond x_max).
+    #[inline]
+    pub fn eval(&self, x: f64) -> f64 {
+        let b = &self.scaled[..self.len];
+        if b.len() <= 1 {
+            return b.first().copied().unwrap_or(1.0);
+        }
+        let m = (b.len() - 1) as i32;
+        let t = (x.abs() / self.x_max).min(1.0);
+        if t <= 0.5 {
+            let s = t / (1.0 - t);
+            let h = b.iter().rev().fold(0.0, |acc, &bk| acc * s + bk);
+            h * (1.0 - t).powi(m)
+        } else {
+            let s = (1.0 - t) / t;
+            let h = b.iter().fold(0.0, |acc, &bk| acc * s + bk);
+            h * t.powi(m)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -130,12 +174,12 @@ mod tests {
         assert!((phi.eval(2.0) - 3.5).abs() < 1e-12);
         assert_eq!(phi.eval(5.0), phi.eval(2.0));
         let mut last = 0.0;
-        let mut scratch = [0.0; 8];
-        for k in 0..200 {
+        let fast = phi.evaluator();
+        for k in 0..=250 {
             let x = k as f64 * 0.01;
             let v = phi.eval(x);
             assert!(v >= last - 1e-12);
-            assert!((v - phi.eval_with(x, &mut scratch)).abs() < 1e-14);
+            assert!((v - fast.eval(x)).abs() < 1e-14, "x = {x}");
             let direct: f64 = bernstein_basis(4, x / 2.0)
                 .iter()
                 .zip(&phi.coefficients)
@@ -144,5 +188,32 @@ mod tests {
             assert!((v - direct).abs() < 1e-12);
             last = v;
         }
+    }
+
+    #[test]
+    fn fast_evaluator_matches_de_casteljau_at_every_degree() {
+        for m in [1usize, 2, 6, 12, 39] {
+            let coefficients: Vec<f64> = (0..=m)
+                .map(|k| 1.0 + (k as f64 * 0.7).sin().abs() * k as f64)
+                .scan(0.0f64, |top, c| {
+                    *top = top.max(c);
+                    Some(*top)
+                })
+                .collect();
+            let phi = Phi {
+                x_max: 1.7,
+                coefficients,
+            };
+            let fast = phi.evaluator();
+            for k in 0..=400 {
+                let x = k as f64 * 0.005;
+                let (a, b) = (phi.eval(x), fast.eval(x));
+                assert!(
+                    (a - b).abs() <= 1e-13 * a,
+                    "m = {m}, x = {x}: {a} against {b}"
+                );
+            }
+        }
+        assert_eq!(Phi::constant().evaluator().eval(0.3), 1.0);
     }
 }

@@ -134,7 +134,7 @@ fn poor_data_warn_or_refuse() {
         degree: 3,
         leave_one_out: false,
         swarm_iterations: 10,
-        polish_iterations: 60,
+        polish_jacobians: 10,
         extrapolation: false,
         ..Options::default()
     };
