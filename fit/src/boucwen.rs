@@ -165,22 +165,35 @@ impl BoucWen {
     }
 }
 
-/// The saturated |z| = nu^(-1/n), cached by the caller: nu = 1 + dnu eps creeps up by a tiny
+/// The saturated |z| = nu^(-1/n), cached by the caller: nu = 1 + dnu eps creeps up by a small
 /// amount each step, and a power of nu costs more than the rest of a plateau step.
 ///
-/// Anchored at the last nu where the power was taken: for nu = nu_a (1 + d) with |d| <= 3e-5,
-/// (1 + d)^(-a) = 1 - a d [1 - (a+1) d / 2 [1 - (a+2) d / 3]] (a = 1/n <= 1) leaves out
-/// a (a+1) (a+2) (a+3) d^4 / 24 <= 1e-18: the power to round-off, and never drifting, because
+/// Anchored at the last nu where the power was taken: for nu = nu_a (1 + d) with |d| <= 1e-2,
+/// (1 + d)^(-a) = sum_k C(-a, k) d^k (a = 1/n <= 1, so |C(-a, k)| <= 1) to k = 8 leaves out
+/// less than |d|^9 / (1 - |d|) ~ 1e-18: the power to round-off, and never drifting, because
 /// the anchor is exact.
 #[derive(Clone, Copy, Debug)]
 pub struct Saturation {
     nu: f64,
     sat: f64,
+    /// The exponent n the series is for (0: not yet set).
+    n: f64,
+    /// C(-1/n, k), k = 0..=8.
+    series: [f64; SERIES_TERMS],
 }
+
+const SERIES_TERMS: usize = 9;
+/// Largest |nu / nu_a - 1| the series serves.
+const SERIES_RANGE: f64 = 1e-2;
 
 impl Default for Saturation {
     fn default() -> Self {
-        Saturation { nu: 1.0, sat: 1.0 }
+        Saturation {
+            nu: 1.0,
+            sat: 1.0,
+            n: 0.0,
+            series: [0.0; SERIES_TERMS],
+        }
     }
 }
 
@@ -188,14 +201,22 @@ impl Saturation {
     /// nu^(-1/n) for the exponent n of the Bouc-Wen this cache serves.
     #[inline]
     pub fn at(&mut self, nu: f64, n: f64) -> f64 {
+        if n != self.n {
+            // the binomial coefficients of (1 + d)^(-a): c_k = c_(k-1) (-a - k + 1) / k
+            let a = 1.0 / n;
+            self.series[0] = 1.0;
+            for k in 1..SERIES_TERMS {
+                self.series[k] = self.series[k - 1] * (-a - (k - 1) as f64) / k as f64;
+            }
+            self.n = n;
+        }
         let d = nu / self.nu - 1.0;
         if d == 0.0 {
             return self.sat;
         }
-        if d.abs() <= 3e-5 {
-            let a = 1.0 / n;
-            return self.sat
-                * (1.0 - a * d * (1.0 - (a + 1.0) * d / 2.0 * (1.0 - (a + 2.0) * d / 3.0)));
+        if d.abs() <= SERIES_RANGE {
+            let f = self.series.iter().rev().fold(0.0, |acc, &c| acc * d + c);
+            return self.sat * f;
         }
         self.nu = nu;
         self.sat = nu.powf(-1.0 / n);
@@ -315,6 +336,28 @@ mod extreme {
                 assert!(
                     (z1 - sat).abs() < 1e-6 * sat.max(1e-300) + 1e-9,
                     "n {n} nu {nu}: {z1} vs {sat}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn cached_saturation_is_the_power_to_round_off() {
+        // nu creeping up in steps from 1e-9 to 1e-2 (the anchor moves only past 1e-2), and
+        // jumping back down: the cache follows nu^(-1/n) to a few ulp throughout
+        for n in [1.0, 2.0, 5.3, 8.0] {
+            let mut cache = Saturation::default();
+            let mut nu = 1.0;
+            for k in 0..4000 {
+                nu += 10f64.powf(-9.0 + 7.0 * ((k % 97) as f64 / 96.0));
+                if k % 1000 == 999 {
+                    nu = 1.0 + 0.5 * (nu - 1.0);
+                }
+                let exact = nu.powf(-1.0 / n);
+                let cached = cache.at(nu, n);
+                assert!(
+                    (cached - exact).abs() <= 4.0 * f64::EPSILON * exact,
+                    "n = {n}, nu = {nu}: {cached} against {exact}"
                 );
             }
         }
