@@ -2,8 +2,8 @@
 //! v(t - dt/2); positions are at t. Arrays are reordered by cell at neighbour rebuilds, so `id`
 //! keeps each grain's identity for output.
 
+use crate::math::Quat;
 use crate::math::V3;
-use crate::poly::rigid::Quat;
 
 #[derive(Clone, Debug, Default)]
 pub struct Grains {

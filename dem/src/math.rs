@@ -1,9 +1,13 @@
-//! Small numeric helpers shared by the engine: the vector type and a seeded random generator.
+//! Small numeric helpers shared by the engine: the vector and orientation types and a seeded
+//! random generator.
 //!
 //! The generator is SplitMix64: tiny, fast and fully specified, so a seed reproduces a sample on
 //! any platform and any crate version (an external RNG crate could change its stream).
 
 pub type V3 = nalgebra::Vector3<f64>;
+/// A grain's orientation, body to world (the identity for spheres, which carry none). It lives
+/// here, not with the polyhedra, so that the grain arrays need nothing from `poly`.
+pub type Quat = nalgebra::UnitQuaternion<f64>;
 
 /// Deterministic 64-bit generator (SplitMix64, Steele, Lea and Flood 2014).
 #[derive(Clone, Debug)]

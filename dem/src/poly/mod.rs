@@ -27,6 +27,7 @@ pub mod sphero;
 pub mod template;
 
 use crate::grains::Grains;
+use crate::math::Quat;
 use crate::math::V3;
 use crate::shape::{Geom, Shape};
 use crate::walls::{Wall, WallShape};
@@ -34,7 +35,6 @@ use arrayvec::ArrayVec;
 use nalgebra::Unit;
 use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
-use rigid::Quat;
 use sphero::Posed;
 use template::{Scaled, Template, Topology};
 

@@ -13,10 +13,9 @@
 //! energy drifts slowly. The splitting needs no iteration and no renormalization beyond the
 //! quaternion's.
 
+pub use crate::math::Quat;
 use crate::math::V3;
 use nalgebra::{Unit, UnitQuaternion};
-
-pub type Quat = UnitQuaternion<f64>;
 
 /// Angular velocity in the world frame for orientation q, world momentum l, principal moments i.
 #[inline]
@@ -57,6 +56,19 @@ pub fn drift(q: &mut Quat, l: &V3, i: &V3, dt: f64) {
     sub_rotation(q, &mut b, i, 1, h);
     sub_rotation(q, &mut b, i, 2, h);
     q.renormalize_fast();
+}
+
+/// One leapfrog step of an oriented grain under torque `t` (world): the kick of the momentum
+/// at q(t), then the torque-free motion over dt. Updates q and l, returns the new world angular
+/// velocity and the rotational kinetic energy in the leapfrog product form
+/// 1/2 L(t - dt/2) . omega(q(t), L(t + dt/2)), the rotational twin of 1/2 m v- . v+.
+#[inline]
+pub fn leapfrog(q: &mut Quat, l: &mut V3, i: &V3, t: &V3, dt: f64) -> (V3, f64) {
+    let l_new = *l + t * dt;
+    let energy = 0.5 * l.dot(&omega(q, &l_new, i));
+    drift(q, &l_new, i, dt);
+    *l = l_new;
+    (omega(q, &l_new, i), energy)
 }
 
 #[cfg(test)]

@@ -654,13 +654,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 .par_chunks_mut(GRAIN_CHUNK)
                 .zip(l.par_chunks_mut(GRAIN_CHUNK));
             self.integrate_with(extra, |(qs, ls), k, gi, w, t| {
-                // kick the momentum at q(t), then the torque-free motion over dt
-                let i = &ib[gi];
-                let l_new = ls[k] + t * dt;
-                let rot = 0.5 * ls[k].dot(&rigid::omega(&qs[k], &l_new, i));
-                rigid::drift(&mut qs[k], &l_new, i, dt);
-                ls[k] = l_new;
-                *w = rigid::omega(&qs[k], &l_new, i);
+                let (w_new, rot) = rigid::leapfrog(&mut qs[k], &mut ls[k], &ib[gi], &t, dt);
+                *w = w_new;
                 rot
             });
             let g = &mut self.grains;

@@ -129,7 +129,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 .iter()
                 .zip(&qv)
                 .map(|(w, v)| {
-                    rigid::Quat::new_unchecked(nalgebra::Quaternion::new(*w, v.x, v.y, v.z))
+                    crate::math::Quat::new_unchecked(nalgebra::Quaternion::new(*w, v.x, v.y, v.z))
                 })
                 .collect();
             g.tmpl = r.u32s()?.into_iter().map(|t| t as u16).collect();
