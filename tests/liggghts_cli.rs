@@ -8,7 +8,8 @@
 mod common;
 use common::{bin, tmp};
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
 
 fn run_ok(args: &[&str]) -> String {
     let out = bin().args(args).output().unwrap();
@@ -67,11 +68,30 @@ fn export_ci(out: &str, extra: &[&str]) {
     run_ok(&args);
 }
 
+/// The `ci` deck for one cycle and psd's load of its sample (`DECK/psd`, `--resume` on one
+/// thread), made once and shared by the tests that read them: a preparation and a loading
+/// fewer. A panic here leaves it unmade, so the next test that asks tries again.
+fn shared_deck() -> &'static Path {
+    static DECK: OnceLock<PathBuf> = OnceLock::new();
+    DECK.get_or_init(|| {
+        let deck = tmp("lg-deck");
+        let d = deck.to_str().unwrap();
+        export_ci(d, &["--threads", "2"]);
+        run_ok(&[
+            "simulate",
+            "--resume",
+            &format!("{d}/psd"),
+            "--quiet",
+            "--threads",
+            "1",
+        ]);
+        deck
+    })
+}
+
 #[test]
 fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
-    let (deck, straight) = (tmp("lg-deck"), tmp("lg-straight"));
-    let d = deck.to_str().unwrap();
-    export_ci(d, &["--threads", "2"]);
+    let (deck, straight) = (shared_deck(), tmp("lg-straight"));
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(deck.join("export.json")).unwrap()).unwrap();
     let n = info["grains"].as_u64().unwrap() as usize;
@@ -145,15 +165,8 @@ fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
         assert!(stl_triangles(&deck.join(format!("meshes/{m}.stl"))).0 > 50);
     }
 
-    // psd's copy of the sample loads exactly as a run that never stopped after preparing
-    run_ok(&[
-        "simulate",
-        "--resume",
-        &format!("{d}/psd"),
-        "--quiet",
-        "--threads",
-        "1",
-    ]);
+    // psd's copy of the sample (loaded by `shared_deck`) loads exactly as a run that never
+    // stopped after preparing
     common::simulate_ci(&straight, "2", &["--cycles", "1"]);
     let a = std::fs::read(deck.join("psd/trace.csv")).unwrap();
     let b = std::fs::read(straight.join("trace.csv")).unwrap();
@@ -220,18 +233,9 @@ fn fake_liggghts_output(deck: &Path, from: &Path, steps: u64) {
 
 #[test]
 fn an_imported_liggghts_run_is_a_run_directory_report_and_check_read() {
-    let (deck, run, rep) = (tmp("lg-imp-deck"), tmp("lg-imp-run"), tmp("lg-imp-report"));
+    let (deck, run, rep) = (shared_deck(), tmp("lg-imp-run"), tmp("lg-imp-report"));
     let d = deck.to_str().unwrap();
-    export_ci(d, &[]);
     let psd = deck.join("psd");
-    run_ok(&[
-        "simulate",
-        "--resume",
-        psd.to_str().unwrap(),
-        "--quiet",
-        "--threads",
-        "2",
-    ]);
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(deck.join("export.json")).unwrap()).unwrap();
     let steps = info["loading_steps"].as_u64().unwrap();
