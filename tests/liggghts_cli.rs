@@ -248,7 +248,7 @@ fn an_imported_liggghts_run_is_a_run_directory_report_and_check_read() {
         "{err}"
     );
 
-    fake_liggghts_output(&deck, &psd, steps);
+    fake_liggghts_output(deck, &psd, steps);
     run_ok(&["import-liggghts", d, "--out", r]);
     let json: serde_json::Value =
         serde_json::from_slice(&std::fs::read(run.join("run.json")).unwrap()).unwrap();
@@ -332,7 +332,7 @@ fn an_imported_liggghts_run_is_a_run_directory_report_and_check_read() {
         err.contains("100 steps") && err.contains(&steps.to_string()),
         "{err}"
     );
-    fake_liggghts_output(&deck, &psd, steps);
+    fake_liggghts_output(deck, &psd, steps);
     let mut t = std::fs::read_to_string(deck.join("trace.txt")).unwrap();
     t += "0.06 1.0 nan 0 0 1 1 0\n";
     std::fs::write(deck.join("trace.txt"), t).unwrap();
