@@ -25,8 +25,13 @@ pub struct Options {
     /// Weight of each published peak against a whole loop (1: a peak counts like a case).
     pub peak_weight: f64,
     pub seed: u64,
+    /// The global swarm of round 0: 16 particles x 20 iterations (320 evaluations). On the
+    /// legacy and the isotropic K = 1.5 data its best start never won round 0 against the
+    /// starts at n = 1.5, 3, 5; 24 x 30 gave the same full fits and extrapolation rows within
+    /// 1.4 points of peak error, at 1.3-1.45 times the user time (2026-12-16).
     pub particles: usize,
     pub swarm_iterations: u64,
+    /// Most Jacobians of each Levenberg-Marquardt polish.
     pub polish_jacobians: usize,
     /// Run leave-one-case-out validation.
     pub leave_one_out: bool,
@@ -117,8 +122,8 @@ impl Default for Options {
             degree: 6,
             peak_weight: 1.0,
             seed: 1,
-            particles: 24,
-            swarm_iterations: 30,
+            particles: 16,
+            swarm_iterations: 20,
             polish_jacobians: 30,
             leave_one_out: true,
             family: Family::FULL,
