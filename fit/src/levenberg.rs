@@ -58,13 +58,13 @@ pub fn minimize(
         }
         let jtj = j.transpose() * &j;
         let g = j.transpose() * DVector::from_column_slice(&res);
+        // Marquardt's scale: the diagonal of J^T J, floored so a flat coordinate stays damped
         let floor = 1e-12 * jtj.diagonal().max().max(1e-300);
+        let scale = jtj.diagonal().map(|x| x.max(floor));
         let mut accepted = false;
         while lambda < 1e10 {
             let mut a = jtj.clone();
-            let mut scale = DVector::zeros(d);
             for k in 0..d {
-                scale[k] = jtj[(k, k)].max(floor);
                 a[(k, k)] += lambda * scale[k];
             }
             let Some(step) = a.cholesky().map(|ch| ch.solve(&(-&g))) else {
