@@ -82,7 +82,9 @@ pub struct CalibrateArgs {
     no_loo: bool,
     /// The law family: makris (F = Pi_SD p R^2 Phi_u(|u|/R) z), or makris with any of +alpha
     /// (Q ~ p^alpha), +memory (virgin loading), +direction (Phi_u apart away from and towards
-    /// the centre), in that order (e.g. makris+alpha+direction); full: all three.
+    /// the centre), +peak (the virgin peak: the first stroke rises to a peak and softens), in
+    /// that order (e.g. makris+alpha+direction); full: alpha, memory and direction; full+peak:
+    /// all four.
     #[arg(long, default_value = "full")]
     law: String,
     /// Weight of Phi_u's second differences against the data (larger: smoother Phi_u).
@@ -269,7 +271,7 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     );
     let l = &file.law;
     println!(
-        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R",
+        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R, virgin peak {:.3} at {:.3} R, memory ~ p^-{:.3}",
         opt.family.name(),
         l.pi_sd,
         l.p_ref_pa / 1e6,
@@ -281,7 +283,10 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
         l.beta,
         l.dnu,
         l.virgin_gain,
-        l.virgin_travel_over_r
+        l.virgin_travel_over_r,
+        l.virgin_peak_gain,
+        l.virgin_peak_travel_over_r,
+        l.virgin_pressure_exponent
     );
     print!("\n{}", fit_table(&file));
     if !file.variants.is_empty() {

@@ -57,6 +57,10 @@ pub struct Family {
     pub memory: bool,
     /// Fit Phi_u apart for the strokes away from and towards the centre (else one Phi_u).
     pub direction: bool,
+    /// Fit the virgin peak a_p x exp(1 - x) of M(s) and the memory's pressure exponent kappa
+    /// (else a_p = 0, kappa = 0). Absent in law files written before it: off.
+    #[serde(default)]
+    pub peak: bool,
 }
 
 impl Family {
@@ -64,34 +68,47 @@ impl Family {
         alpha: false,
         memory: false,
         direction: false,
+        peak: false,
     };
+    /// alpha, memory and direction: the `full` of law files written before the virgin peak.
     pub const FULL: Family = Family {
         alpha: true,
         memory: true,
         direction: true,
+        peak: false,
+    };
+    /// Every extension.
+    pub const FULL_PEAK: Family = Family {
+        peak: true,
+        ..Family::FULL
     };
 
-    /// Every family: Makris, each extension alone, pairs, all (the variants table's rows).
+    /// Every family: Makris, each extension alone, pairs, ..., all (the variants table's rows).
     pub fn all() -> Vec<Family> {
-        (0..8)
+        (0..16)
             .map(|k| Family {
                 alpha: k & 1 != 0,
                 memory: k & 2 != 0,
                 direction: k & 4 != 0,
+                peak: k & 8 != 0,
             })
             .collect()
     }
 
-    /// The name `calibrate --law` takes: makris, makris+alpha, ..., full.
+    /// The name `calibrate --law` takes: makris, makris+alpha, ..., full, full+peak.
     pub fn name(self) -> String {
         if self == Family::FULL {
             return "full".into();
+        }
+        if self == Family::FULL_PEAK {
+            return "full+peak".into();
         }
         let mut n = String::from("makris");
         for (on, part) in [
             (self.alpha, "+alpha"),
             (self.memory, "+memory"),
             (self.direction, "+direction"),
+            (self.peak, "+peak"),
         ] {
             if on {
                 n.push_str(part);
@@ -102,7 +119,10 @@ impl Family {
 
     /// Parameters the family adds to the Makris law (Phi_u's coefficients for direction).
     pub fn extra_parameters(self, degree: usize) -> usize {
-        self.alpha as usize + 2 * self.memory as usize + self.direction as usize * degree
+        self.alpha as usize
+            + 2 * self.memory as usize
+            + 3 * self.peak as usize
+            + self.direction as usize * degree
     }
 
     pub fn parse(s: &str) -> Result<Family, String> {
@@ -342,6 +362,19 @@ pub(crate) fn free_parameters(
             );
         }
     }
+    // the peak is the first stroke's excess over the later cycles': several cycles show it
+    if family.peak {
+        if several_cycles {
+            free.extend([nonlinear::PEAK_GAIN, nonlinear::PEAK_TRAVEL]);
+            if distinct(cases.iter().map(|c| c.conditions.pressure).collect()) >= 2 {
+                free.push(nonlinear::MEMORY_PRESSURE);
+            }
+        } else {
+            warnings.push(
+                "every loop has one cycle: the virgin peak is not identifiable and is off".into(),
+            );
+        }
+    }
     free
 }
 
@@ -540,6 +573,7 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         if fitted
             && i != nonlinear::DNU
             && i != nonlinear::VIRGIN_GAIN
+            && i != nonlinear::PEAK_GAIN
             && (value - lo < 1e-3 * (hi - lo) || hi - value < 1e-3 * (hi - lo))
         {
             warnings.push(format!(

@@ -25,7 +25,7 @@ impl<'a> LawElement<'a> {
         let p = law.predictor(c);
         // dF/du at rest: Q Phi_u(0) M(0) dz/du with Phi_u(0) = 1 and dz/du = 1 / u_y at z = 0
         let uy = law.uy_over_r * c.radius;
-        let initial = law.strength(c) * law.virgin_factor(0.0, c.radius) / uy;
+        let initial = law.strength(c) * law.memory(c).factor(0.0) / uy;
         LawElement {
             committed: p.clone(),
             trial: p,

@@ -81,6 +81,70 @@ fn synthetic_loops_with_noise_recover_the_law() {
     assert!(f.parameters.iter().all(|p| p.value.is_finite()));
 }
 
+/// A law with the memory, the virgin peak and its pressure exponent: the peak's gain, travel
+/// and exponent come back within 10 % from noisy loops at three pressures.
+#[test]
+fn synthetic_loops_recover_the_virgin_peak() {
+    let t = DamperLaw {
+        virgin_gain: 0.3,
+        virgin_travel_over_r: 3.0,
+        virgin_peak_gain: 0.4,
+        virgin_peak_travel_over_r: 0.4,
+        virgin_pressure_exponent: 0.8,
+        p_ref_pa: 2e6,
+        ..truth()
+    };
+    let cases = fit::synth::loops(
+        &t,
+        0.03,
+        &[1e6, 2e6, 4e6],
+        &[0.04, 0.06],
+        20.0,
+        3,
+        200,
+        0.05,
+        7,
+    );
+    let opt = Options {
+        degree: 4,
+        leave_one_out: false,
+        extrapolation: false,
+        family: fit::calibrate::Family {
+            memory: true,
+            peak: true,
+            ..fit::calibrate::Family::MAKRIS
+        },
+        ..Options::default()
+    };
+    let f = calibrate(&cases, &[], &opt).unwrap();
+    let l = &f.law;
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    for (name, got, want) in [
+        ("a_p", l.virgin_peak_gain, t.virgin_peak_gain),
+        (
+            "l_p",
+            l.virgin_peak_travel_over_r,
+            t.virgin_peak_travel_over_r,
+        ),
+        (
+            "kappa",
+            l.virgin_pressure_exponent,
+            t.virgin_pressure_exponent,
+        ),
+        ("a_v", l.virgin_gain, t.virgin_gain),
+    ] {
+        assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
+    }
+    for c in f.cases.iter().filter(|c| c.set == "train") {
+        assert!(
+            c.metrics.nrmse < 0.04,
+            "{}: nrmse {}",
+            c.name,
+            c.metrics.nrmse
+        );
+    }
+}
+
 #[test]
 fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
     // data whose force falls with stroke: the monotone constraint must hold anyway
