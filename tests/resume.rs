@@ -1,8 +1,11 @@
 //! Checkpoint and restart: a run interrupted by SIGINT (clean stop with a checkpoint) and then
 //! killed with SIGKILL while resuming, resumed again, ends with the same trace, zones and
-//! measurement files, byte for byte, as an uninterrupted run: for the sphere `ci` damper, and
-//! for the polyhedron `ci-poly` one over two cycles (interrupted before its last cycle, whose
-//! peaks are not yet reached).
+//! measurement files, byte for byte, as an uninterrupted run: for the sphere `ci` damper (the
+//! uninterrupted run is the committed one-thread reference data/dem/ci-reference), and for the
+//! polyhedron `ci-poly` one over two cycles (interrupted before its last cycle, whose peaks are
+//! not yet reached; the uninterrupted run on one thread). The interrupted run's pieces run on
+//! 2, 1 and 2 threads, so the same comparison shows that results do not depend on the thread
+//! count, for polyhedra as for spheres.
 
 mod common;
 use common::{bin, tmp};
@@ -57,20 +60,36 @@ fn spawn(args: &[&str]) -> Child {
 
 #[test]
 fn interrupted_and_killed_run_resumes_bit_for_bit() {
-    resumes_bit_for_bit("ci", &[]);
+    let reference = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/dem/ci-reference"
+    ));
+    resumes_bit_for_bit("ci", &[], reference);
 }
 
+/// Also the polyhedron damper's end-to-end check: outputs free of non-finite values, a
+/// positive peak and the ledger closed.
 #[test]
 fn interrupted_polyhedron_run_resumes_bit_for_bit() {
-    resumes_bit_for_bit("ci-poly", &["--cycles", "2"]);
+    let a = tmp("straight-ci-poly");
+    common::simulate_preset("ci-poly", &a, "1", &["--cycles", "2"]);
+    let j = resumes_bit_for_bit("ci-poly", &["--cycles", "2"], &a);
+    assert_eq!(j["scene"]["grains"]["shape"], "polyhedron");
+    assert_eq!(j["diagnostics"]["nonfinite"], 0);
+    let peak = j["peak_force_kn"][0]["max_kn"].as_f64().unwrap();
+    assert!(peak > 0.0 && peak.is_finite(), "peak {peak}");
+    // Measured 1.1e-4 (2026-12-15), as for spheres; 0.053 with the deepest-feature (EPA)
+    // contact, whose face-on-face rocking the leapfrog pumped. The bound leaves a factor of
+    // ten for round-off-level changes, not for a contact that makes energy.
+    let closure = j["energy_closure"].as_f64().unwrap();
+    assert!(closure < 1e-3, "ledger closure {closure}");
+    let _ = std::fs::remove_dir_all(a);
 }
 
-fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
-    let (a, b) = (
-        tmp(&format!("straight-{preset}")),
-        tmp(&format!("broken-{preset}")),
-    );
-    common::simulate_preset(preset, &a, "2", extra);
+/// Interrupt, kill and resume a run of `preset` with `extra` arguments; its outputs must equal
+/// those of the uninterrupted run in `a`. Returns the resumed run's run.json.
+fn resumes_bit_for_bit(preset: &str, extra: &[&str], a: &Path) -> serde_json::Value {
+    let b = tmp(&format!("broken-{preset}"));
 
     let bs = b.to_str().unwrap();
     let every = "0.005"; // minutes: a checkpoint every 0.3 s
@@ -160,8 +179,8 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str]) {
         !b.join("command.txt").exists(),
         "a finished run drops its command record"
     );
-    let _ = std::fs::remove_dir_all(a);
     let _ = std::fs::remove_dir_all(b);
+    jb
 }
 
 /// SIGINT in preparation, which keeps no checkpoint, stops the run at once with exit code 130

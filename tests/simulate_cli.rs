@@ -11,12 +11,18 @@ fn simulate_ci_json(out: &Path, threads: &str, extra: &[&str]) -> serde_json::Va
     serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap()
 }
 
+/// The one-thread run of the ci scene is committed (data/dem/ci-reference, `psd-fit simulate
+/// --preset ci --out data/dem/ci-reference --quiet --threads 1`; tests/surrogate_guard.rs
+/// reruns it): a two-thread run that also writes VTK snapshots must match it byte for byte.
 #[test]
 fn ci_scene_closes_ledger_and_is_thread_independent() {
-    let (a, b) = (tmp("t1"), tmp("t2"));
-    let ja = simulate_ci_json(&a, "1", &[]);
-    // the second run also writes VTK snapshots: they must not change the results
-    let jb = simulate_ci_json(&b, "2", &["--vtk-every", "10000"]);
+    let a = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/dem/ci-reference"
+    ));
+    let b = tmp("t2");
+    // VTK snapshots must not change the results
+    let ja = simulate_ci_json(&b, "2", &["--vtk-every", "10000"]);
     let pvd = std::fs::read_to_string(b.join("vtk/grains.pvd")).unwrap();
     let frames = pvd.matches("<DataSet ").count();
     assert!(frames >= 3, "{frames} frames in grains.pvd");
@@ -33,11 +39,17 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
             std::fs::read(b.join(f)).unwrap(),
         );
         assert!(!x.is_empty());
-        assert!(x == y, "{f} differs between 1 and 2 threads");
+        assert!(
+            x == y,
+            "{f} on 2 threads differs from the 1-thread reference data/dem/ci-reference/{f}"
+        );
     }
+    let jr: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
+    assert_eq!(jr["threads"], 1);
     let closure = ja["energy_closure"].as_f64().unwrap();
     assert!(closure < 0.005, "ledger closure {closure}");
-    assert_eq!(ja["energy_closure"], jb["energy_closure"]);
+    assert_eq!(ja["energy_closure"], jr["energy_closure"]);
     let prep = &ja["preparation"];
     for k in ["pressure_bottom_mpa", "pressure_top_mpa"] {
         let p = prep[k].as_f64().unwrap();
@@ -79,7 +91,7 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
         dissipated > 0.5 * work,
         "dissipated {dissipated} J of {work} J"
     );
-    let trace = std::fs::read_to_string(a.join("trace.csv")).unwrap();
+    let trace = std::fs::read_to_string(b.join("trace.csv")).unwrap();
     // the reference: slip is by far the main dissipation, the dashpots are orders smaller
     let cols: Vec<&str> = trace.lines().next().unwrap().split(',').collect();
     let last: Vec<f64> = trace
@@ -105,9 +117,7 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
     ] {
         assert!(head.split(',').any(|c| c == col), "trace.csv lacks {col}");
     }
-    for d in [a, b] {
-        let _ = std::fs::remove_dir_all(d);
-    }
+    let _ = std::fs::remove_dir_all(b);
 }
 
 /// A frictional preparation whose servo runs out of time (2 ms) with the plates outside the

@@ -1,41 +1,27 @@
 //! CI guards, one per link of the chain, so a regression in either fails CI:
 //!
-//! - the DEM: the `ci` scene run now against its committed reference run
-//!   (data/dem/ci-reference, made by `psd-fit simulate --preset ci --out data/dem/ci-reference
-//!   --quiet --threads 1`): the trace must be byte-identical (psd's results do not depend on the
-//!   thread count, and the engine is deterministic); a change that moves any number in it is a
-//!   change of results and must come with a new reference run and a note of why;
-//! - the law: the committed default law (data/law/default.json, `psd-fit calibrate --out
+//! - the DEM: the `ci` scene run now (two threads, VTK snapshots on) against its committed
+//!   reference run (data/dem/ci-reference, made by `psd-fit simulate --preset ci --out
+//!   data/dem/ci-reference --quiet --threads 1`): trace, zones and probes must be
+//!   byte-identical (psd's results do not depend on the thread count, and the engine is
+//!   deterministic); a change that moves any number in them is a change of results and must
+//!   come with a new reference run and a note of why. That run is
+//!   tests/simulate_cli.rs::ci_scene_closes_ledger_and_is_thread_independent, which checks its
+//!   ledger and contract fields too (one run of the scene serves both checks);
+//! - the law, here: the committed default law (data/law/default.json, `psd-fit calibrate --out
 //!   data/law/default.json`) against the runs it was fitted on (`psd-fit check`), with bounds
 //!   1.3 times the gap measured when the law was made (MEASURED), never above 15 % energy
 //!   error. (The K = 4 `ci` scene against a K = 1.5 law, the guard before 2026-12-16, could not
 //!   see a regression: its bounds had to cover the resolution gap, NRMSE 0.26 and 75 % energy.)
 
 mod common;
-use common::{bin, tmp};
+use common::bin;
 
 /// Largest train NRMSE and energy-per-cycle error of data/law/default.json over the default
 /// runs when it was made (2026-12-16: p1-u60 0.0570, p1-u60 14.3 %).
 const MEASURED: (f64, f64) = (0.0570, 0.143);
 const MARGIN: f64 = 1.3;
 const ENERGY_CAP: f64 = 0.15;
-
-#[test]
-fn ci_dem_run_reproduces_its_reference() {
-    let dir = tmp("dem-guard");
-    common::simulate_ci(&dir, "2", &[]);
-    let reference = concat!(env!("CARGO_MANIFEST_DIR"), "/data/dem/ci-reference");
-    for file in ["trace.csv", "zones.csv"] {
-        let ours = std::fs::read(dir.join(file)).unwrap();
-        let theirs = std::fs::read(std::path::Path::new(reference).join(file)).unwrap();
-        assert!(
-            ours == theirs,
-            "{file} of the ci scene differs from data/dem/ci-reference/{file}: the DEM's \
-             results changed"
-        );
-    }
-    let _ = std::fs::remove_dir_all(dir);
-}
 
 #[test]
 fn default_law_follows_its_dem_runs() {
