@@ -23,10 +23,10 @@ pub fn data_dir() -> PathBuf {
 
 /// The reference DEM set `calibrate` uses by default: one resolution (data/dem/README.md says
 /// why this one), every finished run in it.
-pub const DEFAULT_RUNS: &str = "dem/legacy/k1.5";
+pub const DEFAULT_RUNS: &str = "dem/k1.5";
 
-/// The default calibration data: every finished run under data/dem/legacy/k1.5 (until the
-/// isotropic reference set is complete: data/dem/README.md).
+/// The default calibration data: every finished run under data/dem/k1.5, the nine isotropic
+/// (p, u0) trials at K = 1.5 (the frictional set before 2026-12-17 is data/dem/legacy/k1.5).
 fn default_runs() -> Vec<PathBuf> {
     crate::rundata::dirs_with(&data_dir().join(DEFAULT_RUNS), "run.json", 3).unwrap_or_default()
 }
@@ -57,7 +57,7 @@ pub fn load_inputs(inputs: &[PathBuf]) -> Result<Vec<Case>, String> {
 #[derive(clap::Args)]
 pub struct CalibrateArgs {
     /// simulate output directories and digitized loop CSVs; none: the committed reference runs
-    /// in data/dem/legacy/k1.5 and the published peaks.
+    /// in data/dem/k1.5 and the published peaks.
     inputs: Vec<PathBuf>,
     /// Where to write the law.
     #[arg(long)]
@@ -82,9 +82,8 @@ pub struct CalibrateArgs {
     no_loo: bool,
     /// The law family: makris (F = Pi_SD p R^2 Phi_u(|u|/R) z), or makris with any of +alpha
     /// (Q ~ p^alpha), +memory (virgin loading), +direction (Phi_u apart away from and towards
-    /// the centre), +peak (the virgin peak: the first stroke rises to a peak and softens), in
-    /// that order (e.g. makris+alpha+direction); full: alpha, memory and direction; full+peak:
-    /// all four.
+    /// the centre), +kappa (the memory's gain ~ p^-kappa; with +memory), in that order (e.g.
+    /// makris+alpha+direction); full: alpha, memory and direction; full+kappa: all four.
     #[arg(long, default_value = "full")]
     law: String,
     /// Weight of Phi_u's second differences against the data (larger: smoother Phi_u).
@@ -271,7 +270,7 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     );
     let l = &file.law;
     println!(
-        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R, virgin peak {:.3} at {:.3} R, memory ~ p^-{:.3}",
+        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R (gain ~ (p / p_ref)^-{:.3})",
         opt.family.name(),
         l.pi_sd,
         l.p_ref_pa / 1e6,
@@ -284,8 +283,6 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
         l.dnu,
         l.virgin_gain,
         l.virgin_travel_over_r,
-        l.virgin_peak_gain,
-        l.virgin_peak_travel_over_r,
         l.virgin_pressure_exponent
     );
     print!("\n{}", fit_table(&file));

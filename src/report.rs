@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 #[derive(clap::Args)]
 pub struct ReportArgs {
     /// Run directories (or folders of runs); none: the default calibration set
-    /// (data/dem/legacy/k1.5).
+    /// (data/dem/k1.5).
     runs: Vec<PathBuf>,
     /// Law to draw and score against the runs; default: data/law/default.json (`--law none`
     /// for none).

@@ -89,8 +89,6 @@ const LAW_FIELDS: &[&str] = &[
     "p_ref_pa",
     "virgin_gain",
     "virgin_travel_over_r",
-    "virgin_peak_gain",
-    "virgin_peak_travel_over_r",
     "virgin_pressure_exponent",
 ];
 

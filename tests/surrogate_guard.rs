@@ -26,7 +26,7 @@ const ENERGY_CAP: f64 = 0.15;
 #[test]
 fn default_law_follows_its_dem_runs() {
     let root = env!("CARGO_MANIFEST_DIR");
-    let runs = std::path::Path::new(root).join("data/dem/legacy/k1.5");
+    let runs = std::path::Path::new(root).join("data/dem/k1.5");
     let mut dirs: Vec<_> = std::fs::read_dir(&runs)
         .unwrap()
         .map(|e| e.unwrap().path())

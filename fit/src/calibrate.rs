@@ -57,10 +57,10 @@ pub struct Family {
     pub memory: bool,
     /// Fit Phi_u apart for the strokes away from and towards the centre (else one Phi_u).
     pub direction: bool,
-    /// Fit the virgin peak a_p x exp(1 - x) of M(s) and the memory's pressure exponent kappa
-    /// (else a_p = 0, kappa = 0). Absent in law files written before it: off.
+    /// Fit the memory's pressure exponent kappa, a_v (p / p_ref)^(-kappa) (else kappa = 0);
+    /// only with `memory`. Absent in law files written before it: off.
     #[serde(default)]
-    pub peak: bool,
+    pub kappa: bool,
 }
 
 impl Family {
@@ -68,47 +68,49 @@ impl Family {
         alpha: false,
         memory: false,
         direction: false,
-        peak: false,
+        kappa: false,
     };
-    /// alpha, memory and direction: the `full` of law files written before the virgin peak.
+    /// alpha, memory and direction: the `full` of law files written before kappa.
     pub const FULL: Family = Family {
         alpha: true,
         memory: true,
         direction: true,
-        peak: false,
+        kappa: false,
     };
     /// Every extension.
-    pub const FULL_PEAK: Family = Family {
-        peak: true,
+    pub const FULL_KAPPA: Family = Family {
+        kappa: true,
         ..Family::FULL
     };
 
-    /// Every family: Makris, each extension alone, pairs, ..., all (the variants table's rows).
+    /// Every family: Makris, each extension alone, pairs, ..., all (the variants table's rows);
+    /// kappa only with the memory it scales.
     pub fn all() -> Vec<Family> {
         (0..16)
             .map(|k| Family {
                 alpha: k & 1 != 0,
                 memory: k & 2 != 0,
                 direction: k & 4 != 0,
-                peak: k & 8 != 0,
+                kappa: k & 8 != 0,
             })
+            .filter(|f| f.memory || !f.kappa)
             .collect()
     }
 
-    /// The name `calibrate --law` takes: makris, makris+alpha, ..., full, full+peak.
+    /// The name `calibrate --law` takes: makris, makris+alpha, ..., full, full+kappa.
     pub fn name(self) -> String {
         if self == Family::FULL {
             return "full".into();
         }
-        if self == Family::FULL_PEAK {
-            return "full+peak".into();
+        if self == Family::FULL_KAPPA {
+            return "full+kappa".into();
         }
         let mut n = String::from("makris");
         for (on, part) in [
             (self.alpha, "+alpha"),
             (self.memory, "+memory"),
             (self.direction, "+direction"),
-            (self.peak, "+peak"),
+            (self.kappa, "+kappa"),
         ] {
             if on {
                 n.push_str(part);
@@ -121,7 +123,7 @@ impl Family {
     pub fn extra_parameters(self, degree: usize) -> usize {
         self.alpha as usize
             + 2 * self.memory as usize
-            + 3 * self.peak as usize
+            + self.kappa as usize
             + self.direction as usize * degree
     }
 
@@ -362,16 +364,14 @@ pub(crate) fn free_parameters(
             );
         }
     }
-    // the peak is the first stroke's excess over the later cycles': several cycles show it
-    if family.peak {
-        if several_cycles {
-            free.extend([nonlinear::PEAK_GAIN, nonlinear::PEAK_TRAVEL]);
-            if distinct(cases.iter().map(|c| c.conditions.pressure).collect()) >= 2 {
-                free.push(nonlinear::MEMORY_PRESSURE);
-            }
+    // kappa scales the memory's gain with p: it needs the memory and two pressures
+    if family.kappa && free.contains(&nonlinear::VIRGIN_GAIN) {
+        if distinct(cases.iter().map(|c| c.conditions.pressure).collect()) >= 2 {
+            free.push(nonlinear::MEMORY_PRESSURE);
         } else {
             warnings.push(
-                "every loop has one cycle: the virgin peak is not identifiable and is off".into(),
+                "the loops have one pressure: the memory's pressure exponent kappa is held at 0"
+                    .into(),
             );
         }
     }
@@ -573,7 +573,6 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
         if fitted
             && i != nonlinear::DNU
             && i != nonlinear::VIRGIN_GAIN
-            && i != nonlinear::PEAK_GAIN
             && (value - lo < 1e-3 * (hi - lo) || hi - value < 1e-3 * (hi - lo))
         {
             warnings.push(format!(

@@ -70,7 +70,6 @@ fn equivalent(law: &DamperLaw, phi_a: f64, csi: bool) -> DamperLaw {
     };
     l.phi_toward = None;
     l.virgin_gain = 0.0;
-    l.virgin_peak_gain = 0.0;
     l.pi_sd = law.pi_sd * phi_a;
     if csi {
         l.beta = 0.5;
@@ -322,7 +321,7 @@ pub fn csi_wen(file: &LawFile, c: &Conditions, rows: &[DesignRow], freq: f64) ->
     let bw = law.boucwen(c);
     let exact = law.phi.coefficients.iter().all(|v| (v - 1.0).abs() < 1e-12)
         && law.phi_toward.is_none()
-        && !law.has_memory()
+        && law.virgin_gain == 0.0
         && (law.beta - 0.5).abs() < 1e-12
         && law.dnu == 0.0;
     if !exact {

@@ -2,7 +2,7 @@
 //!
 //! ```text
 //! F(t) = Q Phi_u(|u|/R) M(s) z(t) + c v(t),   Q = Pi_SD p_ref R^2 (p / p_ref)^alpha
-//! M(s) = 1 + (p / p_ref)^(-kappa) [a_v exp(-s / (l_v R)) + a_p x exp(1 - x)],   x = s / (l_p R)
+//! M(s) = 1 + a_v (p / p_ref)^(-kappa) exp(-s / (l_v R))
 //! ```
 //!
 //! With alpha = 1 and M = 1 this is the Makris law F = Pi_SD p R^2 Phi_u(|u|/R) z (the
@@ -25,17 +25,11 @@
 //!   since the sand was consolidated; the first excursion into undisturbed sand is stronger
 //!   by up to 1 + a_v, and the excess fades over a travel of l_v R (integrated exactly: s is
 //!   a sum of |du|);
-//! - the virgin peak a_p x exp(1 - x), x = s / (l_p R): the first excursion into undisturbed
-//!   sand rises to a peak strength 1 + a_p (over the faded factor) after a travel l_p R and
-//!   softens beyond it, as dense sand does on its way to the critical state (the isotropic DEM
-//!   runs peak at u = 0.4-0.8 R in their first stroke and fall by a third by u = 1.3 R); it
-//!   is 0 at s = 0, so the initial stiffness is unchanged, and below 1 % of a_p beyond
-//!   s = 9 l_p R;
-//! - kappa: the memory's pressure exponent. Both virgin gains scale as (p / p_ref)^(-kappa):
-//!   the first stroke's excess over the later cycles falls with the pressure (in the DEM set,
-//!   cycle 1 over cycles 2-3 is 1.6-1.9 at 1-2 MPa and 1.3 at 4 MPa), as the peak-to-critical
-//!   strength ratio of dense sand falls with its confinement; kappa = 0 is a memory
-//!   independent of p;
+//! - kappa: the memory's pressure exponent. The virgin gain scales as (p / p_ref)^(-kappa):
+//!   the first stroke's excess over the later cycles falls with the pressure (in the isotropic
+//!   DEM set, cycle 1 over cycles 2-3 is 1.6-1.9 at 1-2 MPa and 1.2-1.3 at 4-5 MPa), as the
+//!   peak-to-critical strength ratio of dense sand falls with its confinement; kappa = 0 is a
+//!   memory independent of p (the `memory` family before `+kappa`);
 //! - direction: with `phi_toward`, Phi_u is `phi` while the piston moves away from the centre
 //!   (u z > 0: the sand ahead is pushed towards an end plate and stiffens, reference section
 //!   4 "the slope steepens as the piston nears its stroke ends") and `phi_toward` while it
@@ -78,23 +72,13 @@ pub struct DamperLaw {
     /// Virgin-loading fade length over the sphere radius, l_v.
     #[serde(default = "one")]
     pub virgin_travel_over_r: f64,
-    /// Virgin peak gain a_p of the term a_p x exp(1 - x), x = s / (l_p R) (0: no peak).
-    #[serde(default)]
-    pub virgin_peak_gain: f64,
-    /// Travel to the virgin peak over the sphere radius, l_p.
-    #[serde(default = "half")]
-    pub virgin_peak_travel_over_r: f64,
-    /// Pressure exponent kappa of the virgin gains, a (p / p_ref)^(-kappa) (0: independent of p).
+    /// Pressure exponent kappa of the virgin gain, a_v (p / p_ref)^(-kappa) (0: independent of p).
     #[serde(default)]
     pub virgin_pressure_exponent: f64,
 }
 
 fn one() -> f64 {
     1.0
-}
-
-fn half() -> f64 {
-    0.5
 }
 
 fn one_mpa() -> f64 {
@@ -117,8 +101,6 @@ impl Default for DamperLaw {
             p_ref_pa: 1e6,
             virgin_gain: 0.0,
             virgin_travel_over_r: 1.0,
-            virgin_peak_gain: 0.0,
-            virgin_peak_travel_over_r: 0.5,
             virgin_pressure_exponent: 0.0,
         }
     }
@@ -148,8 +130,8 @@ impl DamperLaw {
         }
     }
 
-    /// The virgin-loading memory M(s) at an operating point: its gains at this pressure and
-    /// its lengths at this radius.
+    /// The virgin-loading memory M(s) at an operating point: its gain at this pressure and its
+    /// fade length at this radius.
     pub fn memory(&self, c: &Conditions) -> Memory {
         let scale = if self.virgin_pressure_exponent == 0.0 {
             1.0
@@ -157,24 +139,8 @@ impl DamperLaw {
             (c.pressure / self.p_ref_pa).powf(-self.virgin_pressure_exponent)
         };
         Memory {
-            fade_gain: self.virgin_gain * scale,
-            fade_length: self.virgin_travel_over_r * c.radius,
-            peak_gain: self.virgin_peak_gain * scale,
-            peak_length: self.virgin_peak_travel_over_r * c.radius,
-        }
-    }
-
-    /// Whether M(s) differs from 1 (a memory term is on).
-    pub fn has_memory(&self) -> bool {
-        self.virgin_gain != 0.0 || self.virgin_peak_gain != 0.0
-    }
-
-    /// The same law without the memory M(s) (what a card that cannot carry it keeps).
-    pub fn without_memory(&self) -> DamperLaw {
-        DamperLaw {
-            virgin_gain: 0.0,
-            virgin_peak_gain: 0.0,
-            ..self.clone()
+            gain: self.virgin_gain * scale,
+            length: self.virgin_travel_over_r * c.radius,
         }
     }
 
@@ -254,20 +220,6 @@ impl DamperLaw {
                 self.virgin_pressure_exponent
             ));
         }
-        if !(self.virgin_peak_gain.is_finite() && (0.0..=10.0).contains(&self.virgin_peak_gain)) {
-            return Err(format!(
-                "law.virgin_peak_gain = {}: must be in [0, 10]",
-                self.virgin_peak_gain
-            ));
-        }
-        if !(self.virgin_peak_travel_over_r.is_finite()
-            && (1e-3..=1e3).contains(&self.virgin_peak_travel_over_r))
-        {
-            return Err(format!(
-                "law.virgin_peak_travel_over_r = {}: must be in [1e-3, 1e3]",
-                self.virgin_peak_travel_over_r
-            ));
-        }
         Ok(())
     }
 
@@ -299,29 +251,23 @@ impl DamperLaw {
     }
 }
 
-/// M(s) = 1 + g_v exp(-s / L_v) + g_p x exp(1 - x), x = s / L_p, at one operating point:
-/// the gains g = a (p / p_ref)^(-kappa) (-), the lengths L = l R (m).
+/// M(s) = 1 + g exp(-s / L) at one operating point: the gain g = a_v (p / p_ref)^(-kappa)
+/// (-), the fade length L = l_v R (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Memory {
-    pub fade_gain: f64,
-    pub fade_length: f64,
-    pub peak_gain: f64,
-    pub peak_length: f64,
+    pub gain: f64,
+    pub length: f64,
 }
 
 impl Memory {
     /// M(s) after a travel s (m).
     #[inline]
     pub fn factor(&self, travel: f64) -> f64 {
-        let mut m = 1.0;
-        if self.fade_gain != 0.0 {
-            m += self.fade_gain * (-travel / self.fade_length).exp();
+        if self.gain == 0.0 {
+            1.0
+        } else {
+            1.0 + self.gain * (-travel / self.length).exp()
         }
-        if self.peak_gain != 0.0 {
-            let x = travel / self.peak_length;
-            m += self.peak_gain * x * (1.0 - x).exp();
-        }
-        m
     }
 }
 
@@ -426,76 +372,31 @@ mod tests {
         assert!((q - 9000.0).abs() < 1e-9);
     }
 
-    /// The virgin peak a_p x exp(1 - x) is 0 at s = 0, reaches a_p at s = l_p R and is its own
-    /// maximum there; both gains scale as (p / p_ref)^(-kappa).
+    /// The virgin gain scales as (p / p_ref)^(-kappa); the fade length as R.
     #[test]
-    fn virgin_peak_is_a_p_at_l_p_and_scales_with_pressure() {
+    fn memory_gain_scales_with_pressure_and_fades_with_travel() {
         let l = DamperLaw {
             virgin_gain: 0.3,
             virgin_travel_over_r: 2.0,
-            virgin_peak_gain: 0.4,
-            virgin_peak_travel_over_r: 0.5,
             virgin_pressure_exponent: 0.8,
             p_ref_pa: 2e6,
             ..law()
         };
-        let r = 0.03;
-        let at = |p: f64| {
+        let at = |p: f64, r: f64| {
             l.memory(&Conditions {
                 pressure: p,
                 radius: r,
             })
         };
-        let m = at(2e6);
+        let m = at(2e6, 0.03);
         assert_eq!(m.factor(0.0), 1.3);
-        // at s = l_p R: 1 + a_v exp(-0.5 R / (2 R)) + a_p
-        let s = 0.5 * r;
-        let want = 1.0 + 0.3 * (-0.25f64).exp() + 0.4;
-        assert!((m.factor(s) - want).abs() < 1e-14);
-        // the peak term alone is largest at s = l_p R
-        let peak_only = Memory {
-            fade_gain: 0.0,
-            ..m
-        };
-        for d in [-1e-3, 1e-3] {
-            assert!(peak_only.factor(s + d * r) < peak_only.factor(s));
-        }
-        // at p = p_ref / 2 both gains are 2^0.8 times larger
-        let m_half = at(1e6);
+        assert!((m.factor(0.06) - (1.0 + 0.3 * (-1.0f64).exp())).abs() < 1e-15);
+        // at p = p_ref / 2 the gain is 2^0.8 times larger; at twice R the fade twice as long
         let g = 2f64.powf(0.8);
         for travel in [0.0, 0.01, 0.05] {
-            let excess = |m: &Memory| m.factor(travel) - 1.0;
-            assert!((excess(&m_half) - g * excess(&m)).abs() < 1e-13);
-        }
-    }
-
-    /// The peak raises the first stroke and leaves the initial stiffness and the settled
-    /// cycles alone.
-    #[test]
-    fn virgin_peak_raises_the_first_stroke_only() {
-        let c = Conditions {
-            pressure: 1e6,
-            radius: 0.03,
-        };
-        let us: Vec<f64> = (0..=600)
-            .map(|k| 0.04 * (2.0 * std::f64::consts::PI * k as f64 / 200.0).sin())
-            .collect();
-        let plain = law().simulate(&c, &us, None);
-        let peaked = DamperLaw {
-            virgin_peak_gain: 0.5,
-            virgin_peak_travel_over_r: 0.4,
-            ..law()
-        }
-        .simulate(&c, &us, None);
-        // z and the dissipated energy do not depend on M: in the first stroke (s = u) the
-        // force ratio is M(s) = 1 + a_p x exp(1 - x), x = u / (l_p R), 1.5 at u = 12 mm
-        for k in 1..=50 {
-            let x = us[k] / (0.4 * c.radius);
-            let m = 1.0 + 0.5 * x * (1.0 - x).exp();
-            assert!((peaked[k] / plain[k] - m).abs() < 1e-12, "{k}");
-        }
-        for k in 400..=600 {
-            assert!((peaked[k] - plain[k]).abs() < 1e-6 * plain[k].abs().max(1.0));
+            let excess = |m: &Memory, s: f64| m.factor(s) - 1.0;
+            assert!((excess(&at(1e6, 0.03), travel) - g * excess(&m, travel)).abs() < 1e-13);
+            assert!((excess(&at(2e6, 0.06), 2.0 * travel) - excess(&m, travel)).abs() < 1e-15);
         }
     }
 

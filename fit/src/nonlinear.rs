@@ -18,8 +18,8 @@ use rand_xoshiro::rand_core::SeedableRng;
 
 /// The shape parameters, in the order of [`get`] / [`set`]: the Bouc-Wen shape, the
 /// degradation, the pressure exponent, the virgin-loading gain and fade length, and the
-/// virgin peak's gain and travel, and the memory's pressure exponent.
-pub const N_PARAMS: usize = 10;
+/// memory's pressure exponent kappa.
+pub const N_PARAMS: usize = 8;
 pub const NAMES: [&str; N_PARAMS] = [
     "log10_uy_over_r",
     "n",
@@ -28,25 +28,20 @@ pub const NAMES: [&str; N_PARAMS] = [
     "alpha",
     "virgin_gain",
     "log10_virgin_travel_over_r",
-    "virgin_peak_gain",
-    "log10_virgin_peak_travel_over_r",
     "virgin_pressure_exponent",
 ];
-pub const UNITS: [&str; N_PARAMS] = [
-    "log10(-)", "-", "-", "-", "-", "-", "log10(-)", "-", "log10(-)", "-",
-];
-/// The virgin peak's travel l_p spans 0.03-2 R: a peak within the first stroke (u0 / R is
-/// 1.3-2 in the reference set), beyond the yield displacement.
-pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0, 0.0, -1.5, -1.0];
-pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 3.0, 3.0, 1.5, 3.0, 1.5, 3.0, 0.301, 3.0];
+pub const UNITS: [&str; N_PARAMS] = ["log10(-)", "-", "-", "-", "-", "-", "log10(-)", "-"];
+/// beta spans the range the law accepts ([0.5, 5], `BoucWen::validate`): the isotropic DEM
+/// runs unload steeply (their fits ran into the former bound 3). kappa in [-1, 3]: from a
+/// memory that grows with p to one that is gone by 10 p_ref.
+pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0, -1.0];
+pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5, 3.0];
 /// Indices into [`NAMES`].
 pub const DNU: usize = 3;
 pub const ALPHA: usize = 4;
 pub const VIRGIN_GAIN: usize = 5;
 pub const VIRGIN_TRAVEL: usize = 6;
-pub const PEAK_GAIN: usize = 7;
-pub const PEAK_TRAVEL: usize = 8;
-pub const MEMORY_PRESSURE: usize = 9;
+pub const MEMORY_PRESSURE: usize = 7;
 
 pub fn get(l: &DamperLaw) -> [f64; N_PARAMS] {
     [
@@ -57,8 +52,6 @@ pub fn get(l: &DamperLaw) -> [f64; N_PARAMS] {
         l.alpha,
         l.virgin_gain,
         l.virgin_travel_over_r.log10(),
-        l.virgin_peak_gain,
-        l.virgin_peak_travel_over_r.log10(),
         l.virgin_pressure_exponent,
     ]
 }
@@ -74,9 +67,7 @@ pub fn set(l: &mut DamperLaw, p: &[f64; N_PARAMS]) {
     l.alpha = p[4];
     l.virgin_gain = p[5];
     l.virgin_travel_over_r = 10f64.powf(p[6]);
-    l.virgin_peak_gain = p[7];
-    l.virgin_peak_travel_over_r = 10f64.powf(p[8]);
-    l.virgin_pressure_exponent = p[9];
+    l.virgin_pressure_exponent = p[7];
 }
 
 /// Force errors of one case, each over half the case's peak-to-peak measured force.
@@ -168,7 +159,7 @@ pub struct SearchOptions {
 
 /// Fit the free shape parameters of `law` to `cases`; returns the law with them set. `global`
 /// adds the swarm's best to the starts of the polish, `explore` adds starts with other
-/// exponents n (the fit can otherwise settle in a wrong basin of n) and with a virgin peak.
+/// exponents n (the fit can otherwise settle in a wrong basin of n).
 pub fn fit_shape(
     law: &DamperLaw,
     cases: &[Case],
@@ -215,21 +206,6 @@ pub fn fit_shape(
             for n in [1.5, 3.0, 5.0] {
                 let mut s = here.clone();
                 s[k] = n;
-                starts.push(s);
-            }
-        }
-        // a gain at its bound 0 is where the sigmoid's slope vanishes: the polish cannot leave
-        // it, so the peak also starts from a = 0.3 at l_p = 0.5 R, falling as 1 / p (a peak
-        // 30-60 % over the later cycles at 1-2 MPa, the DEM's order)
-        if let Some(k) = free.iter().position(|&i| i == PEAK_GAIN) {
-            if here[k] == 0.0 {
-                let mut s = here.clone();
-                s[k] = 0.3;
-                for (i, v) in [(PEAK_TRAVEL, 0.5f64.log10()), (MEMORY_PRESSURE, 1.0)] {
-                    if let Some(j) = free.iter().position(|&f| f == i) {
-                        s[j] = v;
-                    }
-                }
                 starts.push(s);
             }
         }

@@ -81,15 +81,13 @@ fn synthetic_loops_with_noise_recover_the_law() {
     assert!(f.parameters.iter().all(|p| p.value.is_finite()));
 }
 
-/// A law with the memory, the virgin peak and its pressure exponent: the peak's gain, travel
-/// and exponent come back within 10 % from noisy loops at three pressures.
+/// A law whose memory fades with pressure (a_v (p / p_ref)^(-kappa)): the gain, its fade
+/// length and kappa come back within 10 % from noisy loops at three pressures.
 #[test]
-fn synthetic_loops_recover_the_virgin_peak() {
+fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
     let t = DamperLaw {
-        virgin_gain: 0.3,
+        virgin_gain: 0.5,
         virgin_travel_over_r: 3.0,
-        virgin_peak_gain: 0.4,
-        virgin_peak_travel_over_r: 0.4,
         virgin_pressure_exponent: 0.8,
         p_ref_pa: 2e6,
         ..truth()
@@ -111,7 +109,7 @@ fn synthetic_loops_recover_the_virgin_peak() {
         extrapolation: false,
         family: fit::calibrate::Family {
             memory: true,
-            peak: true,
+            kappa: true,
             ..fit::calibrate::Family::MAKRIS
         },
         ..Options::default()
@@ -120,18 +118,13 @@ fn synthetic_loops_recover_the_virgin_peak() {
     let l = &f.law;
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     for (name, got, want) in [
-        ("a_p", l.virgin_peak_gain, t.virgin_peak_gain),
-        (
-            "l_p",
-            l.virgin_peak_travel_over_r,
-            t.virgin_peak_travel_over_r,
-        ),
+        ("a_v", l.virgin_gain, t.virgin_gain),
+        ("l_v", l.virgin_travel_over_r, t.virgin_travel_over_r),
         (
             "kappa",
             l.virgin_pressure_exponent,
             t.virgin_pressure_exponent,
         ),
-        ("a_v", l.virgin_gain, t.virgin_gain),
     ] {
         assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
     }
