@@ -83,12 +83,14 @@ pub struct CalibrateArgs {
     /// The law family: makris (F = Pi_SD p R^2 Phi_u(|u|/R) z), or makris with any of +alpha
     /// (Q ~ p^alpha), +memory (virgin loading), +direction (Phi_u apart away from and towards
     /// the centre), +kappa (the memory's gain ~ p^-kappa; with +memory), in that order (e.g.
-    /// makris+alpha+direction); full: alpha, memory and direction; full+kappa: all four.
-    #[arg(long, default_value = "full")]
+    /// makris+alpha+direction); full: alpha, memory and direction; full+kappa: all four. The
+    /// default is the variants table's choice on the default data (README).
+    #[arg(long, default_value = "makris+memory+direction+kappa")]
     law: String,
     /// Weight of Phi_u's second differences against the data (larger: smoother Phi_u).
     #[arg(long, default_value_t = 1e-6)]
     smoothing: f64,
+
     /// Fit the published peaks as well as the loops (by default they are scored only).
     #[arg(long)]
     fit_peaks: bool,
@@ -215,6 +217,12 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     let amps = check_amplitudes(&a.amplitudes_mm)?;
     if a.degree > 20 {
         return Err(format!("--degree {}: at most 20", a.degree));
+    }
+    if !(a.smoothing.is_finite() && (0.0..=1e6).contains(&a.smoothing)) {
+        return Err(format!(
+            "--smoothing {}: must be a weight in [0, 1e6]",
+            a.smoothing
+        ));
     }
     if !(a.peak_weight.is_finite() && a.peak_weight >= 0.0) {
         return Err(format!("--peak-weight {}: must be >= 0", a.peak_weight));

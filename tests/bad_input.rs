@@ -519,6 +519,16 @@ fn bad_command_lines() {
             vec!["calibrate", "--degree", "99", "--out", o],
             "--degree",
         ),
+        (
+            "nan-smoothing",
+            vec!["calibrate", "--smoothing", "nan", "--out", o],
+            "--smoothing",
+        ),
+        (
+            "negative-smoothing",
+            vec!["calibrate", "--smoothing=-1", "--out", o],
+            "--smoothing",
+        ),
     ];
     for (name, args, field) in cases {
         refused(&args, field, &out, name);

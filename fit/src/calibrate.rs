@@ -82,6 +82,13 @@ impl Family {
         kappa: true,
         ..Family::FULL
     };
+    /// The default: the variants table's choice on the nine isotropic K = 1.5 runs
+    /// (2026-12-17: held-out NRMSE 0.0384 against 0.0383 for full+kappa, with one parameter
+    /// fewer; alpha fits 1.09 and does not lower the held-out error).
+    pub const DEFAULT: Family = Family {
+        alpha: false,
+        ..Family::FULL_KAPPA
+    };
 
     /// Every family: Makris, each extension alone, pairs, ..., all (the variants table's rows);
     /// kappa only with the memory it scales.
@@ -148,7 +155,7 @@ impl Default for Options {
             swarm_iterations: 20,
             polish_jacobians: 30,
             leave_one_out: true,
-            family: Family::FULL,
+            family: Family::DEFAULT,
             smoothing: 1e-6,
             fit_peaks: false,
             extrapolation: true,
