@@ -25,21 +25,21 @@ use common::bin;
 /// run when it was made (2026-12-17, family makris+memory+direction+kappa, from law.json's
 /// `cases`).
 const MEASURED: [(&str, f64, f64); 9] = [
-    ("p1-u40", 0.0484, 0.256),
-    ("p1-u60", 0.0395, 0.073),
-    ("p2-u40", 0.0352, 0.161),
+    ("p1-u40", 0.0484, 0.257),
+    ("p1-u60", 0.0394, 0.073),
+    ("p2-u40", 0.0352, 0.162),
     ("p2-u60", 0.0319, 0.076),
-    ("p3-u40", 0.0308, 0.091),
-    ("p4-u40", 0.0292, 0.038),
-    ("p4-u60", 0.0369, 0.088),
-    ("p5-u40", 0.0303, 0.026),
-    ("p5-u60", 0.0429, 0.113),
+    ("p3-u40", 0.0308, 0.092),
+    ("p4-u40", 0.0293, 0.038),
+    ("p4-u60", 0.0368, 0.088),
+    ("p5-u40", 0.0303, 0.025),
+    ("p5-u60", 0.0428, 0.113),
 ];
 const MARGIN: f64 = 1.3;
 const ENERGY_CAP: f64 = 0.15;
 /// Runs whose energy error exceeded the cap when the law was made. p1-u40: the DEM's cycle 2
 /// (2.91 kJ) dissipates less than its cycle 3 (3.07 kJ), which no law whose strength only
-/// degrades can follow (the law: +25.6 % in cycle 2); p2-u40: +16.1 % in cycle 3. Whether the
+/// degrades can follow (the law: +25.7 % in cycle 2); p2-u40: +16.2 % in cycle 3. Whether the
 /// dip is the DEM's seed scatter, the replicates in data/dem/k1.5-seeds will tell.
 const OVER_CAP: [&str; 2] = ["p1-u40", "p2-u40"];
 

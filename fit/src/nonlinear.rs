@@ -149,6 +149,14 @@ impl CostFunction for Problem<'_> {
     }
 }
 
+/// Jacobians each start of a multi-start polish gets before only the best goes on. Polished
+/// to the end, the five round-0 starts on the nine isotropic runs took 17-30 Jacobians each
+/// (two thirds of calibrate's time); screened at 8, the full fit came out the same (Pi_SD
+/// within 0.1 %, held-out rows within 0.1 point), the fit on p <= 3 MPa a basin with lower
+/// extrapolation errors, and calibrate took 7.9 s instead of 13.9 s on one idle core
+/// (2026-12-17).
+const SCREEN_JACOBIANS: usize = 8;
+
 pub struct SearchOptions {
     pub seed: u64,
     pub particles: usize,
@@ -210,9 +218,14 @@ pub fn fit_shape(
             }
         }
     }
-    // each start polished to convergence (Levenberg-Marquardt converges where the simplex
-    // crept), the lowest cost kept
+    // every start polished for a few Jacobians, the lowest cost then polished to convergence
+    // (Levenberg-Marquardt converges where the simplex crept); one start: straight to it
     let p = problem(true);
+    let screen = if starts.len() > 1 {
+        SCREEN_JACOBIANS.min(opt.polish_jacobians)
+    } else {
+        0
+    };
     let mut best: Option<(f64, Vec<f64>)> = None;
     for start in &starts {
         let w0: Vec<f64> = (0..dims)
@@ -221,12 +234,17 @@ pub fn fit_shape(
                 logit((start[k] - lo) / (hi - lo))
             })
             .collect();
-        let (w, c) = polish(&p, &w0, opt.polish_jacobians);
+        let (w, c) = if screen > 0 {
+            polish(&p, &w0, screen)
+        } else {
+            (w0, f64::INFINITY)
+        };
         if best.as_ref().map(|b| c < b.0).unwrap_or(true) {
             best = Some((c, w));
         }
     }
     let (_, w) = best.ok_or("calibrate: the polish found no finite cost")?;
+    let (w, _) = polish(&p, &w, opt.polish_jacobians - screen);
     Ok(p.law(&w))
 }
 
