@@ -1,7 +1,7 @@
 //! Identification against a known law: synthetic loops with 5 % noise give back the
 //! parameters within 5 %, and the QP's constraints hold.
 
-use fit::calibrate::{calibrate, Options};
+use fit::calibrate::{calibrate, Family, LawFile, Options};
 use fit::law::DamperLaw;
 use fit::phi::Phi;
 
@@ -21,11 +21,11 @@ fn truth() -> DamperLaw {
     }
 }
 
-#[test]
-fn synthetic_loops_with_noise_recover_the_law() {
-    let t = truth();
+/// Loops of the law `t` at 1, 2 and 4 MPa and 40 and 60 mm, 3 cycles, 200 samples a cycle,
+/// 5 % noise, fitted with `family` (degree 4, no validation).
+fn fit_noisy(t: &DamperLaw, family: Family) -> LawFile {
     let cases = fit::synth::loops(
-        &t,
+        t,
         0.03,
         &[1e6, 2e6, 4e6],
         &[0.04, 0.06],
@@ -35,15 +35,21 @@ fn synthetic_loops_with_noise_recover_the_law() {
         0.05,
         7,
     );
-    // the truth is a Makris law: recover it with the Makris family
     let opt = Options {
         degree: 4,
         leave_one_out: false,
         extrapolation: false,
-        family: fit::calibrate::Family::MAKRIS,
+        family,
         ..Options::default()
     };
-    let f = calibrate(&cases, &[], &opt).unwrap();
+    calibrate(&cases, &[], &opt).unwrap()
+}
+
+#[test]
+fn synthetic_loops_with_noise_recover_the_law() {
+    let t = truth();
+    // the truth is a Makris law: recover it with the Makris family
+    let f = fit_noisy(&t, Family::MAKRIS);
     let l = &f.law;
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     assert!(
@@ -92,29 +98,14 @@ fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
         p_ref_pa: 2e6,
         ..truth()
     };
-    let cases = fit::synth::loops(
+    let f = fit_noisy(
         &t,
-        0.03,
-        &[1e6, 2e6, 4e6],
-        &[0.04, 0.06],
-        20.0,
-        3,
-        200,
-        0.05,
-        7,
-    );
-    let opt = Options {
-        degree: 4,
-        leave_one_out: false,
-        extrapolation: false,
-        family: fit::calibrate::Family {
+        Family {
             memory: true,
             kappa: true,
-            ..fit::calibrate::Family::MAKRIS
+            ..Family::MAKRIS
         },
-        ..Options::default()
-    };
-    let f = calibrate(&cases, &[], &opt).unwrap();
+    );
     let l = &f.law;
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
     for (name, got, want) in [
