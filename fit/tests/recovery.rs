@@ -45,6 +45,18 @@ fn fit_noisy(t: &DamperLaw, family: Family) -> LawFile {
     calibrate(&cases, &[], &opt).unwrap()
 }
 
+/// The fit reaches the noise floor: every train case's NRMSE about the noise over the range.
+fn at_noise_floor(f: &LawFile) {
+    for c in f.cases.iter().filter(|c| c.set == "train") {
+        assert!(
+            c.metrics.nrmse < 0.04,
+            "{}: nrmse {}",
+            c.name,
+            c.metrics.nrmse
+        );
+    }
+}
+
 #[test]
 fn synthetic_loops_with_noise_recover_the_law() {
     let t = truth();
@@ -75,15 +87,7 @@ fn synthetic_loops_with_noise_recover_the_law() {
     assert!(l.pi_sd > 0.0);
     assert_eq!(l.phi.coefficients[0], 1.0);
     assert!(l.phi.coefficients.windows(2).all(|w| w[1] >= w[0]));
-    // the fit reaches the noise floor: NRMSE about the noise over the range
-    for c in f.cases.iter().filter(|c| c.set == "train") {
-        assert!(
-            c.metrics.nrmse < 0.04,
-            "{}: nrmse {}",
-            c.name,
-            c.metrics.nrmse
-        );
-    }
+    at_noise_floor(&f);
     assert!(f.parameters.iter().all(|p| p.value.is_finite()));
 }
 
@@ -119,14 +123,7 @@ fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
     ] {
         assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
     }
-    for c in f.cases.iter().filter(|c| c.set == "train") {
-        assert!(
-            c.metrics.nrmse < 0.04,
-            "{}: nrmse {}",
-            c.name,
-            c.metrics.nrmse
-        );
-    }
+    at_noise_floor(&f);
 }
 
 #[test]
