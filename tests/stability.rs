@@ -32,10 +32,12 @@ fn run_variant(dir: &std::path::Path, name: &str, extra: &str) -> (String, f64) 
     };
     // the sweep is of the engine's stability: the preparation it was set up with (the K = 4
     // grains cannot reach the isotropic state's porosity 0.40; tests/preparation.rs covers that
-    // preparation)
+    // preparation), the grains grown at 0.5 m/s as in `ci-poly` (2.5 times the default: a
+    // harder start for the integrator, and a third fewer steps: 118k -> 80k for `stiff`)
     let scene = format!(
         "{grains}[housing]\nlength_mm = 310.0\n[loading]\ncycles = 1\nfrequency_hz = 50.0\n\
-         amplitude_mm = 10.0\n[preparation]\nconsolidation = \"frictional\"\n{extra}"
+         amplitude_mm = 10.0\n[preparation]\nconsolidation = \"frictional\"\n\
+         growth_speed_m_s = 0.5\n{extra}"
     );
     let path = dir.join(format!("{name}.toml"));
     std::fs::write(&path, scene).unwrap();
