@@ -39,8 +39,9 @@ const MARGIN: f64 = 1.3;
 const ENERGY_CAP: f64 = 0.15;
 /// Runs whose energy error exceeded the cap when the law was made. p1-u40: the DEM's cycle 2
 /// (2.91 kJ) dissipates less than its cycle 3 (3.07 kJ), which no law whose strength only
-/// degrades can follow (the law: +25.7 % in cycle 2); p2-u40: +16.2 % in cycle 3. Whether the
-/// dip is the DEM's seed scatter, the replicates in data/dem/k1.5-seeds will tell.
+/// degrades can follow (the law: +25.7 % in cycle 2); p2-u40: +16.2 % in cycle 3. The dip is
+/// partly the DEM's seed scatter: on seed 2 of the same case (data/dem/k1.5-seeds/p1-u40-s2,
+/// not fitted) the law's worst cycle misses by 15.1 %.
 const OVER_CAP: [&str; 2] = ["p1-u40", "p2-u40"];
 
 #[test]
