@@ -91,7 +91,13 @@ fn shared_deck() -> &'static Path {
 
 #[test]
 fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
-    let (deck, straight) = (shared_deck(), tmp("lg-straight"));
+    let deck = shared_deck();
+    // the straight run: the committed `ci` reference run (one cycle, `psd-fit simulate
+    // --preset ci`; tests/simulate_cli.rs checks that a fresh run reproduces it)
+    let straight = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/dem/ci-reference"
+    ));
     let info: serde_json::Value =
         serde_json::from_slice(&std::fs::read(deck.join("export.json")).unwrap()).unwrap();
     let n = info["grains"].as_u64().unwrap() as usize;
@@ -167,7 +173,6 @@ fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
 
     // psd's copy of the sample (loaded by `shared_deck`) loads exactly as a run that never
     // stopped after preparing
-    common::simulate_ci(&straight, "2", &["--cycles", "1"]);
     let a = std::fs::read(deck.join("psd/trace.csv")).unwrap();
     let b = std::fs::read(straight.join("trace.csv")).unwrap();
     assert!(a == b, "the exported sample loaded to another trace");
