@@ -16,13 +16,21 @@ fn prepared(scene: &Scene) -> Result<dem::protocol::PrepReport, String> {
 }
 
 /// Both plates and the housing carry p within 5 %, the porosity is the scene's within 0.01,
-/// the sample is at rest; at 1 and at 3 MPa.
+/// the sample is at rest; at 1 and at 3 MPa (the two preparations side by side, one a core).
 #[test]
 fn ci_sample_is_isotropic_at_the_target_pressure() {
-    for p in [1.0, 3.0] {
+    let scene = |p: f64| {
         let mut s = Scene::preset("ci").unwrap();
         s.pressure.pressure_mpa = p;
-        let r = prepared(&s).unwrap();
+        s
+    };
+    let reports = std::thread::scope(|t| {
+        let high = t.spawn(|| prepared(&scene(3.0)));
+        [(1.0, prepared(&scene(1.0))), (3.0, high.join().unwrap())]
+    });
+    for (p, r) in reports {
+        let s = scene(p);
+        let r = r.unwrap();
         println!("{p} MPa: {r:?}");
         assert!(r.state_reached);
         for v in [
