@@ -36,13 +36,15 @@ fn sym6(m: &Matrix3<f64>) -> [f64; 6] {
     ]
 }
 
-/// Sample every measurement sphere (centres `centres`, common radius `radius`).
+/// Sample every measurement sphere (centres `centres`, common radius `radius`), from inside a
+/// step that records its contacts ([`crate::system::Record::contacts`]): the contact points
+/// are those the pair pass computed the forces at.
 pub fn sample<S: Shape, R: Rolling>(
     sys: &System<S, R>,
     centres: &[V3],
     radius: f64,
 ) -> Vec<ProbeSample> {
-    let g = &sys.grains;
+    let g = sys.grains();
     let vol = 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3);
     let mut out = Vec::with_capacity(centres.len());
     for c in centres {
@@ -51,7 +53,7 @@ pub fn sample<S: Shape, R: Rolling>(
         let (mut xm, mut vm) = (V3::zeros(), V3::zeros());
         for i in 0..g.len() {
             let d = (g.x[i] - c).norm();
-            solid += sphere_overlap_volume(radius, sys.shape.volume_radius(g, i), d);
+            solid += sphere_overlap_volume(radius, sys.shape().volume_radius(g, i), d);
             if d < radius {
                 count += 1;
                 xm += g.x[i];
@@ -75,12 +77,9 @@ pub fn sample<S: Shape, R: Rolling>(
             }
         }
         let mut s = Matrix3::zeros();
-        for (i, j, o) in sys.touching_pairs() {
-            let Some(geom) = sys.shape.pair(g, i, j) else {
-                continue;
-            };
-            let p = g.x[i] + geom.arm_a;
-            if (p - c).norm_squared() < radius * radius {
+        let contacts = sys.contacts().expect("a probe step records its contacts");
+        for (i, j, o, contact) in contacts {
+            if (contact.point - c).norm_squared() < radius * radius {
                 s += o.f * (g.x[j] - g.x[i]).transpose();
             }
         }

@@ -7,7 +7,7 @@ use dem::contact::rolling::NoRolling;
 use dem::grains::Grains;
 use dem::math::{Rng, V3};
 use dem::shape::Spheres;
-use dem::system::System;
+use dem::system::{Record, System};
 use dem::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 
 /// Head-on impact of two equal spheres; returns (restitution, contact duration, m_eff).
@@ -42,17 +42,17 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
         0.5e-3,
     );
     let overlap = |s: &System<Spheres, NoRolling>| {
-        let d = (s.grains.x[1] - s.grains.x[0]).norm();
+        let d = (s.grains().x[1] - s.grains().x[0]).norm();
         2.0 * r - d
     };
     let (mut t_in, mut t_out) = (None, None);
     let mut prev = overlap(&s);
-    let mut prev_t = s.time;
+    let mut prev_t = s.time();
     while t_out.is_none() {
-        s.step(false, None);
+        s.step(Record::NONE, None);
         let now = overlap(&s);
         // positions after the step belong to time + dt: interpolate the zero crossings
-        let t = s.time;
+        let t = s.time();
         if prev <= 0.0 && now > 0.0 {
             t_in = Some(prev_t + (t - prev_t) * (-prev) / (now - prev));
         }
@@ -61,13 +61,13 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
         }
         prev = now;
         prev_t = t;
-        assert!(s.steps < 10_000_000);
+        assert!(s.steps() < 10_000_000);
     }
     // separation velocity (no force acts once apart)
     for _ in 0..5 {
-        s.step(false, None);
+        s.step(Record::NONE, None);
     }
-    let vrel = (s.grains.v[1] - s.grains.v[0]).x;
+    let vrel = (s.grains().v[1] - s.grains().v[0]).x;
     // grains may have been reordered: take the magnitude
     (
         vrel.abs() / (2.0 * v0),
@@ -174,20 +174,23 @@ fn energy_conserved_without_dissipation() {
     // or close inside a step (the force is assumed linear over the whole step); it is a random
     // walk of about (omega dt)^2 per impact and scales as dt^2.5 over a fixed step count. This
     // gas measured 2.9e-4 at the default factor 0.2 and 3.3e-5 at 0.1.
-    s.dt = 0.1 * s.critical_dt();
-    s.step(true, None);
-    let e0 = s.ledger.kinetic + s.ledger.zones.total_strain();
+    s.set_dt(0.1 * s.critical_dt());
+    s.step(Record::ENERGY, None);
+    let e0 = s.ledger().kinetic + s.ledger().zones.total_strain();
     let mut worst: f64 = 0.0;
     for k in 1..100_000 {
         let sample = k % 500 == 0;
-        s.step(sample, None);
+        s.step(if sample { Record::ENERGY } else { Record::NONE }, None);
         if sample {
-            let e = s.ledger.kinetic + s.ledger.zones.total_strain();
+            let e = s.ledger().kinetic + s.ledger().zones.total_strain();
             worst = worst.max((e - e0).abs() / e0);
         }
     }
-    assert_eq!(s.diag.lost_contacts, 0);
-    assert!(s.diag.rebuilds > 10, "the list must have been rebuilt");
+    assert_eq!(s.diagnostics().lost_contacts, 0);
+    assert!(
+        s.diagnostics().rebuilds > 10,
+        "the list must have been rebuilt"
+    );
     println!("energy drift {worst:.3e}");
     assert!(worst < 1e-4, "energy drift {worst}");
 }
@@ -225,14 +228,14 @@ fn sliding_on_walls_obeys_coulomb() {
     }
     let mut s: System<Spheres, NoRolling> =
         System::new(Spheres, g, walls, params(0.0, 0.5, 1e7), ZONES, 0.0, 0.4e-3);
-    s.dt = 0.2 * s.critical_dt();
+    s.set_dt(0.2 * s.critical_dt());
     let fnorm = k * delta;
-    let x0 = s.grains.x[0].x;
+    let x0 = s.grains().x[0].x;
     let mut stopped = false;
     for _ in 0..200_000 {
-        s.step(true, None);
-        for w in 0..2 {
-            let f = s.wall_force[w];
+        s.step(Record::ENERGY, None);
+        for name in ["bottom", "top"] {
+            let f = s.wall_force(s.wall_id(name).unwrap());
             let shear = (f.x * f.x + f.y * f.y).sqrt();
             assert!(
                 shear <= mu * f.z.abs() * (1.0 + 1e-9),
@@ -241,28 +244,28 @@ fn sliding_on_walls_obeys_coulomb() {
             assert!((f.z.abs() - fnorm).abs() < 1e-6 * fnorm);
         }
         // stop at the turning point: the slider held the whole way, the springs at the limit
-        if s.grains.v[0].x <= 0.0 {
+        if s.grains().v[0].x <= 0.0 {
             stopped = true;
             break;
         }
     }
     assert!(stopped, "the grain must stop");
-    let travel = s.grains.x[0].x - x0;
+    let travel = s.grains().x[0].x - x0;
     let elastic = mu * fnorm / k;
     assert!(
         travel > 100.0 * elastic,
         "the grain must slide well past the elastic limit"
     );
     let expected = 2.0 * mu * fnorm * (travel - elastic);
-    let slip = s.ledger.zones.total_slip();
+    let slip = s.ledger().zones.total_slip();
     assert!(
         (slip - expected).abs() / expected < 0.01,
         "slip work {slip} vs mu Fn d = {expected}"
     );
     // the slider took the kinetic energy: 1/2 m v0^2 = slip + what the springs still hold
-    let ke0 = 0.5 * s.grains.m[0];
-    let stored = s.ledger.zones.total_strain() - 2.0 * 0.5 * k * delta * delta;
+    let ke0 = 0.5 * s.grains().m[0];
+    let stored = s.ledger().zones.total_strain() - 2.0 * 0.5 * k * delta * delta;
     assert!((ke0 - slip - stored).abs() / ke0 < 1e-3);
     // no spin: the two friction torques cancel
-    assert!(s.grains.w[0].norm() < 1e-6);
+    assert!(s.grains().w[0].norm() < 1e-6);
 }

@@ -12,7 +12,7 @@ use dem::poly::rigid::{self, Quat};
 use dem::poly::template::{library, Template, TemplateSpec};
 use dem::poly::Polyhedra;
 use dem::shape::Shape;
-use dem::system::System;
+use dem::system::{Record, System};
 use dem::walls::{piston, plate, ContactClass, Group, Wall, WallShape};
 use std::f64::consts::PI;
 
@@ -246,25 +246,25 @@ fn cube_restitution_matches_damping_ratio() {
         let mut s = system(shape, g, vec![], params(beta, 0.5, 1e7), 0.02 / gain);
         let mut touched = false;
         for _ in 0..200_000 {
-            s.step(false, None);
-            let gap = s.grains.x[1].x - s.grains.x[0].x - 2.0 * h;
+            s.step(Record::NONE, None);
+            let gap = s.grains().x[1].x - s.grains().x[0].x - 2.0 * h;
             touched |= gap < 0.0;
             if touched && gap > 1e-4 {
                 break;
             }
         }
         assert!(touched);
-        let e = (s.grains.v[1].x - s.grains.v[0].x) / (2.0 * v0);
+        let e = (s.grains().v[1].x - s.grains().v[0].x) / (2.0 * v0);
         let expected = (-beta * PI / (1.0 - beta * beta).sqrt()).exp();
         eprintln!(
             "beta {beta}: e {e} vs {expected} spin {}",
-            s.grains.w.iter().map(|w| w.norm()).fold(0.0, f64::max)
+            s.grains().w.iter().map(|w| w.norm()).fold(0.0, f64::max)
         );
         assert!(
             (e - expected).abs() < 0.01 * expected,
             "beta {beta}: e {e} vs {expected}"
         );
-        let spin = s.grains.w.iter().map(|w| w.norm()).fold(0.0, f64::max);
+        let spin = s.grains().w.iter().map(|w| w.norm()).fold(0.0, f64::max);
         assert!(spin < 1e-6, "spin {spin}");
     }
 }
@@ -307,7 +307,7 @@ fn oblique_collisions_conserve_momentum_and_energy() {
         let g = grains(&shape, 0.003, &bodies);
         let mut s = system(shape, g, vec![], params(beta, mu, 1e7), 0.05);
         let momenta = |s: &System<Polyhedra, NoRolling>| {
-            let g = &s.grains;
+            let g = s.grains();
             let p: V3 = (0..g.len()).map(|i| g.v[i] * g.m[i]).sum();
             let j: V3 = (0..g.len())
                 .map(|i| g.x[i].cross(&(g.v[i] * g.m[i])) + g.l[i])
@@ -322,7 +322,7 @@ fn oblique_collisions_conserve_momentum_and_energy() {
         let (p0, j0, e0) = momenta(&s);
         let mut contacts = 0;
         for _ in 0..40_000 {
-            s.step(false, None);
+            s.step(Record::NONE, None);
             contacts += s.touching_pairs().count();
         }
         assert!(
@@ -331,7 +331,7 @@ fn oblique_collisions_conserve_momentum_and_energy() {
         );
         let (p1, j1, e1) = momenta(&s);
         eprintln!("beta {beta} mu {mu}: e {e0} -> {e1}, contacts {contacts}");
-        let scale_p = s.grains.m.iter().sum::<f64>();
+        let scale_p = s.grains().m.iter().sum::<f64>();
         if std::env::var("DBG").is_ok() {
             continue;
         }
@@ -617,14 +617,14 @@ fn rock(sizes: &[f64], mu: f64, safety: f64) -> (f64, f64, f64, f64) {
     let floor = wall(WallShape::Plate(plate::Plate { up: true }), 0.0);
     let roof = wall(WallShape::Plate(plate::Plate { up: false }), z - d0);
     let mut s = system(shape, g, vec![floor, roof], params(0.0, mu, 1e8), safety);
-    s.step(true, None);
-    s.ledger.reset();
+    s.step(Record::ENERGY, None);
+    s.reset_ledger();
     let mut top = 0.0f64;
-    while s.time < 0.01 {
-        s.step(true, None);
-        top = top.max(s.grains.w[n - 1].norm());
+    while s.time() < 0.01 {
+        s.step(Record::ENERGY, None);
+        top = top.max(s.grains().w[n - 1].norm());
     }
-    (s.ledger.residual(), s.ledger.kinetic0, top, spin.norm())
+    (s.ledger().residual(), s.ledger().kinetic0, top, spin.norm())
 }
 
 /// A cube squeezed between two plates and set rocking keeps its energy: the rocking potential

@@ -18,7 +18,7 @@ use crate::poly::Polyhedra;
 use crate::resolve::Resolved;
 use crate::scene::{PlateMode, Scene, SceneError};
 use crate::shape::{Shape, Spheres};
-use crate::system::{Diagnostics, System};
+use crate::system::{Diagnostics, Friction, Record, System, WallId};
 use crate::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
@@ -370,18 +370,12 @@ struct Protocol<S: Shape, R: Rolling> {
     prep: crate::scene::Preparation,
     plate_area: f64,
     /// Handles of the walls the servo and the read-out address (found by name).
-    bottom: usize,
-    top: usize,
-    housing: usize,
+    bottom: WallId,
+    top: WallId,
+    housing: WallId,
     /// The scene's friction, saved when the walls are built: the preparation changes it and
     /// restores it from here (`set_friction`), whatever the walls' order.
-    scene_friction: SceneFriction,
-}
-
-/// Friction coefficients of grain-grain contacts and of each wall, in the system's wall order.
-struct SceneFriction {
-    grains: f64,
-    walls: Vec<f64>,
+    scene_friction: Friction,
 }
 
 fn wall(
@@ -493,7 +487,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         if !r.finished() {
             return Err("trailing bytes after the system state".into());
         }
-        let n = sys.grains.len();
+        let n = sys.grains().len();
         Ok(Protocol::assemble(scene, res, sys, n))
     }
 
@@ -501,9 +495,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let prep = scene.preparation.clone();
         let plate_area = PI * (res.housing_radius.powi(2) - res.rod_radius.powi(2));
         let handle = |name: &str| {
-            sys.walls
-                .iter()
-                .position(|w| w.name == name)
+            sys.wall_id(name)
                 .expect("damper_walls builds every named wall")
         };
         let (bottom, top, housing) = (
@@ -511,10 +503,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             handle("plate_top"),
             handle("housing"),
         );
-        let scene_friction = SceneFriction {
-            grains: sys.gg.friction,
-            walls: sys.walls.iter().map(|w| w.params.friction).collect(),
-        };
+        let scene_friction = sys.friction();
         Protocol {
             scene: scene.clone(),
             growth_friction: prep.growth_friction,
@@ -531,14 +520,14 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     }
 
     fn plate_gap(&self) -> f64 {
-        self.sys.walls[self.top].z - self.sys.walls[self.bottom].z
+        self.sys.wall(self.top).z - self.sys.wall(self.bottom).z
     }
 
     /// Volume between the plates, housing, rod and piston bodies (m^3).
     fn free_volume(&self) -> f64 {
         let bodies: f64 = self
             .sys
-            .walls
+            .walls()
             .iter()
             .map(|w| w.body_volume_outside_rod(self.res.rod_radius))
             .sum();
@@ -553,42 +542,26 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let s = &self.sys;
         let side = 2.0 * PI * self.res.housing_radius * self.plate_gap();
         (
-            s.wall_normal[self.bottom] / self.plate_area,
-            s.wall_normal[self.top] / self.plate_area,
-            s.wall_normal[self.housing] / side,
+            s.wall_normal(self.bottom) / self.plate_area,
+            s.wall_normal(self.top) / self.plate_area,
+            s.wall_normal(self.housing) / side,
         )
     }
 
+    /// The largest grain-grain overlap over what its contact allows
+    /// ([`Shape::overlap_limit`]), from the last step's pair pass, which must have recorded
+    /// its contacts ([`Record::contacts`]).
     fn max_overlap_ratio(&self) -> f64 {
-        let g = &self.sys.grains;
+        let (g, shape) = (self.sys.grains(), self.sys.shape());
         self.sys
-            .touching_pairs()
-            .filter_map(|(i, j, _)| {
-                let geom = self.sys.shape.pair(g, i, j)?;
-                let shape = &self.sys.shape;
-                Some(geom.delta / shape.overlap_limit(g, i, j))
-            })
+            .contacts()
+            .expect("the step before an overlap check records its contacts")
+            .map(|(i, j, _, c)| c.overlap / shape.overlap_limit(g, i, j))
             .fold(0.0, f64::max)
     }
 
     fn piston_force(&self) -> f64 {
-        self.sys
-            .walls
-            .iter()
-            .zip(&self.sys.wall_force)
-            .filter(|(w, _)| w.group == Group::Piston)
-            .map(|(_, f)| f.z)
-            .sum()
-    }
-
-    fn group_work(&self, g: Group) -> f64 {
-        self.sys
-            .walls
-            .iter()
-            .zip(&self.sys.ledger.wall_work)
-            .filter(|(w, _)| w.group == g)
-            .map(|(_, e)| e)
-            .sum()
+        self.sys.group_force_z(Group::Piston)
     }
 
     fn run(mut self, obs: &mut dyn Observer, stop: Option<u64>) -> Result<RunResult, SceneError> {
@@ -605,8 +578,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         state.elapsed_s = start.elapsed().as_secs_f64();
         let checkpoint = self.checkpoint(&state);
         let s = &self.sys;
-        let g = &s.grains;
-        let contacts = 0.5 * (s.wall_contacts[self.bottom] + s.wall_contacts[self.top]) as f64;
+        let g = s.grains();
+        let contacts = 0.5 * (s.wall_contacts(self.bottom) + s.wall_contacts(self.top)) as f64;
         Ok(PreparedSample {
             scene: self.scene.clone(),
             preparation: state.preparation,
@@ -615,8 +588,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             w: g.w.clone(),
             r: g.r.clone(),
             m: g.m.clone(),
-            plate_bottom_z: s.walls[self.bottom].z,
-            plate_top_z: s.walls[self.top].z,
+            plate_bottom_z: s.wall(self.bottom).z,
+            plate_top_z: s.wall(self.top).z,
             plate_contacts: contacts,
             prep_steps: state.prep_steps,
             checkpoint,
@@ -628,10 +601,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// piston at u(0) moving at its loading speed.
     fn start_loading(&mut self, obs: &mut dyn Observer) -> Result<LoadingState, SceneError> {
         let preparation = self.prepare(obs)?;
-        let prep_steps = self.sys.steps;
-        self.sys.local_damping = 0.0;
-        self.sys.ledger.reset();
-        let dt = self.sys.dt;
+        let prep_steps = self.sys.steps();
+        self.sys.set_local_damping(0.0);
+        self.sys.reset_ledger();
+        let dt = self.sys.dt();
         let u0 = self.piston_position(0.0);
         self.sys
             .place_group(Group::Piston, u0, (u0 - self.piston_position(-dt)) / dt);
@@ -662,14 +635,14 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// under the piston's full thrust (a 1e7 N/m spring carrying tens of kN), so the
     /// limit sits at the radius, not below it.
     fn blow_up_check(&self, t: f64) -> Result<(), SceneError> {
-        let g = &self.sys.grains;
+        let g = self.sys.grains();
         let fix = "lower numerics.dt_safety, or raise the contact stiffness for this pressure";
-        if self.sys.diag.nonfinite > 0 {
+        if self.sys.diagnostics().nonfinite > 0 {
             return Err(SceneError(format!(
                 "the run blew up at t = {t:.6} s (non-finite grain positions): {fix}"
             )));
         }
-        let (zb, zt) = (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z);
+        let (zb, zt) = (self.sys.wall(self.bottom).z, self.sys.wall(self.top).z);
         let rh = self.res.housing_radius;
         for i in 0..g.len() {
             let p = &g.x[i];
@@ -710,7 +683,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         stop: Option<u64>,
     ) -> Result<RunResult, SceneError> {
         let res = self.res.clone();
-        let dt = self.sys.dt;
+        let dt = self.sys.dt();
         let omega = 2.0 * PI * res.frequency;
         let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
         let n_steps = stop.map(|s| s.min(full)).unwrap_or(full);
@@ -738,16 +711,22 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             }
             let t = k as f64 * dt;
             let sample = k.is_multiple_of(sample_every) || k + 1 == n_steps;
+            let guard = k.is_multiple_of(100);
+            let probing = sample && !res.probes.is_empty();
+            let record = Record {
+                energy: sample,
+                contacts: guard || probing,
+            };
             let mut probes: Option<Vec<ProbeSample>> = None;
-            if sample && !res.probes.is_empty() {
+            if probing {
                 let mut take = |s: &System<S, R>| {
                     probes = Some(measure::sample(s, &res.probes, res.probe_radius));
                 };
-                self.sys.step(true, Some(&mut take));
+                self.sys.step(record, Some(&mut take));
             } else {
-                self.sys.step(sample, None);
+                self.sys.step(record, None);
             }
-            if k.is_multiple_of(100) || self.sys.diag.nonfinite > 0 {
+            if guard || self.sys.diagnostics().nonfinite > 0 {
                 if let Err(e) = self.blow_up_check(t) {
                     // keep the state for a look (VTK, the checkpoint's arrays): never garbage
                     // in trace.csv, never silence
@@ -770,22 +749,22 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 state.close_force_window();
                 state.avg_row = Some(state.trace.len());
                 let (pb, pt, ph) = self.pressures();
-                let l = &self.sys.ledger;
+                let l = self.sys.ledger();
                 state.trace.push(TraceRow {
                     t_s: t,
                     u_mm: self.piston_position(t) * 1e3,
                     v_m_s: omega * res.amplitude * (omega * t).cos(),
                     force_kn,
                     force_avg_kn: force_kn,
-                    z_plate_bottom_mm: self.sys.walls[self.bottom].z * 1e3,
-                    z_plate_top_mm: self.sys.walls[self.top].z * 1e3,
+                    z_plate_bottom_mm: self.sys.wall(self.bottom).z * 1e3,
+                    z_plate_top_mm: self.sys.wall(self.top).z * 1e3,
                     p_bottom_mpa: pb / 1e6,
                     p_top_mpa: pt / 1e6,
                     housing_radial_mpa: Some(ph / 1e6),
-                    w_piston_j: self.group_work(Group::Piston),
-                    w_plate_bottom_j: self.group_work(Group::PlateBottom),
-                    w_plate_top_j: self.group_work(Group::PlateTop),
-                    w_housing_j: self.group_work(Group::Fixed),
+                    w_piston_j: self.sys.group_work(Group::Piston),
+                    w_plate_bottom_j: self.sys.group_work(Group::PlateBottom),
+                    w_plate_top_j: self.sys.group_work(Group::PlateTop),
+                    w_housing_j: self.sys.group_work(Group::Fixed),
                     w_in_j: l.input_work(),
                     e_kinetic_j: l.kinetic,
                     e_strain_j: Some(l.zones.total_strain()),
@@ -827,9 +806,9 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         }
         state.close_force_window();
         let spent = loading_start.elapsed().as_secs_f64();
-        let n = self.sys.grains.len() as f64;
+        let n = self.sys.grains().len() as f64;
         let contacts = self.sys.touching_pairs().count() as f64;
-        let l = &self.sys.ledger;
+        let l = self.sys.ledger();
         Ok(RunResult {
             scene_toml: self.scene.to_toml(),
             preparation: state.preparation,
@@ -839,17 +818,17 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             peaks: state.peaks,
             prep_steps: state.prep_steps,
             loading_steps: n_steps,
-            grain_steps: n * self.sys.steps as f64,
+            grain_steps: n * self.sys.steps() as f64,
             dissipated_j: l.dissipated(),
             energy_closure: l.closure(),
-            diagnostics: self.sys.diag.clone(),
+            diagnostics: self.sys.diagnostics().clone(),
             wall_s: elapsed0 + spent,
             loading_wall_s: loading0 + spent,
             loading_grain_steps: n * n_steps as f64,
             pairs_per_grain: self.sys.n_pairs() as f64 / n,
             contacts_per_grain: contacts / n,
             dissipation_by_class_j: {
-                let z = &self.sys.ledger.zones;
+                let z = &self.sys.ledger().zones;
                 std::array::from_fn(|c| z.slip[c].iter().chain(&z.dashpot[c]).sum())
             },
             rolling: R::ENABLED,
@@ -867,7 +846,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     }
 
     fn snapshot(&self, t: f64) -> Snapshot<'_> {
-        let g = &self.sys.grains;
+        let g = self.sys.grains();
         Snapshot {
             time: t,
             x: &g.x,
@@ -877,10 +856,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             zone: g
                 .x
                 .iter()
-                .map(|p| self.sys.zones.index(p) as u8 + 1)
+                .map(|p| self.sys.zones().index(p) as u8 + 1)
                 .collect(),
-            walls: &self.sys.walls,
-            housing_length: (self.sys.walls[self.bottom].z, self.sys.walls[self.top].z),
+            walls: self.sys.walls(),
+            housing_length: (self.sys.wall(self.bottom).z, self.sys.wall(self.top).z),
         }
     }
 }

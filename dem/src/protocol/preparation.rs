@@ -19,6 +19,7 @@ use super::{prep_progress, Observer, Phase, Protocol};
 use crate::contact::rolling::Rolling;
 use crate::scene::{Consolidation, SceneError};
 use crate::shape::Shape;
+use crate::system::{Friction, Record};
 use serde::{Deserialize, Serialize};
 
 /// Steps a servo must hold its target within tolerance before it counts as converged.
@@ -96,14 +97,19 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
 
     fn set_friction_capped(&mut self, to: Option<f64>, walls_at_most: bool) {
         let saved = &self.scene_friction;
-        self.sys.gg.friction = to.unwrap_or(saved.grains);
-        for (w, &mu) in self.sys.walls.iter_mut().zip(&saved.walls) {
-            w.params.friction = match to {
-                Some(t) if walls_at_most => t.min(mu),
-                Some(t) => t,
-                None => mu,
-            };
-        }
+        let f = Friction {
+            grains: to.unwrap_or(saved.grains),
+            walls: saved
+                .walls
+                .iter()
+                .map(|&mu| match to {
+                    Some(t) if walls_at_most => t.min(mu),
+                    Some(t) => t,
+                    None => mu,
+                })
+                .collect(),
+        };
+        self.sys.set_friction(&f);
     }
 
     pub(super) fn prepare(&mut self, obs: &mut dyn Observer) -> Result<PrepReport, SceneError> {
@@ -112,8 +118,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let lambda = self.sys.radius_scale();
         // porosity at full size in the nominal volume
         let porosity_filled = 1.0 - self.sys.solid_volume() / lambda.powi(3) / self.res.free_volume;
-        let dt = self.sys.dt;
-        self.sys.local_damping = self.prep.local_damping;
+        let dt = self.sys.dt();
+        self.sys.set_local_damping(self.prep.local_damping);
         self.set_friction(Some(self.growth_friction));
         let growth_steps =
             (((1.0 - lambda) * self.res.r_max / self.prep.growth_speed_m_s) / dt).ceil() as u64;
@@ -124,7 +130,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 let s = lambda + (1.0 - lambda) * (k + 1) as f64 / growth_steps as f64;
                 self.sys.set_radius_scale(s);
             }
-            self.sys.step(false, None);
+            self.sys.step(Record::NONE, None);
             if k % 500 == 0 {
                 prep_progress(obs, Phase::Growth, k, total)?;
             }
@@ -158,16 +164,22 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         self.sys.commit_radius_scale();
         self.set_friction(None);
         let (servo_steps, converged) = self.servo_until_converged(obs)?;
-        // one more step to refresh the ledger's stored energies
-        self.sys.step(true, None);
+        // one more step to refresh the ledger's stored energies and see the contacts
+        self.sys.step(
+            Record {
+                energy: true,
+                contacts: true,
+            },
+            None,
+        );
         let (pb, pt, ph) = self.pressures();
-        let strain = self.sys.ledger.zones.total_strain();
+        let strain = self.sys.ledger().zones.total_strain();
         let kinetic_to_strain = if strain > 0.0 {
-            self.sys.ledger.kinetic / strain
+            self.sys.ledger().kinetic / strain
         } else {
             f64::MAX
         };
-        let n = self.sys.grains.len().max(1) as f64;
+        let n = self.sys.grains().len().max(1) as f64;
         let mut report = PrepReport {
             grains: self.seed_grains,
             porosity_filled,
@@ -204,7 +216,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// Frictionless servo while the mean plate pressure is above the target (at most the servo
     /// time limit). Returns the steps taken.
     fn relax_locked_stress(&mut self, obs: &mut dyn Observer) -> Result<u64, SceneError> {
-        let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
+        let max_steps = (self.prep.max_servo_time_s / self.sys.dt()).ceil() as u64;
         let mut k = 0;
         while k < max_steps {
             let (pb, pt, _) = self.pressures();
@@ -212,7 +224,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 break;
             }
             self.servo();
-            self.sys.step(false, None);
+            self.sys.step(Record::NONE, None);
             k += 1;
             if k % 500 == 0 {
                 prep_progress(obs, Phase::Servo, k, max_steps)?;
@@ -224,12 +236,12 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// Servo the plates until both pressures stay within half the tolerance for 500 steps, or
     /// the servo time limit passes. Returns the steps taken and whether it converged.
     fn servo_until_converged(&mut self, obs: &mut dyn Observer) -> Result<(u64, bool), SceneError> {
-        let max_servo = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
+        let max_servo = (self.prep.max_servo_time_s / self.sys.dt()).ceil() as u64;
         let tol = self.res.tolerance / 2.0;
         let target = self.res.pressure;
         let mut window_start = 0;
         for k in 1..=max_servo {
-            self.sys.step(false, None);
+            self.sys.step(Record::NONE, None);
             let (pb, pt, _) = self.pressures();
             if (pb - target).abs().max((pt - target).abs()) > tol * target {
                 window_start = k;
@@ -248,13 +260,13 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// overlap grows by (r_i + r_j) ds, so the mean stress sum f.l / (3 V) grows by
     /// k_n sum (r_i + r_j)^2 / (3 V) (Pa per unit scale). Zero when nothing touches.
     fn expansion_stiffness(&self) -> f64 {
-        let g = &self.sys.grains;
+        let g = self.sys.grains();
         let sum: f64 = self
             .sys
             .touching_pairs()
             .map(|(i, j, _)| (g.r[i] + g.r[j]).powi(2))
             .sum();
-        self.sys.gg.kn * sum / (3.0 * self.free_volume())
+        self.sys.grain_grain().kn * sum / (3.0 * self.free_volume())
     }
 
     /// Radius expansion for the radial stress, plate servo for the axial: at grain-grain
@@ -267,15 +279,15 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// Returns the steps taken.
     fn expand_to_pressure(&mut self, mu: f64, obs: &mut dyn Observer) -> Result<u64, SceneError> {
         self.set_friction_capped(Some(mu), true);
-        let max_steps = (self.prep.max_servo_time_s / self.sys.dt).ceil() as u64;
-        let cap = self.prep.growth_speed_m_s * self.sys.dt / self.res.r_max;
+        let max_steps = (self.prep.max_servo_time_s / self.sys.dt()).ceil() as u64;
+        let cap = self.prep.growth_speed_m_s * self.sys.dt() / self.res.r_max;
         let tol = self.res.tolerance / 2.0;
         let target = self.res.pressure;
         let gain = RADIUS_GAIN * self.prep.servo_gain;
         let mut stiffness = self.expansion_stiffness();
         let mut window_start = 0;
         for k in 1..=max_steps {
-            self.sys.step(false, None);
+            self.sys.step(Record::NONE, None);
             let (pb, pt, ph) = self.pressures();
             let worst = [pb, pt, ph]
                 .iter()

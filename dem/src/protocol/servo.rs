@@ -12,16 +12,16 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// alpha dF / (k_wall N_contacts) per step, capped at the plate speed limit.
     fn servo_speed(&self, force: f64, contacts: u32) -> f64 {
         let target = self.res.pressure * self.plate_area;
-        let k = self.sys.walls[self.bottom].params.kn;
+        let k = self.sys.wall(self.bottom).params.kn;
         let nc = contacts.max(1) as f64;
         let v = self.prep.max_plate_speed_m_s;
-        (self.prep.servo_gain * (target - force) / (k * nc * self.sys.dt)).clamp(-v, v)
+        (self.prep.servo_gain * (target - force) / (k * nc * self.sys.dt())).clamp(-v, v)
     }
 
     fn move_plates(&mut self, bottom_speed: f64, top_speed: f64) {
-        let dt = self.sys.dt;
-        let zb = self.sys.walls[self.bottom].z + bottom_speed * dt;
-        let zt = self.sys.walls[self.top].z - top_speed * dt;
+        let dt = self.sys.dt();
+        let zb = self.sys.wall(self.bottom).z + bottom_speed * dt;
+        let zt = self.sys.wall(self.top).z - top_speed * dt;
         self.sys.set_group_position(Group::PlateBottom, zb);
         self.sys.set_group_position(Group::PlateTop, zt);
     }
@@ -29,8 +29,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// Preparation servo: each plate to the target pressure on its own.
     pub(super) fn servo(&mut self) {
         let s = &self.sys;
-        let vb = self.servo_speed(s.wall_normal[self.bottom], s.wall_contacts[self.bottom]);
-        let vt = self.servo_speed(s.wall_normal[self.top], s.wall_contacts[self.top]);
+        let vb = self.servo_speed(s.wall_normal(self.bottom), s.wall_contacts(self.bottom));
+        let vt = self.servo_speed(s.wall_normal(self.top), s.wall_contacts(self.top));
         self.move_plates(vb, vt);
     }
 
@@ -38,8 +38,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// post-tensioned rods make them; the piston's thrust passes to the plate it pushes towards.
     pub(super) fn servo_mean(&mut self) {
         let s = &self.sys;
-        let force = 0.5 * (s.wall_normal[self.bottom] + s.wall_normal[self.top]);
-        let contacts = (s.wall_contacts[self.bottom] + s.wall_contacts[self.top]).div_ceil(2);
+        let force = 0.5 * (s.wall_normal(self.bottom) + s.wall_normal(self.top));
+        let contacts = (s.wall_contacts(self.bottom) + s.wall_contacts(self.top)).div_ceil(2);
         let v = self.servo_speed(force, contacts);
         self.move_plates(v, v);
     }

@@ -52,6 +52,38 @@ pub struct PairOut {
     pub tj: V3,
 }
 
+/// A grain-grain contact as the pair pass saw it: the contact point (m) and the overlap
+/// delta (m) its force came from.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairContact {
+    pub point: V3,
+    pub overlap: f64,
+}
+
+/// What a step records besides moving the grains.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Record {
+    /// Refresh the ledger's stored strain and kinetic energy (state functions, needed only
+    /// where the ledger is read).
+    pub energy: bool,
+    /// Keep each touching pair's [`PairContact`] ([`System::contacts`]), for the blow-up guard
+    /// and the measurement spheres, which would otherwise re-run the narrow phase.
+    pub contacts: bool,
+}
+
+impl Record {
+    /// Move the grains only.
+    pub const NONE: Record = Record {
+        energy: false,
+        contacts: false,
+    };
+    /// Refresh the ledger's stored energies.
+    pub const ENERGY: Record = Record {
+        energy: true,
+        contacts: false,
+    };
+}
+
 #[derive(Clone, Copy, Debug)]
 pub struct WallSlot<R> {
     pub wall: u8,
@@ -97,6 +129,17 @@ impl Default for GrainAcc {
     }
 }
 
+/// A wall of a system by its position, found by name once ([`System::wall_id`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WallId(usize);
+
+/// The friction coefficient of every contact: grain-grain, and each wall's in wall order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Friction {
+    pub grains: f64,
+    pub walls: Vec<f64>,
+}
+
 /// Counters a run reports (and tests assert on).
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Diagnostics {
@@ -109,28 +152,36 @@ pub struct Diagnostics {
     pub nonfinite: u64,
 }
 
+/// One DEM system. The protocol and the tests drive it through methods: its state is read
+/// through accessors, and the few settings a protocol changes between stages (time step, local
+/// damping, friction, wall positions, radius scale) have setters that keep the derived state
+/// (neighbour list, ledger) consistent.
 pub struct System<S: Shape, R: Rolling> {
-    pub shape: S,
-    pub grains: Grains,
-    pub walls: Vec<Wall>,
+    shape: S,
+    grains: Grains,
+    walls: Vec<Wall>,
     /// Grain-grain contact parameters.
-    pub gg: ContactParams,
-    pub zones: Zones,
-    pub dt: f64,
+    gg: ContactParams,
+    zones: Zones,
+    dt: f64,
     /// Verlet skin (m).
-    pub skin: f64,
+    skin: f64,
     /// Non-viscous local damping (PFC style), used only while a sample is prepared.
-    pub local_damping: f64,
-    pub ledger: Ledger,
-    pub time: f64,
-    pub steps: u64,
-    pub diag: Diagnostics,
+    local_damping: f64,
+    ledger: Ledger,
+    time: f64,
+    steps: u64,
+    diag: Diagnostics,
     /// Total force of each wall on the grains at the last step, the sum of its contacts' normal
     /// spring forces (the static pressure the servo and the read-outs use: the dashpot part
     /// follows the plate's own velocity and would close an unstable loop), and its contact count.
-    pub wall_force: Vec<V3>,
-    pub wall_normal: Vec<f64>,
-    pub wall_contacts: Vec<u32>,
+    wall_force: Vec<V3>,
+    wall_normal: Vec<f64>,
+    wall_contacts: Vec<u32>,
+    /// Each pair's contact point and overlap from the last step's pair pass, kept only on a
+    /// step that asked for them ([`Record::contacts`]); `contacts_valid` until the next step.
+    contact: Vec<PairContact>,
+    contacts_valid: bool,
 
     radius_scale: f64,
     /// Largest full grain radius.
@@ -224,6 +275,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
             remap: Vec::new(),
             scratch: Scratch::default(),
             scratch_slots: Vec::new(),
+            contact: Vec::new(),
+            contacts_valid: false,
         }
     }
 
@@ -305,6 +358,146 @@ impl<S: Shape, R: Rolling> System<S, R> {
             w.vz = vz;
         }
         self.built = false;
+    }
+
+    pub fn shape(&self) -> &S {
+        &self.shape
+    }
+
+    pub fn grains(&self) -> &Grains {
+        &self.grains
+    }
+
+    pub fn walls(&self) -> &[Wall] {
+        &self.walls
+    }
+
+    /// The wall called `name` (the names [`Wall::name`] carries), as a handle for the
+    /// per-wall read-outs.
+    pub fn wall_id(&self, name: &str) -> Option<WallId> {
+        self.walls.iter().position(|w| w.name == name).map(WallId)
+    }
+
+    pub fn wall(&self, id: WallId) -> &Wall {
+        &self.walls[id.0]
+    }
+
+    /// Sum of the normal spring forces of a wall's contacts at the last step (N).
+    pub fn wall_normal(&self, id: WallId) -> f64 {
+        self.wall_normal[id.0]
+    }
+
+    /// Total force of the grains on a wall at the last step (N).
+    pub fn wall_force(&self, id: WallId) -> V3 {
+        self.wall_force[id.0]
+    }
+
+    /// Contacts of a wall at the last step.
+    pub fn wall_contacts(&self, id: WallId) -> u32 {
+        self.wall_contacts[id.0]
+    }
+
+    /// Axial force of the grains on a group's walls at the last step (N, +z).
+    pub fn group_force_z(&self, group: Group) -> f64 {
+        self.walls
+            .iter()
+            .zip(&self.wall_force)
+            .filter(|(w, _)| w.group == group)
+            .map(|(_, f)| f.z)
+            .sum()
+    }
+
+    /// Work done on the grains by a group's walls since the ledger's reset (J).
+    pub fn group_work(&self, group: Group) -> f64 {
+        self.walls
+            .iter()
+            .zip(&self.ledger.wall_work)
+            .filter(|(w, _)| w.group == group)
+            .map(|(_, e)| e)
+            .sum()
+    }
+
+    /// Grain-grain contact parameters.
+    pub fn grain_grain(&self) -> &ContactParams {
+        &self.gg
+    }
+
+    /// The friction coefficient of every contact, to restore after [`System::set_friction`].
+    pub fn friction(&self) -> Friction {
+        Friction {
+            grains: self.gg.friction,
+            walls: self.walls.iter().map(|w| w.params.friction).collect(),
+        }
+    }
+
+    /// Set the friction coefficient of every contact (grain-grain and each wall's, in the
+    /// order of [`System::friction`]); the contact histories stay as they are.
+    pub fn set_friction(&mut self, f: &Friction) {
+        assert_eq!(f.walls.len(), self.walls.len(), "one friction per wall");
+        self.gg.friction = f.grains;
+        for (w, &mu) in self.walls.iter_mut().zip(&f.walls) {
+            w.params.friction = mu;
+        }
+    }
+
+    pub fn zones(&self) -> &Zones {
+        &self.zones
+    }
+
+    /// Time step (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+
+    /// Set the time step (s); the caller keeps it below [`System::critical_dt`].
+    pub fn set_dt(&mut self, dt: f64) {
+        self.dt = dt;
+    }
+
+    /// Set the non-viscous local damping coefficient (0: none, as in loading).
+    pub fn set_local_damping(&mut self, c: f64) {
+        self.local_damping = c;
+    }
+
+    pub fn ledger(&self) -> &Ledger {
+        &self.ledger
+    }
+
+    /// Start the energy ledger afresh (the loading stage books its own energies).
+    pub fn reset_ledger(&mut self) {
+        self.ledger.reset();
+    }
+
+    /// Simulated time since the system was built (s).
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    /// Steps taken since the system was built.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn diagnostics(&self) -> &Diagnostics {
+        &self.diag
+    }
+
+    /// The touching grain-grain pairs with their force on j and their contact point and
+    /// overlap, as the last step's pair pass saw them (in a probe: this step's); None unless
+    /// that step recorded them ([`Record::contacts`]).
+    #[allow(clippy::type_complexity)]
+    pub fn contacts(
+        &self,
+    ) -> Option<impl Iterator<Item = (usize, usize, &PairOut, &PairContact)> + '_> {
+        self.contacts_valid.then(|| {
+            self.pairs
+                .iter()
+                .zip(&self.hist)
+                .zip(&self.out)
+                .zip(&self.contact)
+                .filter(|(((_, h), _), _)| h.touching)
+                .map(|(((p, _), o), c)| (p[0] as usize, p[1] as usize, o, c))
+        })
     }
 
     pub fn n_pairs(&self) -> usize {
@@ -477,103 +670,60 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.built = true;
     }
 
-    /// One step. With `sample`, the stored strain and kinetic energy of the ledger are refreshed
-    /// (they are state functions, needed only where the ledger is read) and `probe` is called
-    /// with the contact forces of this step, before the grains move.
-    pub fn step(&mut self, sample: bool, probe: Option<&mut dyn FnMut(&Self)>) {
+    /// One step. `record` says what it keeps besides the motion (the ledger's stored energies,
+    /// the contact points); `probe` is called with the contact forces of this step, before the
+    /// grains move.
+    pub fn step(&mut self, record: Record, probe: Option<&mut dyn FnMut(&Self)>) {
         if self.needs_rebuild() {
             self.rebuild();
         }
-        self.pair_pass(sample);
+        self.contacts_valid = false;
+        self.pair_pass(record);
         if let Some(p) = probe {
             p(self);
         }
-        self.gather_pass(sample);
+        self.gather_pass(record.energy);
         self.integrate_pass();
-        self.reduce(sample);
+        self.reduce(record.energy);
         self.time += self.dt;
         self.steps += 1;
     }
 
-    fn pair_pass(&mut self, sample: bool) {
-        let dt = self.dt;
-        let p = self.gg;
-        let zones = self.zones;
-        let g = &self.grains;
-        let shape = &self.shape;
-        let roll_on = R::ENABLED && p.rolling_friction > 0.0;
-        let shear_ratio = p.shear_dashpot_ratio();
-        self.out
+    /// The pair pass over fixed chunks of pairs, keeping each pair's contact point and overlap
+    /// where `record.contacts` asks for them.
+    fn pair_pass(&mut self, record: Record) {
+        let ctx = PairCtx {
+            p: self.gg,
+            zones: self.zones,
+            g: &self.grains,
+            shape: &self.shape,
+            roll_on: R::ENABLED && self.gg.rolling_friction > 0.0,
+            shear_ratio: self.gg.shear_dashpot_ratio(),
+            dt: self.dt,
+            sample: record.energy,
+        };
+        let chunks = self
+            .out
             .par_chunks_mut(PAIR_CHUNK)
             .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
             .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
             .zip(self.pairs.par_chunks(PAIR_CHUNK))
             .zip(self.cn.par_chunks(PAIR_CHUNK))
-            .zip(self.pair_acc.par_iter_mut())
-            .for_each(|(((((out, hist), cache), pairs), cn), acc)| {
-                *acc = ZoneEnergy::default();
-                for k in 0..out.len() {
-                    let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
-                    let h = &mut hist[k];
-                    let Some(geom) = shape.pair_cached(g, i, j, &mut cache[k]) else {
-                        if h.touching {
-                            let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
-                            let e = ContactEnergy {
-                                slip: linear::release_on_separation(&p, &h.shear)
-                                    + h.roll.release(p.rolling_stiffness(reff)),
-                                ..Default::default()
-                            };
-                            acc.book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
-                            *h = PairHist::default();
-                        }
-                        out[k] = PairOut::default();
-                        continue;
-                    };
-                    let n = geom.n;
-                    let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
-                    let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
-                    let (c_n, c_s) = (cn[k], cn[k] * shear_ratio);
-                    let law = linear::evaluate(
-                        &p,
-                        &n,
-                        geom.delta,
-                        geom.gain,
-                        &(vj - vi),
-                        &mut h.shear,
-                        c_n,
-                        c_s,
-                        dt,
-                    );
-                    h.touching = true;
-                    let mut e = law.energy;
-                    let (mut ti, mut tj) =
-                        (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
-                    if S::COUPLED {
-                        let c = geom.couple * p.kn;
-                        ti -= c;
-                        tj += c;
-                    }
-                    if roll_on {
-                        let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
-                        let (m, s, st) = h.roll.update(
-                            &n,
-                            &((g.w[j] - g.w[i]) * dt),
-                            p.rolling_stiffness(reff),
-                            p.rolling_friction * reff * law.normal_spring,
-                        );
-                        ti -= m;
-                        tj += m;
-                        e.slip += s;
-                        e.strain += st;
-                    }
-                    acc.book(0, zones.index(&(g.x[i] + geom.arm_a)), &e, sample);
-                    out[k] = PairOut {
-                        f: law.force,
-                        ti,
-                        tj,
-                    };
-                }
+            .zip(self.pair_acc.par_iter_mut());
+        if record.contacts {
+            self.contact
+                .resize(self.pairs.len(), PairContact::default());
+            chunks
+                .zip(self.contact.par_chunks_mut(PAIR_CHUNK))
+                .for_each(|((((((out, hist), cache), pairs), cn), acc), contact)| {
+                    ctx.chunk(out, hist, cache, pairs, cn, acc, Some(contact))
+                });
+            self.contacts_valid = true;
+        } else {
+            chunks.for_each(|(((((out, hist), cache), pairs), cn), acc)| {
+                ctx.chunk(out, hist, cache, pairs, cn, acc, None)
             });
+        }
     }
 
     /// Sum the pair slots of every grain in a fixed order and add its wall contacts.
@@ -839,4 +989,106 @@ fn wall_contact<R: Rolling>(
     acc.energy
         .book(wall.class as usize, zones.index(&(x + arm)), &e, sample);
     (law.force, t)
+}
+
+/// What every pair of the pair pass shares.
+struct PairCtx<'a, S> {
+    p: ContactParams,
+    zones: Zones,
+    g: &'a Grains,
+    shape: &'a S,
+    roll_on: bool,
+    shear_ratio: f64,
+    dt: f64,
+    sample: bool,
+}
+
+impl<S: Shape> PairCtx<'_, S> {
+    /// One chunk of pairs: each pair evaluates the contact law once and writes its force and
+    /// the two torques to its own slot (and, with `contact`, its contact point and overlap).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn chunk<R: Rolling>(
+        &self,
+        out: &mut [PairOut],
+        hist: &mut [PairHist<R>],
+        cache: &mut [S::PairCache],
+        pairs: &[[u32; 2]],
+        cn: &[f64],
+        acc: &mut ZoneEnergy,
+        mut contact: Option<&mut [PairContact]>,
+    ) {
+        let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
+        *acc = ZoneEnergy::default();
+        for k in 0..out.len() {
+            let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+            let h = &mut hist[k];
+            let Some(geom) = self.shape.pair_cached(g, i, j, &mut cache[k]) else {
+                if h.touching {
+                    let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+                    let e = ContactEnergy {
+                        slip: linear::release_on_separation(p, &h.shear)
+                            + h.roll.release(p.rolling_stiffness(reff)),
+                        ..Default::default()
+                    };
+                    acc.book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
+                    *h = PairHist::default();
+                }
+                out[k] = PairOut::default();
+                if let Some(c) = contact.as_deref_mut() {
+                    c[k] = PairContact::default();
+                }
+                continue;
+            };
+            let n = geom.n;
+            let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
+            let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
+            let (c_n, c_s) = (cn[k], cn[k] * self.shear_ratio);
+            let law = linear::evaluate(
+                p,
+                &n,
+                geom.delta,
+                geom.gain,
+                &(vj - vi),
+                &mut h.shear,
+                c_n,
+                c_s,
+                dt,
+            );
+            h.touching = true;
+            let mut e = law.energy;
+            let (mut ti, mut tj) = (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
+            if S::COUPLED {
+                let c = geom.couple * p.kn;
+                ti -= c;
+                tj += c;
+            }
+            if self.roll_on {
+                let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+                let (m, s, st) = h.roll.update(
+                    &n,
+                    &((g.w[j] - g.w[i]) * dt),
+                    p.rolling_stiffness(reff),
+                    p.rolling_friction * reff * law.normal_spring,
+                );
+                ti -= m;
+                tj += m;
+                e.slip += s;
+                e.strain += st;
+            }
+            let point = g.x[i] + geom.arm_a;
+            acc.book(0, zones.index(&point), &e, self.sample);
+            out[k] = PairOut {
+                f: law.force,
+                ti,
+                tj,
+            };
+            if let Some(c) = contact.as_deref_mut() {
+                c[k] = PairContact {
+                    point,
+                    overlap: geom.delta,
+                };
+            }
+        }
+    }
 }
