@@ -8,6 +8,25 @@
 use crate::grains::Grains;
 use crate::math::V3;
 use crate::walls::Wall;
+use rayon::iter::IndexedParallelIterator;
+
+/// The step loop's integrate pass as a shape's rotation sees it ([`Shape::rotate_with`]): a
+/// parallel pass over fixed chunks of [`RotationPass::CHUNK`] grains that moves each grain's
+/// centre and calls the shape's rule for its rotation.
+pub trait RotationPass {
+    /// Grains per chunk.
+    const CHUNK: usize;
+    /// Run the pass over `g`: `extra` yields each chunk's rotation state, and
+    /// `turn(state, k, gi, w, t)` turns grain `gi` (index `k` in its chunk) under the world
+    /// torque `t` (N m) over the step, sets its angular velocity `w` (rad/s) to
+    /// omega(t + dt/2) and returns its rotational kinetic energy (J) in the leapfrog product
+    /// form.
+    fn run<X, E, F>(self, g: &mut Grains, extra: E, turn: F)
+    where
+        X: Send,
+        E: IndexedParallelIterator<Item = X>,
+        F: Fn(&mut X, usize, usize, &mut V3, V3) -> f64 + Sync;
+}
 
 /// Geometry of one contact between body A and body B.
 #[derive(Clone, Copy, Debug)]
@@ -84,6 +103,10 @@ pub trait Shape: Send + Sync + 'static {
     }
     /// Turn the sphere `Grains::push` just made for new grain k into a grain of this shape.
     fn dress(&self, _g: &mut Grains, _k: usize, _density: f64) {}
+    /// One leapfrog step of every grain's rotation, inside `pass` (which moves the centres):
+    /// the shape takes its rotation state out of `g` for the pass, hands `pass` the rule that
+    /// turns one grain, and puts the state back.
+    fn rotate_with<P: RotationPass>(&self, g: &mut Grains, dt: f64, pass: P);
 }
 
 /// Spherical grains: the contact point is the middle of the overlap along the line of centres.
@@ -131,5 +154,20 @@ impl Shape for Spheres {
             arm_b: n * -(g.r[i] - 0.5 * delta),
             couple: V3::zeros(),
         })
+    }
+
+    /// A sphere's spin: omega(t + dt/2) = omega(t - dt/2) + t dt / I, kinetic energy
+    /// 1/2 I omega- . omega+.
+    #[inline]
+    fn rotate_with<P: RotationPass>(&self, g: &mut Grains, dt: f64, pass: P) {
+        let inv_i = std::mem::take(&mut g.inv_i);
+        let chunks = rayon::iter::repeat_n((), g.len().div_ceil(P::CHUNK));
+        pass.run(g, chunks, |_, _, gi, w, t| {
+            let w_new = *w + t * (inv_i[gi] * dt);
+            let rot = 0.5 * w.dot(&w_new) / inv_i[gi];
+            *w = w_new;
+            rot
+        });
+        g.inv_i = inv_i;
     }
 }

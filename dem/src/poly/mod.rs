@@ -29,12 +29,13 @@ pub mod template;
 use crate::grains::Grains;
 use crate::math::Quat;
 use crate::math::V3;
-use crate::shape::{Geom, Shape};
+use crate::shape::{Geom, RotationPass, Shape};
 use crate::walls::{Wall, WallShape};
 use arrayvec::ArrayVec;
 use nalgebra::Unit;
 use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
+use rayon::prelude::*;
 use sphero::Posed;
 use template::{Scaled, Template, Topology};
 
@@ -330,6 +331,24 @@ impl Shape for Polyhedra {
         g.tmpl.push(t);
         g.ib.push(tp.inertia * (density * r_eq.powi(5)));
         g.l.push(V3::zeros());
+    }
+
+    /// A rigid body's rotation ([`rigid::leapfrog`]): the orientation q and the angular
+    /// momentum l move out of `g` for the pass (no copy, no allocation).
+    #[inline]
+    fn rotate_with<P: RotationPass>(&self, g: &mut Grains, dt: f64, pass: P) {
+        let (mut q, mut l, ib) = (
+            std::mem::take(&mut g.q),
+            std::mem::take(&mut g.l),
+            std::mem::take(&mut g.ib),
+        );
+        let chunks = q.par_chunks_mut(P::CHUNK).zip(l.par_chunks_mut(P::CHUNK));
+        pass.run(g, chunks, |(qs, ls), k, gi, w, t| {
+            let (w_new, rot) = rigid::leapfrog(&mut qs[k], &mut ls[k], &ib[gi], &t, dt);
+            *w = w_new;
+            rot
+        });
+        (g.q, g.l, g.ib) = (q, l, ib);
     }
 }
 

@@ -1,0 +1,438 @@
+//! The passes of one step (see the module above): the pair pass, the gather with the wall
+//! contacts, the leapfrog and the reduction of the per-chunk sums, each over fixed chunks.
+
+use super::{PairContact, PairHist, PairOut, Record, System, WallSlot, FREE, GRAIN_CHUNK};
+use super::{MAX_WALLS, PAIR_CHUNK, WALL_SLOTS};
+use crate::contact::linear;
+use crate::contact::rolling::Rolling;
+use crate::contact::{ContactEnergy, ContactParams};
+use crate::grains::Grains;
+use crate::ledger::{ZoneEnergy, Zones};
+use crate::math::V3;
+use crate::shape::{Geom, RotationPass, Shape};
+use crate::walls::Wall;
+use rayon::prelude::*;
+
+/// Per-chunk partial sums of the grain pass.
+#[derive(Clone, Debug)]
+pub(super) struct GrainAcc {
+    energy: ZoneEnergy,
+    kinetic: f64,
+    max_disp2: f64,
+    wall_force: [V3; MAX_WALLS],
+    wall_normal: [f64; MAX_WALLS],
+    wall_contacts: [u32; MAX_WALLS],
+    overflow: u64,
+    nonfinite: u64,
+}
+
+impl Default for GrainAcc {
+    fn default() -> Self {
+        Self {
+            energy: ZoneEnergy::default(),
+            kinetic: 0.0,
+            max_disp2: 0.0,
+            wall_force: [V3::zeros(); MAX_WALLS],
+            wall_normal: [0.0; MAX_WALLS],
+            wall_contacts: [0; MAX_WALLS],
+            overflow: 0,
+            nonfinite: 0,
+        }
+    }
+}
+
+impl<S: Shape, R: Rolling> System<S, R> {
+    /// The pair pass over fixed chunks of pairs, keeping each pair's contact point and overlap
+    /// where `record.contacts` asks for them.
+    pub(super) fn pair_pass(&mut self, record: Record) {
+        let ctx = PairCtx {
+            p: self.gg,
+            zones: self.zones,
+            g: &self.grains,
+            shape: &self.shape,
+            roll_on: R::ENABLED && self.gg.rolling_friction > 0.0,
+            shear_ratio: self.gg.shear_dashpot_ratio(),
+            dt: self.dt,
+            sample: record.energy,
+        };
+        let chunks = self
+            .out
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.pairs.par_chunks(PAIR_CHUNK))
+            .zip(self.cn.par_chunks(PAIR_CHUNK))
+            .zip(self.pair_acc.par_iter_mut());
+        if record.contacts {
+            self.contact
+                .resize(self.pairs.len(), PairContact::default());
+            chunks
+                .zip(self.contact.par_chunks_mut(PAIR_CHUNK))
+                .for_each(|((((((out, hist), cache), pairs), cn), acc), contact)| {
+                    ctx.chunk(out, hist, cache, pairs, cn, acc, Some(contact))
+                });
+            self.contacts_valid = true;
+        } else {
+            chunks.for_each(|(((((out, hist), cache), pairs), cn), acc)| {
+                ctx.chunk(out, hist, cache, pairs, cn, acc, None)
+            });
+        }
+    }
+
+    /// Sum the pair slots of every grain in a fixed order and add its wall contacts.
+    pub(super) fn gather_pass(&mut self, sample: bool) {
+        let dt = self.dt;
+        let zones = self.zones;
+        let walls = &self.walls;
+        let shape = &self.shape;
+        let g = &self.grains;
+        let (out, row_start, rev_start, rev_idx) =
+            (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
+        let mask = &self.wall_mask;
+        self.force
+            .par_chunks_mut(GRAIN_CHUNK)
+            .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.slots.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.grain_acc.par_iter_mut())
+            .enumerate()
+            .for_each(|(ci, (((fs, ts), slots), acc))| {
+                *acc = GrainAcc::default();
+                for l in 0..fs.len() {
+                    let gi = ci * GRAIN_CHUNK + l;
+                    let mut f = V3::zeros();
+                    let mut t = V3::zeros();
+                    for o in &out[row_start[gi] as usize..row_start[gi + 1] as usize] {
+                        f -= o.f;
+                        t += o.ti;
+                    }
+                    for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
+                        f += out[k as usize].f;
+                        t += out[k as usize].tj;
+                    }
+                    let mut bits = mask[gi];
+                    while bits != 0 {
+                        let wi = bits.trailing_zeros() as usize;
+                        bits &= bits - 1;
+                        let geom = shape.wall(g, gi, &walls[wi]);
+                        if S::COUPLED {
+                            if let Some(c) = &geom {
+                                t += c.couple * walls[wi].params.kn;
+                            }
+                        }
+                        let (df, dtq) = wall_contact(
+                            &walls[wi],
+                            wi,
+                            geom,
+                            g,
+                            gi,
+                            &mut slots[l],
+                            dt,
+                            &zones,
+                            sample,
+                            acc,
+                        );
+                        f += df;
+                        t += dtq;
+                    }
+                    fs[l] = f;
+                    ts[l] = t;
+                }
+            });
+    }
+
+    /// Leapfrog step of every grain: v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) +
+    /// v(t + dt/2) dt, the rotation by the shape's rule ([`Shape::rotate_with`]).
+    pub(super) fn integrate_pass(&mut self) {
+        let pass = Leapfrog {
+            dt: self.dt,
+            damping: self.local_damping,
+            x_ref: &self.x_ref,
+            force: &self.force,
+            torque: &self.torque,
+            acc: &mut self.grain_acc,
+        };
+        self.shape.rotate_with(&mut self.grains, self.dt, pass);
+    }
+
+    /// Add the chunk sums in chunk order and book the step in the ledger.
+    pub(super) fn reduce(&mut self, sample: bool) {
+        let mut step = ZoneEnergy::default();
+        for a in &self.pair_acc {
+            step.accumulate(a);
+        }
+        let nw = self.walls.len();
+        let mut kinetic = 0.0;
+        let mut disp2: f64 = 0.0;
+        let mut force = [V3::zeros(); MAX_WALLS];
+        let mut normal = [0.0; MAX_WALLS];
+        let mut contacts = [0u32; MAX_WALLS];
+        for a in &self.grain_acc {
+            step.accumulate(&a.energy);
+            kinetic += a.kinetic;
+            disp2 = disp2.max(a.max_disp2);
+            for k in 0..nw {
+                force[k] += a.wall_force[k];
+                normal[k] += a.wall_normal[k];
+                contacts[k] += a.wall_contacts[k];
+            }
+            self.diag.slot_overflows += a.overflow;
+            self.diag.nonfinite += a.nonfinite;
+        }
+        self.max_disp = disp2.sqrt();
+        for k in 0..nw {
+            // trapezoidal boundary work over the wall's last move
+            let l = &mut self.ledger;
+            l.wall_work[k] += 0.5 * (l.prev_wall_force[k].z + force[k].z) * l.wall_dz[k];
+            l.wall_dz[k] = 0.0;
+            l.prev_wall_force[k] = force[k];
+            self.wall_force[k] = force[k];
+            self.wall_normal[k] = normal[k];
+            self.wall_contacts[k] = contacts[k];
+        }
+        self.ledger.book_step(&step, kinetic, sample);
+    }
+}
+
+/// The translational leapfrog with local damping over fixed chunks of grains, the integrate
+/// pass a shape's rotation rides along with.
+struct Leapfrog<'a> {
+    dt: f64,
+    damping: f64,
+    x_ref: &'a [V3],
+    force: &'a [V3],
+    torque: &'a [V3],
+    acc: &'a mut [GrainAcc],
+}
+
+impl RotationPass for Leapfrog<'_> {
+    const CHUNK: usize = GRAIN_CHUNK;
+
+    #[inline]
+    fn run<X, E, F>(self, g: &mut Grains, extra: E, turn: F)
+    where
+        X: Send,
+        E: IndexedParallelIterator<Item = X>,
+        F: Fn(&mut X, usize, usize, &mut V3, V3) -> f64 + Sync,
+    {
+        let (dt, damping, x_ref) = (self.dt, self.damping, self.x_ref);
+        let Grains {
+            x, v, w, m, inv_m, ..
+        } = g;
+        let (m, inv_m) = (&*m, &*inv_m);
+        x.par_chunks_mut(GRAIN_CHUNK)
+            .zip(v.par_chunks_mut(GRAIN_CHUNK))
+            .zip(w.par_chunks_mut(GRAIN_CHUNK))
+            .zip(self.force.par_chunks(GRAIN_CHUNK))
+            .zip(self.torque.par_chunks(GRAIN_CHUNK))
+            .zip(self.acc.par_iter_mut())
+            .zip(extra)
+            .enumerate()
+            .for_each(|(ci, ((((((xs, vs), ws), fs), ts), acc), mut ex))| {
+                for k in 0..xs.len() {
+                    let gi = ci * GRAIN_CHUNK + k;
+                    let (mut f, mut t) = (fs[k], ts[k]);
+                    if damping > 0.0 {
+                        for c in 0..3 {
+                            f[c] -= damping * f[c].abs() * vs[k][c].signum();
+                            t[c] -= damping * t[c].abs() * ws[k][c].signum();
+                        }
+                    }
+                    let v_new = vs[k] + f * (inv_m[gi] * dt);
+                    acc.kinetic +=
+                        0.5 * m[gi] * vs[k].dot(&v_new) + turn(&mut ex, k, gi, &mut ws[k], t);
+                    vs[k] = v_new;
+                    xs[k] += v_new * dt;
+                    if !xs[k].iter().all(|c| c.is_finite()) {
+                        acc.nonfinite += 1;
+                    }
+                    acc.max_disp2 = acc.max_disp2.max((xs[k] - x_ref[gi]).norm_squared());
+                }
+            });
+    }
+}
+
+/// One grain against one wall: contact law with the grain's slot history, the wall's force sum
+/// and the ledger. Returns the force and torque on the grain.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn wall_contact<R: Rolling>(
+    wall: &Wall,
+    wi: usize,
+    geom: Option<Geom>,
+    g: &Grains,
+    i: usize,
+    slots: &mut [WallSlot<R>; WALL_SLOTS],
+    dt: f64,
+    zones: &Zones,
+    sample: bool,
+    acc: &mut GrainAcc,
+) -> (V3, V3) {
+    let (x, v, w, r) = (&g.x[i], &g.v[i], &g.w[i], g.r[i]);
+    let held = slots.iter().position(|s| s.wall == wi as u8);
+    let Some(geom) = geom else {
+        if let Some(s) = held {
+            let p = &wall.params;
+            let e = ContactEnergy {
+                slip: linear::release_on_separation(p, &slots[s].shear)
+                    + slots[s]
+                        .roll
+                        .release(p.rolling_stiffness(wall.rolling_radius(r))),
+                ..Default::default()
+            };
+            acc.energy
+                .book(wall.class as usize, zones.index(x), &e, false);
+            slots[s] = WallSlot::default();
+        }
+        return (V3::zeros(), V3::zeros());
+    };
+    let mut spare = WallSlot::<R>::default();
+    let slot = match held.or_else(|| slots.iter().position(|s| s.wall == FREE)) {
+        Some(s) => {
+            slots[s].wall = wi as u8;
+            &mut slots[s]
+        }
+        None => {
+            acc.overflow += 1;
+            &mut spare
+        }
+    };
+    let p = &wall.params;
+    let n = geom.n;
+    let arm = geom.arm_b;
+    let vrel = v + w.cross(&arm) - wall.velocity();
+    let cn = p.normal_dashpot(g.m[i]);
+    let cs = cn * p.shear_dashpot_ratio();
+    let law = linear::evaluate(
+        p,
+        &n,
+        geom.delta,
+        geom.gain,
+        &vrel,
+        &mut slot.shear,
+        cn,
+        cs,
+        dt,
+    );
+    let mut e = law.energy;
+    let mut t = arm.cross(&law.force);
+    if R::ENABLED && p.rolling_friction > 0.0 {
+        let reff = wall.rolling_radius(r);
+        let (mr, s, st) = slot.roll.update(
+            &n,
+            &(w * dt),
+            p.rolling_stiffness(reff),
+            p.rolling_friction * reff * law.normal_spring,
+        );
+        t += mr;
+        e.slip += s;
+        e.strain += st;
+    }
+    acc.wall_force[wi] += law.force;
+    acc.wall_normal[wi] += law.normal_spring;
+    acc.wall_contacts[wi] += 1;
+    acc.energy
+        .book(wall.class as usize, zones.index(&(x + arm)), &e, sample);
+    (law.force, t)
+}
+
+/// What every pair of the pair pass shares.
+struct PairCtx<'a, S> {
+    p: ContactParams,
+    zones: Zones,
+    g: &'a Grains,
+    shape: &'a S,
+    roll_on: bool,
+    shear_ratio: f64,
+    dt: f64,
+    sample: bool,
+}
+
+impl<S: Shape> PairCtx<'_, S> {
+    /// One chunk of pairs: each pair evaluates the contact law once and writes its force and
+    /// the two torques to its own slot (and, with `contact`, its contact point and overlap).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn chunk<R: Rolling>(
+        &self,
+        out: &mut [PairOut],
+        hist: &mut [PairHist<R>],
+        cache: &mut [S::PairCache],
+        pairs: &[[u32; 2]],
+        cn: &[f64],
+        acc: &mut ZoneEnergy,
+        mut contact: Option<&mut [PairContact]>,
+    ) {
+        let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
+        *acc = ZoneEnergy::default();
+        for k in 0..out.len() {
+            let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+            let h = &mut hist[k];
+            let Some(geom) = self.shape.pair_cached(g, i, j, &mut cache[k]) else {
+                if h.touching {
+                    let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+                    let e = ContactEnergy {
+                        slip: linear::release_on_separation(p, &h.shear)
+                            + h.roll.release(p.rolling_stiffness(reff)),
+                        ..Default::default()
+                    };
+                    acc.book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
+                    *h = PairHist::default();
+                }
+                out[k] = PairOut::default();
+                if let Some(c) = contact.as_deref_mut() {
+                    c[k] = PairContact::default();
+                }
+                continue;
+            };
+            let n = geom.n;
+            let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
+            let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
+            let (c_n, c_s) = (cn[k], cn[k] * self.shear_ratio);
+            let law = linear::evaluate(
+                p,
+                &n,
+                geom.delta,
+                geom.gain,
+                &(vj - vi),
+                &mut h.shear,
+                c_n,
+                c_s,
+                dt,
+            );
+            h.touching = true;
+            let mut e = law.energy;
+            let (mut ti, mut tj) = (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
+            if S::COUPLED {
+                let c = geom.couple * p.kn;
+                ti -= c;
+                tj += c;
+            }
+            if self.roll_on {
+                let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+                let (m, s, st) = h.roll.update(
+                    &n,
+                    &((g.w[j] - g.w[i]) * dt),
+                    p.rolling_stiffness(reff),
+                    p.rolling_friction * reff * law.normal_spring,
+                );
+                ti -= m;
+                tj += m;
+                e.slip += s;
+                e.strain += st;
+            }
+            let point = g.x[i] + geom.arm_a;
+            acc.book(0, zones.index(&point), &e, self.sample);
+            out[k] = PairOut {
+                f: law.force,
+                ti,
+                tj,
+            };
+            if let Some(c) = contact.as_deref_mut() {
+                c[k] = PairContact {
+                    point,
+                    overlap: geom.delta,
+                };
+            }
+        }
+    }
+}
