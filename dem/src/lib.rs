@@ -14,6 +14,7 @@
 //! ```
 
 pub mod checkpoint;
+pub mod configuration;
 pub mod contact;
 pub mod grains;
 pub mod ledger;
