@@ -84,12 +84,8 @@ pub fn run(a: Args) -> Result<(), String> {
     let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
     a.run.check_cycles()?;
     // validate before any output is touched
-    let resolved = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
-    check_budget(
-        &resolved,
-        a.run.cycles.unwrap_or(scene.loading.cycles),
-        a.max_grain_steps,
-    )?;
+    let plan = dem::protocol::Plan::new(&scene, a.run.cycles).map_err(|e| e.to_string())?;
+    check_budget(&plan.resolved, a.max_grain_steps)?;
     let (threads, pool) = thread_pool(a.run.threads)?;
     check_observer_args(&a)?;
     std::fs::create_dir_all(&out).map_err(|e| format!("creating {}: {e}", out.display()))?;
@@ -103,11 +99,7 @@ pub fn run(a: Args) -> Result<(), String> {
     }
     record_command(&out, false)?;
     let mut bar = observer(&a, &out)?;
-    let limits = dem::protocol::RunLimits {
-        cycles: a.run.cycles,
-        loading_steps: None,
-    };
-    let result = pool.install(|| dem::protocol::run(&scene, limits, &mut bar));
+    let result = pool.install(|| plan.run(None, &mut bar));
     finish(bar, result, &out, threads)
 }
 
@@ -119,18 +111,14 @@ pub fn simulate_scene(
     threads: Option<usize>,
     quiet: bool,
 ) -> Result<(), String> {
-    let resolved = dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
-    check_budget(&resolved, scene.loading.cycles, DEFAULT_MAX_GRAIN_STEPS)?;
+    let plan = dem::protocol::Plan::new(scene, None).map_err(|e| e.to_string())?;
+    check_budget(&plan.resolved, DEFAULT_MAX_GRAIN_STEPS)?;
     let (threads, pool) = thread_pool(threads)?;
     let _lock = RunLock::acquire(out)?;
     record_command(out, false)?;
     let mut bar = Bar::new(quiet);
     bar.checkpoints = Some(Checkpoints::new(out.join(CHECKPOINT), 10.0));
-    let limits = dem::protocol::RunLimits {
-        cycles: None,
-        loading_steps: None,
-    };
-    let result = pool.install(|| dem::protocol::run(scene, limits, &mut bar));
+    let result = pool.install(|| plan.run(None, &mut bar));
     finish(bar, result, out, threads)
 }
 
@@ -142,8 +130,10 @@ pub const DEFAULT_MAX_GRAIN_STEPS: f64 = 1e13;
 /// run 1e6 to 5e6).
 const PLANNING_SPEED: f64 = 4e6;
 
-/// Refuse a run above the grain-step budget before anything is allocated, with the estimate.
-fn check_budget(r: &dem::resolve::Resolved, cycles: u32, budget: f64) -> Result<(), String> {
+/// Refuse a run whose loading (the resolved scene's cycles) would take more than `budget`
+/// grain-steps, before anything is allocated, with the estimate.
+fn check_budget(r: &dem::resolve::Resolved, budget: f64) -> Result<(), String> {
+    let cycles = r.cycles;
     if !(budget.is_finite() && budget > 0.0) {
         return Err(format!(
             "--max-grain-steps {budget}: give a positive number of grain-steps"

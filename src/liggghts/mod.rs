@@ -102,12 +102,12 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
     let (scene, run_dir) = source_scene(&a)?;
     a.run.check_cycles()?;
     // refuse what LIGGGHTS cannot run before the preparation is paid for
-    let res = dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
-    deck::refuse_unsupported(&res)?;
+    let plan = dem::protocol::Plan::new(&scene, a.run.cycles).map_err(|e| e.to_string())?;
+    deck::refuse_unsupported(&plan.resolved)?;
     let (_, pool) = crate::simulate::thread_pool(a.run.threads)?;
     let mut bar = Bar::new(a.run.quiet);
     let sample = pool
-        .install(|| dem::protocol::prepare(&scene, a.run.cycles, &mut bar))
+        .install(|| plan.prepare(&mut bar))
         .map_err(|e| e.to_string())?;
     bar.finish();
     if let Some(dir) = &run_dir {
@@ -178,9 +178,10 @@ pub fn bench(scene: &dem::scene::Scene, steps: u64, ranks: &[usize]) -> Result<V
     if ranks.iter().any(|&r| r > 1) && !installed("mpirun") {
         return Err("mpirun is not installed (Debian: apt-get install openmpi-bin)".into());
     }
-    let res = dem::resolve::Resolved::new(scene).map_err(|e| e.to_string())?;
-    deck::refuse_unsupported(&res)?;
-    let sample = dem::protocol::prepare(scene, None, &mut dem::protocol::Silent)
+    let plan = dem::protocol::Plan::new(scene, None).map_err(|e| e.to_string())?;
+    deck::refuse_unsupported(&plan.resolved)?;
+    let sample = plan
+        .prepare(&mut dem::protocol::Silent)
         .map_err(|e| e.to_string())?;
     let deck = deck::build(&sample, "psd-fit bench --vs-liggghts", Some(steps))?;
     let dir = std::env::temp_dir().join(format!("psd-bench-liggghts-{}", std::process::id()));

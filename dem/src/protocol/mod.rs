@@ -155,26 +155,59 @@ pub struct RunLimits {
     pub loading_steps: Option<u64>,
 }
 
+/// A scene resolved for one run, the cycles override applied: what a command checks before it
+/// writes anything (the planned grain-steps, what an export refuses), and what the run then
+/// uses, so a scene is resolved, and a polyhedron scene's template library built, once.
+pub struct Plan {
+    pub scene: Scene,
+    pub resolved: Resolved,
+}
+
+impl Plan {
+    pub fn new(scene: &Scene, cycles: Option<u32>) -> Result<Plan, SceneError> {
+        let mut scene = scene.clone();
+        if let Some(c) = cycles {
+            scene.loading.cycles = c;
+        }
+        let resolved = Resolved::new(&scene)?;
+        Ok(Plan { scene, resolved })
+    }
+
+    /// Preparation, then loading for the plan's cycles (or `loading_steps` steps).
+    pub fn run(
+        self,
+        loading_steps: Option<u64>,
+        obs: &mut dyn Observer,
+    ) -> Result<RunResult, SceneError> {
+        dispatch(
+            self.resolved,
+            NewRun {
+                scene: &self.scene,
+                obs,
+                stop: loading_steps,
+            },
+        )
+    }
+
+    /// Prepare the sample and stop where loading would start (see [`PreparedSample`]).
+    pub fn prepare(self, obs: &mut dyn Observer) -> Result<PreparedSample, SceneError> {
+        dispatch(
+            self.resolved,
+            Prepare {
+                scene: &self.scene,
+                obs,
+            },
+        )
+    }
+}
+
 /// Run a scene: preparation, then loading for the scene's cycles (or as `limits` says).
 pub fn run(
     scene: &Scene,
     limits: RunLimits,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
-    let cycles = limits.cycles;
-    let mut scene = scene.clone();
-    if let Some(c) = cycles {
-        scene.loading.cycles = c;
-    }
-    let res = Resolved::new(&scene)?;
-    dispatch(
-        res,
-        NewRun {
-            scene: &scene,
-            obs,
-            stop: limits.loading_steps,
-        },
-    )
+    Plan::new(scene, limits.cycles)?.run(limits.loading_steps, obs)
 }
 
 /// A sample prepared for loading, at loading step 0: the grains and plates as the loading
@@ -209,12 +242,7 @@ pub fn prepare(
     cycles: Option<u32>,
     obs: &mut dyn Observer,
 ) -> Result<PreparedSample, SceneError> {
-    let mut scene = scene.clone();
-    if let Some(c) = cycles {
-        scene.loading.cycles = c;
-    }
-    let res = Resolved::new(&scene)?;
-    dispatch(res, Prepare { scene: &scene, obs })
+    Plan::new(scene, cycles)?.prepare(obs)
 }
 
 struct Prepare<'a, 'o> {
