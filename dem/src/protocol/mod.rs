@@ -712,7 +712,6 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     ) -> Result<RunResult, SceneError> {
         let res = self.res.clone();
         let dt = self.sys.dt();
-        let omega = 2.0 * PI * res.frequency;
         let full = (res.cycles as f64 / res.frequency / dt).ceil() as u64;
         let n_steps = stop.map(|s| s.min(full)).unwrap_or(full);
         let loading_start = Instant::now();
@@ -776,34 +775,10 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 // a sample off the grid (the last step) cuts the window before it
                 state.close_force_window();
                 state.avg_row = Some(state.trace.len());
-                let (pb, pt, ph) = self.pressures();
-                let l = self.sys.ledger();
-                state.trace.push(TraceRow {
-                    t_s: t,
-                    u_mm: self.piston_position(t) * 1e3,
-                    v_m_s: omega * res.amplitude * (omega * t).cos(),
-                    force_kn,
-                    force_avg_kn: force_kn,
-                    z_plate_bottom_mm: self.sys.wall(self.bottom).z * 1e3,
-                    z_plate_top_mm: self.sys.wall(self.top).z * 1e3,
-                    p_bottom_mpa: pb / 1e6,
-                    p_top_mpa: pt / 1e6,
-                    housing_radial_mpa: Some(ph / 1e6),
-                    w_piston_j: self.sys.group_work(Group::Piston),
-                    w_plate_bottom_j: self.sys.group_work(Group::PlateBottom),
-                    w_plate_top_j: self.sys.group_work(Group::PlateTop),
-                    w_housing_j: self.sys.group_work(Group::Fixed),
-                    w_in_j: l.input_work(),
-                    e_kinetic_j: l.kinetic,
-                    e_strain_j: Some(l.zones.total_strain()),
-                    e_slip_j: Some(l.zones.total_slip()),
-                    e_dashpot_j: Some(l.zones.total_dashpot()),
-                    residual_j: Some(l.residual()),
-                    closure: Some(l.closure()),
-                });
+                state.trace.push(self.trace_row(t, force_kn));
                 state.zones.push(ZoneRow {
                     t_s: t,
-                    energy: l.zones,
+                    energy: self.sys.ledger().zones,
                 });
             }
             // the window of the sample at k_s holds the steps k_s - h ..= k_s + n - h - 1
@@ -862,6 +837,38 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             rolling: R::ENABLED,
             resolved: self.res,
         })
+    }
+
+    /// The trace row of loading time `t` (s) with the piston force `force_kn` (kN, its window
+    /// average filled in when the window closes): the piston u = u0 sin(omega t) and
+    /// v = omega u0 cos(omega t), the plates, the pressures and the ledger.
+    fn trace_row(&self, t: f64, force_kn: f64) -> TraceRow {
+        let omega = 2.0 * PI * self.res.frequency;
+        let (pb, pt, ph) = self.pressures();
+        let l = self.sys.ledger();
+        TraceRow {
+            t_s: t,
+            u_mm: self.piston_position(t) * 1e3,
+            v_m_s: omega * self.res.amplitude * (omega * t).cos(),
+            force_kn,
+            force_avg_kn: force_kn,
+            z_plate_bottom_mm: self.sys.wall(self.bottom).z * 1e3,
+            z_plate_top_mm: self.sys.wall(self.top).z * 1e3,
+            p_bottom_mpa: pb / 1e6,
+            p_top_mpa: pt / 1e6,
+            housing_radial_mpa: Some(ph / 1e6),
+            w_piston_j: self.sys.group_work(Group::Piston),
+            w_plate_bottom_j: self.sys.group_work(Group::PlateBottom),
+            w_plate_top_j: self.sys.group_work(Group::PlateTop),
+            w_housing_j: self.sys.group_work(Group::Fixed),
+            w_in_j: l.input_work(),
+            e_kinetic_j: l.kinetic,
+            e_strain_j: Some(l.zones.total_strain()),
+            e_slip_j: Some(l.zones.total_slip()),
+            e_dashpot_j: Some(l.zones.total_dashpot()),
+            residual_j: Some(l.residual()),
+            closure: Some(l.closure()),
+        }
     }
 
     /// Checkpoint bytes: the scene, the loading state, the system.
