@@ -140,8 +140,8 @@ pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
                 .filter(|&(p, f)| p > 0.0 && f > 0.0)
                 .map(|(p, f)| (p.ln(), f.ln()))
                 .collect();
-            if crate::report::distinct_x(&pts) >= 3 {
-                let (_, alpha, r2) = crate::report::line_fit(&pts);
+            if crate::analysis::distinct_x(&pts) >= 3 {
+                let (_, alpha, r2) = crate::analysis::line_fit(&pts);
                 let _ = writeln!(
                     md,
                     "- u0 = {u0} mm, {label}: peak ~ p^{alpha:.2} over {} runs (R^2 of the log-log line {r2:.3})",

@@ -1,6 +1,7 @@
 //! `psd-fit`: the psd command line. It parses arguments, calls the engine and the fitting
 //! layer, and prints; the work itself lives in the `dem` crate.
 
+mod analysis;
 mod design;
 mod fidelity;
 mod fitcli;

@@ -3,6 +3,7 @@
 //! measurement-sphere shear loops, Phi_u, peak force against pressure, fit metrics, and the
 //! fidelity section (DEM against the published peaks, loop-shape features, configurations).
 
+use crate::analysis;
 use crate::fitcli::{data_dir, read_law, DEFAULT_RUNS};
 use crate::plots::{self, Bars, Chart, Series, PALETTE};
 use crate::rundata::{expand, Run};
@@ -190,24 +191,7 @@ fn run_section(
     // shear stress-strain loops of the measurement spheres (sigma_xz against gamma_xz)
     let mut shear = Vec::new();
     if let Some(m) = &r.measure {
-        let (ts, sph, sxz, dxz) = (
-            m.col("t_s")?,
-            m.col("sphere")?,
-            m.col("sxz_pa")?,
-            m.col("dxz_1_s")?,
-        );
-        let spheres = sph.iter().fold(0.0f64, |a, b| a.max(*b)) as usize;
-        for q in 1..=spheres.min(8) {
-            let idx: Vec<usize> = (0..ts.len()).filter(|&i| sph[i] as usize == q).collect();
-            let mut gamma = 0.0;
-            let mut pts = Vec::with_capacity(idx.len());
-            for w in 0..idx.len() {
-                if w > 0 {
-                    let (a, b) = (idx[w - 1], idx[w]);
-                    gamma += (dxz[a] + dxz[b]) * (ts[b] - ts[a]); // 2 x integral of d_xz
-                }
-                pts.push((gamma * 100.0, sxz[idx[w]] / 1e3));
-            }
+        for (q, pts) in analysis::shear_loops(m, 8)? {
             shear.push(Series::line(
                 format!("sphere {q}"),
                 pts,
@@ -499,33 +483,6 @@ fn metrics_table(md: &mut String, dirs: &[PathBuf], l: &LawFile) -> Result<(), S
     Ok(())
 }
 
-/// Mean force near the stroke end (u > 0.9 u0) over the mean force mid-stroke (0.3 u0 < u <
-/// 0.6 u0), on the loading branch of the last cycle (> 1: the loop stiffens towards the end).
-fn end_stiffening(r: &Run) -> Result<f64, String> {
-    let (u, f, v) = (
-        r.trace.col("u_mm")?,
-        r.trace.col("force_kn")?,
-        r.trace.col("v_m_s")?,
-    );
-    let cyc = r.cycle_of_samples()?;
-    let last = *cyc.last().unwrap_or(&0);
-    let u0 = r.summary.u0_mm;
-    let (mut mid, mut end) = (Vec::new(), Vec::new());
-    for i in 0..u.len() {
-        if cyc[i] != last || v[i] <= 0.0 {
-            continue;
-        }
-        let x = u[i] / u0;
-        if x > 0.9 {
-            end.push(f[i]);
-        } else if (0.3..0.6).contains(&x) {
-            mid.push(f[i]);
-        }
-    }
-    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-    Ok(mean(&end) / mean(&mid))
-}
-
 fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String> {
     let _ = writeln!(
         md,
@@ -566,7 +523,13 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         } else {
             "one cycle".into()
         };
-        let _ = writeln!(md, "| {} | {} | {:.2} |", r.name, ratio, end_stiffening(r)?);
+        let _ = writeln!(
+            md,
+            "| {} | {} | {:.2} |",
+            r.name,
+            ratio,
+            analysis::end_stiffening(r)?
+        );
     }
     // peak against p: R^2 of a line, per amplitude
     let _ = writeln!(md, "\n### Peak force against pressure\n");
@@ -574,9 +537,9 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     for u0 in [40.0, 60.0] {
         for (c, label) in [(0usize, "cycle 1"), (usize::MAX, "last cycle")] {
             let pts = crate::rundata::peak_vs_p(runs, u0, c);
-            if distinct_x(&pts) >= 3 {
+            if analysis::distinct_x(&pts) >= 3 {
                 fitted = true;
-                let (a, b, r2) = line_fit(&pts);
+                let (a, b, r2) = analysis::line_fit(&pts);
                 let _ = writeln!(
                     md,
                     "- u0 = {u0} mm, {label}: F = {a:.1} + {b:.1} p kN (p in MPa), R^2 = {r2:.3} ({} runs)",
@@ -643,26 +606,4 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     }
     let _ = writeln!(md);
     Ok(())
-}
-
-/// How many different x the points have (a line needs three to say anything).
-pub fn distinct_x(pts: &[(f64, f64)]) -> usize {
-    let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
-    x.sort_by(f64::total_cmp);
-    x.dedup();
-    x.len()
-}
-
-/// Least-squares line y = a + b x and its R^2.
-pub fn line_fit(pts: &[(f64, f64)]) -> (f64, f64, f64) {
-    let n = pts.len() as f64;
-    let (mx, my) = (
-        pts.iter().map(|p| p.0).sum::<f64>() / n,
-        pts.iter().map(|p| p.1).sum::<f64>() / n,
-    );
-    let sxy: f64 = pts.iter().map(|p| (p.0 - mx) * (p.1 - my)).sum();
-    let sxx: f64 = pts.iter().map(|p| (p.0 - mx).powi(2)).sum();
-    let syy: f64 = pts.iter().map(|p| (p.1 - my).powi(2)).sum();
-    let b = sxy / sxx;
-    (my - b * mx, b, sxy * sxy / (sxx * syy))
 }
