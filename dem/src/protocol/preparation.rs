@@ -164,14 +164,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         self.sys.commit_radius_scale();
         self.set_friction(None);
         let (servo_steps, converged) = self.servo_until_converged(obs)?;
-        // one more step to refresh the ledger's stored energies and see the contacts
-        self.sys.step(
-            Record {
-                energy: true,
-                contacts: true,
-            },
-            None,
-        );
+        // one more step to refresh the ledger's stored energies
+        self.sys.step(Record::ENERGY, None);
         let (pb, pt, ph) = self.pressures();
         let strain = self.sys.ledger().zones.total_strain();
         let kinetic_to_strain = if strain > 0.0 {
@@ -197,7 +191,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             isotropic_steps,
             servo_steps,
             servo_converged: converged,
-            max_overlap_ratio: self.max_overlap_ratio(),
+            max_overlap_ratio: self.overlap_ratio_now(),
             plate_gap_mm: self.plate_gap() * 1e3,
             consolidation: consolidation.name().into(),
             consolidation_friction,
@@ -211,6 +205,18 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             self.check_isotropic_state(&mut report)?;
         }
         Ok(report)
+    }
+
+    /// The largest grain-grain overlap over what its contact allows
+    /// ([`Shape::overlap_limit`]) in the sample as it stands, after the last step's move: the
+    /// contact geometry found again for each touching pair (once per preparation), the figure
+    /// every committed run.json reports.
+    fn overlap_ratio_now(&self) -> f64 {
+        let (g, shape) = (self.sys.grains(), self.sys.shape());
+        self.sys
+            .touching_pairs()
+            .filter_map(|(i, j, _)| Some(shape.pair(g, i, j)?.delta / shape.overlap_limit(g, i, j)))
+            .fold(0.0, f64::max)
     }
 
     /// Frictionless servo while the mean plate pressure is above the target (at most the servo
