@@ -33,30 +33,50 @@ pub const SAMPLES_PER_CYCLE: f64 = 400.0;
 
 #[derive(Debug, Clone, Serialize)]
 pub struct Resolved {
+    /// The reference configuration the scene is, or "custom" (`configuration.rs`).
     pub configuration: String,
+    /// Inner radius of the housing (m).
     pub housing_radius: f64,
+    /// Housing length between the plates as built (m).
     pub length: f64,
+    /// Piston rod radius (m).
     pub rod_radius: f64,
+    /// The piston bodies (spheres, cubes), SI, each with its contact parameters.
     pub bodies: Vec<BodySi>,
+    /// Smallest and largest grain radius (m; polyhedra: of the volume-equivalent sphere).
     pub r_min: f64,
     pub r_max: f64,
+    /// Grain density (kg/m^3).
     pub density: f64,
+    /// Target porosity of the sample (-).
     pub porosity: f64,
+    /// Contact parameters by class: stiffness (N/m), friction (-), damping ratio (-), rolling.
     pub grain_grain: ContactParams,
     pub grain_housing: ContactParams,
     pub grain_plate: ContactParams,
     pub grain_rod: ContactParams,
+    /// Target axial sand pressure p (Pa).
     pub pressure: f64,
+    /// How the end plates move during loading (servo to the mean pressure, or locked).
     pub plates: PlateMode,
+    /// Relative pressure tolerance of the servo (-).
     pub tolerance: f64,
+    /// Piston amplitude u0 (m).
     pub amplitude: f64,
+    /// Loading frequency f (Hz).
     pub frequency: f64,
+    /// Loading cycles.
     pub cycles: u32,
+    /// Time step and the critical step it is a safety factor of (s).
     pub dt: f64,
     pub dt_critical: f64,
+    /// Verlet skin of the neighbour list (m).
     pub skin: f64,
+    /// Time between trace samples (s).
     pub sample_interval: f64,
+    /// The dissipation zones' edges (m).
     pub zones: Zones,
+    /// Radius (m) and centres (m) of the measurement spheres.
     pub probe_radius: f64,
     pub probes: Vec<V3>,
     /// Solid volume the grains must fill at the scene's porosity (m^3).
