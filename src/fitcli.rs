@@ -82,8 +82,9 @@ pub struct CalibrateArgs {
     no_loo: bool,
     /// The law family: makris (F = Pi_SD p R^2 Phi_u(|u|/R) z), or makris with any of +alpha
     /// (Q ~ p^alpha), +memory (virgin loading), +direction (Phi_u apart away from and towards
-    /// the centre), +kappa (the memory's gain ~ p^-kappa; with +memory), in that order (e.g.
-    /// makris+alpha+direction); full: alpha, memory and direction; full+kappa: all four. The
+    /// the centre), +kappa (the memory's gain ~ p^-kappa; with +memory), +territory (the
+    /// memory's peak where the piston pushes into ground it has not swept, on each side, none
+    /// on swept ground; with +memory), in that order (e.g. makris+alpha+direction); full: alpha, memory and direction; full+kappa: all four. The
     /// default is the variants table's choice on the default data (README).
     #[arg(long, default_value = "makris+memory+direction+kappa")]
     law: String,
@@ -278,7 +279,7 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     );
     let l = &file.law;
     println!(
-        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R (gain ~ (p / p_ref)^-{:.3})",
+        "law {}: Pi_SD = {:.4} (p_ref = {:.3} MPa, alpha = {:.3}), Phi_u coefficients {:?} on |u|/R <= {:.3}, u_y/R = {:.4}, n = {:.3}, beta = {:.3}, dnu = {:.4}, virgin gain {:.3} over {:.3} R (gain ~ (p / p_ref)^-{:.3}){}",
         opt.family.name(),
         l.pi_sd,
         l.p_ref_pa / 1e6,
@@ -291,7 +292,10 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
         l.dnu,
         l.virgin_gain,
         l.virgin_travel_over_r,
-        l.virgin_pressure_exponent
+        l.virgin_pressure_exponent,
+        l.virgin_far_side_over_r
+            .map(|g| format!(", territory: far side fades over {g:.3} R"))
+            .unwrap_or_default()
     );
     print!("\n{}", fit_table(&file));
     if !file.variants.is_empty() {

@@ -90,6 +90,7 @@ const LAW_FIELDS: &[&str] = &[
     "virgin_gain",
     "virgin_travel_over_r",
     "virgin_pressure_exponent",
+    "virgin_far_side_over_r",
 ];
 
 fn law_text() -> impl Strategy<Value = String> {

@@ -61,6 +61,12 @@ pub struct Family {
     /// only with `memory`. Absent in law files written before it: off.
     #[serde(default)]
     pub kappa: bool,
+    /// Make the memory a territory memory (`DamperLaw::virgin_far_side_over_r`: a peak where
+    /// the piston pushes into ground it has not swept, none on swept ground) instead of a
+    /// travel memory; only with `memory`. Absent in law files written before it:
+    /// off.
+    #[serde(default)]
+    pub territory: bool,
 }
 
 impl Family {
@@ -69,6 +75,7 @@ impl Family {
         memory: false,
         direction: false,
         kappa: false,
+        territory: false,
     };
     /// alpha, memory and direction: the `full` of law files written before kappa.
     pub const FULL: Family = Family {
@@ -76,6 +83,7 @@ impl Family {
         memory: true,
         direction: true,
         kappa: false,
+        territory: false,
     };
     /// Every extension.
     pub const FULL_KAPPA: Family = Family {
@@ -91,16 +99,17 @@ impl Family {
     };
 
     /// Every family: Makris, each extension alone, pairs, ..., all (the variants table's rows);
-    /// kappa only with the memory it scales.
+    /// kappa and territory only with the memory they shape.
     pub fn all() -> Vec<Family> {
-        (0..16)
+        (0..32)
             .map(|k| Family {
                 alpha: k & 1 != 0,
                 memory: k & 2 != 0,
                 direction: k & 4 != 0,
                 kappa: k & 8 != 0,
+                territory: k & 16 != 0,
             })
-            .filter(|f| f.memory || !f.kappa)
+            .filter(|f| f.memory || !(f.kappa || f.territory))
             .collect()
     }
 
@@ -118,6 +127,7 @@ impl Family {
             (self.memory, "+memory"),
             (self.direction, "+direction"),
             (self.kappa, "+kappa"),
+            (self.territory, "+territory"),
         ] {
             if on {
                 n.push_str(part);
@@ -131,6 +141,7 @@ impl Family {
         self.alpha as usize
             + 2 * self.memory as usize
             + self.kappa as usize
+            + self.territory as usize
             + self.direction as usize * degree
     }
 
@@ -231,6 +242,10 @@ pub(crate) fn fit_law(
     let mut law = start
         .cloned()
         .unwrap_or_else(|| initial_law(reference_pressure(cases, peaks)));
+    if opt.family.territory && free.contains(&nonlinear::VIRGIN_FAR_SIDE) {
+        law.virgin_far_side_over_r
+            .get_or_insert(nonlinear::START_FAR_SIDE_OVER_R);
+    }
     let search = SearchOptions {
         seed: opt.seed,
         particles: opt.particles,
@@ -381,6 +396,9 @@ pub(crate) fn free_parameters(
                     .into(),
             );
         }
+    }
+    if family.territory && free.contains(&nonlinear::VIRGIN_GAIN) {
+        free.push(nonlinear::VIRGIN_FAR_SIDE);
     }
     free
 }
@@ -575,6 +593,10 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
     }];
     for (i, &value) in shape.iter().enumerate() {
         let fitted = free.contains(&i);
+        // a travel memory has no far-side length to state
+        if i == nonlinear::VIRGIN_FAR_SIDE && law.virgin_far_side_over_r.is_none() {
+            continue;
+        }
         let (lo, hi) = (nonlinear::LOWER[i], nonlinear::UPPER[i]);
         // dnu and the virgin gain rest at 0 where the data show no such effect
         if fitted

@@ -79,7 +79,7 @@ pub fn fit_strength(
     for p in peaks {
         let scale = law.pressure_scale(p.conditions.pressure) * p.conditions.radius.powi(2);
         let b = bernstein_basis(degree, p.u0 / p.conditions.radius / x_max);
-        let z_peak = law.memory(&p.conditions).factor(p.u0);
+        let z_peak = law.memory(&p.conditions).first_stroke_factor(p.u0);
         add(&b, false, z_peak, p.force / scale, peak_weight);
         rows += 1;
     }

@@ -7,7 +7,7 @@
 //! predict`) give on that history. Units: deformation d (m), force F (N), stiffness (N/m).
 //! The viscous part c v is left to the FE code's damping matrix (OpenSees adds C v itself).
 
-use crate::law::{Conditions, DamperLaw, Predictor};
+use crate::law::{Conditions, DamperLaw, MemoryState, Predictor};
 
 pub struct LawElement<'a> {
     committed: Predictor<'a>,
@@ -25,7 +25,8 @@ impl<'a> LawElement<'a> {
         let p = law.predictor(c);
         // dF/du at rest: Q Phi_u(0) M(0) dz/du with Phi_u(0) = 1 and dz/du = 1 / u_y at z = 0
         let uy = law.uy_over_r * c.radius;
-        let initial = law.strength(c) * law.memory(c).factor(0.0) / uy;
+        let at_rest = law.memory(c).factor_in(&MemoryState::default());
+        let initial = law.strength(c) * at_rest / uy;
         LawElement {
             committed: p.clone(),
             trial: p,
@@ -67,7 +68,8 @@ impl<'a> LawElement<'a> {
         self.tangent
     }
 
-    /// dF/dd at rest, Q (1 + a_v) / u_y (N/m).
+    /// dF/dd at rest, Q M(0) / u_y (N/m): M(0) = 1 + a_v for the travel memory, 1 for the
+    /// territory memory (its excess starts at 0).
     pub fn initial_tangent(&self) -> f64 {
         self.initial
     }

@@ -25,6 +25,24 @@
 //!   since the sand was consolidated; the first excursion into undisturbed sand is stronger
 //!   by up to 1 + a_v, and the excess fades over a travel of l_v R (integrated exactly: s is
 //!   a sum of |du|);
+//! - territory (with `virgin_far_side_over_r` = l_f): the memory remembers where the piston
+//!   has been, not only how far it has travelled. Dense sand ahead of a front the sphere has
+//!   not pushed before shows a peak strength and softens to its critical state as the front
+//!   advances; ground the piston has swept is at critical state. Each side (u > 0, u < 0) has
+//!   a front at the farthest point reached and a freshness y_f (1 in the consolidated sand);
+//!   the excess y (0 at rest) follows, per metre of travel s,
+//!   ```text
+//!   beyond the front on side k:  dy/ds = (y_f,k - y) / (l_v R),  dy_f,k/ds = -y_f,k / (l_v R)
+//!   on swept ground:             dy/ds = -y / (l_v R)
+//!   any travel but side k's own advance:  dy_f,k/ds = -y_f,k / (l_f R)
+//!   M = 1 + a_v e y
+//!   ```
+//!   so a fresh front gives the hump a_v e (d / l_v R) exp(-d / l_v R), peaking at 1 + a_v a
+//!   depth d = l_v R into new ground (the DEM's cycle-1 loop peaks 20 mm past the centre on
+//!   both sides, at 40 and at 60 mm alike); the far side is less fresh by the travel spent
+//!   elsewhere (l_f), and once both ends are reached the later cycles settle. Each step is
+//!   integrated exactly (its swept and its new part are linear systems with constant
+//!   coefficients). Without it the travel memory M = 1 + a_v exp(-s / (l_v R));
 //! - kappa: the memory's pressure exponent. The virgin gain scales as (p / p_ref)^(-kappa):
 //!   the first stroke's excess over the later cycles falls with the pressure (in the isotropic
 //!   DEM set, cycle 1 over cycles 2-3 is 1.6-1.9 at 1-2 MPa and 1.2-1.3 at 4-5 MPa), as the
@@ -75,6 +93,10 @@ pub struct DamperLaw {
     /// Pressure exponent kappa of the virgin gain, a_v (p / p_ref)^(-kappa) (0: independent of p).
     #[serde(default)]
     pub virgin_pressure_exponent: f64,
+    /// Territory memory: the travel over the sphere radius, l_f, over which a front's
+    /// freshness fades while the piston is elsewhere (none: the travel memory M(s)).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub virgin_far_side_over_r: Option<f64>,
 }
 
 fn one() -> f64 {
@@ -102,6 +124,7 @@ impl Default for DamperLaw {
             virgin_gain: 0.0,
             virgin_travel_over_r: 1.0,
             virgin_pressure_exponent: 0.0,
+            virgin_far_side_over_r: None,
         }
     }
 }
@@ -141,6 +164,7 @@ impl DamperLaw {
         Memory {
             gain: self.virgin_gain * scale,
             length: self.virgin_travel_over_r * c.radius,
+            far_side: self.virgin_far_side_over_r.map(|l| l * c.radius),
         }
     }
 
@@ -220,6 +244,14 @@ impl DamperLaw {
                 self.virgin_pressure_exponent
             ));
         }
+        if let Some(l) = self.virgin_far_side_over_r {
+            if !(l.is_finite() && (1e-3..=1e3).contains(&l)) {
+                return Err(format!(
+                    "law.virgin_far_side_over_r = {l}: must be in [1e-3, 1e3] (or absent: the \
+                     travel memory)"
+                ));
+            }
+        }
         Ok(())
     }
 
@@ -233,7 +265,7 @@ impl DamperLaw {
             u: 0.0,
             z: 0.0,
             eps: 0.0,
-            travel: 0.0,
+            history: MemoryState::default(),
             phi: self.phi.evaluator(),
             phi_toward: self.phi_toward.as_ref().map(Phi::evaluator),
             saturation: Saturation::default(),
@@ -251,16 +283,40 @@ impl DamperLaw {
     }
 }
 
-/// M(s) = 1 + g exp(-s / L) at one operating point: the gain g = a_v (p / p_ref)^(-kappa)
-/// (-), the fade length L = l_v R (m).
+/// The memory at one operating point: the gain g = a_v (p / p_ref)^(-kappa) (-), the fade
+/// length L = l_v R (m) and, for the territory memory, the far-side length l_f R (m).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Memory {
     pub gain: f64,
     pub length: f64,
+    pub far_side: Option<f64>,
+}
+
+/// Where a history has taken the memory: the travel s = integral |du| (m); for the
+/// territory memory the excess y, each side's freshness y_f and front (the farthest
+/// displacement reached, m, >= 0), positive side first.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MemoryState {
+    pub travel: f64,
+    pub excess: f64,
+    pub fresh: [f64; 2],
+    pub front: [f64; 2],
+}
+
+impl Default for MemoryState {
+    /// The consolidated sand: no travel, no excess yet, both fronts fresh at the centre.
+    fn default() -> Self {
+        MemoryState {
+            travel: 0.0,
+            excess: 0.0,
+            fresh: [1.0, 1.0],
+            front: [0.0, 0.0],
+        }
+    }
 }
 
 impl Memory {
-    /// M(s) after a travel s (m).
+    /// The travel memory M(s) = 1 + g exp(-s / L) after a travel s (m).
     #[inline]
     pub fn factor(&self, travel: f64) -> f64 {
         if self.gain == 0.0 {
@@ -268,6 +324,55 @@ impl Memory {
         } else {
             1.0 + self.gain * (-travel / self.length).exp()
         }
+    }
+
+    /// M in a state: the travel memory's M(s), or the territory memory's 1 + g e y.
+    #[inline]
+    pub fn factor_in(&self, s: &MemoryState) -> f64 {
+        match self.far_side {
+            _ if self.gain == 0.0 => 1.0,
+            None => self.factor(s.travel),
+            Some(_) => 1.0 + self.gain * std::f64::consts::E * s.excess,
+        }
+    }
+
+    /// M at the end of a first stroke of length u0 (m) from rest: the first-cycle peak's.
+    pub fn first_stroke_factor(&self, u0: f64) -> f64 {
+        self.factor_in(&self.advanced(MemoryState::default(), 0.0, u0))
+    }
+
+    /// The state after the piston moves from `from` to `to` (m) in one monotone increment.
+    /// Territory memory, for du > 0 (du < 0 is its mirror image in -u, side 1): the part up
+    /// to the front r is swept ground, `a = clamp(r - from, 0, du)`, the rest `b = du - a` is
+    /// new. Over a: y -> y exp(-a / L), both y_f -> y_f exp(-a / l_f). Over b (x = b / L):
+    /// y -> (y + y_f x) exp(-x), the side's own y_f -> y_f exp(-x), the other side's
+    /// y_f -> y_f exp(-b / l_f): the exact solutions of the linear equations in the module
+    /// docs.
+    #[inline]
+    pub fn advanced(&self, mut s: MemoryState, from: f64, to: f64) -> MemoryState {
+        let du = to - from;
+        s.travel += du.abs();
+        if let (Some(far), true) = (self.far_side, du != 0.0) {
+            let side = (du < 0.0) as usize;
+            let sign = if side == 0 { 1.0 } else { -1.0 };
+            let (a0, a1) = (sign * from, sign * to);
+            let swept = (s.front[side] - a0).clamp(0.0, a1 - a0);
+            let new = a1 - a0 - swept;
+            if swept > 0.0 {
+                s.excess *= (-swept / self.length).exp();
+                let fade = (-swept / far).exp();
+                s.fresh = s.fresh.map(|f| f * fade);
+            }
+            if new > 0.0 {
+                let x = new / self.length;
+                let decay = (-x).exp();
+                s.excess = (s.excess + s.fresh[side] * x) * decay;
+                s.fresh[side] *= decay;
+                s.fresh[1 - side] *= (-new / far).exp();
+                s.front[side] = a1;
+            }
+        }
+        s
     }
 }
 
@@ -283,8 +388,8 @@ pub struct Predictor<'a> {
     pub z: f64,
     /// Normalized dissipated energy of the hysteretic part.
     pub eps: f64,
-    /// Travel of the piston so far, integral |du| (m).
-    pub travel: f64,
+    /// The memory's state: travel, virgin fraction, reach.
+    pub history: MemoryState,
     phi: PhiEval,
     phi_toward: Option<PhiEval>,
     saturation: Saturation,
@@ -304,15 +409,15 @@ impl Predictor<'_> {
         };
         let phi = branch.eval(u / self.radius);
         self.eps += phi * 0.5 * (z_old + self.z) * du / self.radius;
+        self.history = self.memory.advanced(self.history, self.u, u);
         self.u = u;
-        self.travel += du.abs();
-        let m = self.memory.factor(self.travel);
+        let m = self.memory.factor_in(&self.history);
         self.q * phi * m * self.z + self.law.viscous_c_ns_per_m * v
     }
 
     /// The factor the force has besides Q Phi_u: M(s) z (the convex stage's regressor).
     pub fn hysteretic_factor(&self) -> f64 {
-        self.memory.factor(self.travel) * self.z
+        self.memory.factor_in(&self.history) * self.z
     }
 }
 
@@ -398,6 +503,68 @@ mod tests {
             assert!((excess(&at(1e6, 0.03), travel) - g * excess(&m, travel)).abs() < 1e-13);
             assert!((excess(&at(2e6, 0.06), 2.0 * travel) - excess(&m, travel)).abs() < 1e-15);
         }
+    }
+
+    /// The territory memory is exact for any step size and follows its equations: a fresh
+    /// front's hump 1 + g e x exp(-x) (x = d / L) peaking at 1 + g one length in; on swept
+    /// ground the excess fades as exp(-a / L) and the fronts' freshness as exp(-a / l_f); the
+    /// far side's new ground starts from that freshness; once both ends are reached, a cycle
+    /// of the same amplitude finds no new ground and the excess keeps falling.
+    #[test]
+    fn territory_memory_peaks_in_new_ground_and_not_on_swept_ground() {
+        let (g, l, lf, u0) = (0.6, 0.01, 0.09, 0.04);
+        let m = Memory {
+            gain: g,
+            length: l,
+            far_side: Some(lf),
+        };
+        let close = |a: f64, b: f64| (a - b).abs() <= 1e-12 * b.abs().max(1.0);
+        let hump = |x: f64| 1.0 + g * std::f64::consts::E * x * (-x).exp();
+        // one step or a thousand: the same state
+        let one = m.advanced(MemoryState::default(), 0.0, u0);
+        let mut many = MemoryState::default();
+        for k in 0..1000 {
+            many = m.advanced(many, u0 * k as f64 / 1000.0, u0 * (k + 1) as f64 / 1000.0);
+        }
+        assert!(close(many.excess, one.excess) && close(many.fresh[0], one.fresh[0]));
+        assert!(close(m.factor_in(&one), hump(u0 / l)));
+        let at_l = m.advanced(MemoryState::default(), 0.0, l);
+        assert!(close(m.factor_in(&at_l), 1.0 + g));
+        assert_eq!(m.first_stroke_factor(u0), m.factor_in(&one));
+        // back to the centre over swept ground
+        let back = m.advanced(one, u0, 0.0);
+        assert!(close(back.excess, one.excess * (-u0 / l).exp()));
+        assert!(close(back.fresh[1], (-2.0 * u0 / lf).exp()));
+        assert_eq!(back.front, [u0, 0.0]);
+        // into the far side's new ground, depth d, in two steps
+        let d = 0.015;
+        let mid = m.advanced(back, 0.0, -0.005);
+        let far = m.advanced(mid, -0.005, -d);
+        let x = d / l;
+        let want = (back.excess + back.fresh[1] * x) * (-x).exp();
+        assert!(close(far.excess, want), "{} vs {want}", far.excess);
+        assert!(close(far.fresh[0], back.fresh[0] * (-d / lf).exp()));
+        // a step across the centre: swept up to the front, new beyond it
+        let across = m.advanced(back, 0.0, u0 + d);
+        let swept = m.advanced(back, 0.0, u0);
+        assert!(close(across.excess, m.advanced(swept, u0, u0 + d).excess));
+        // both ends reached: later cycles sweep old ground only
+        let mut s = m.advanced(m.advanced(one, u0, -u0), -u0, u0);
+        let fronts = s.front;
+        let mut last = s.excess;
+        for _ in 0..3 {
+            s = m.advanced(m.advanced(s, u0, -u0), -u0, u0);
+            assert_eq!(s.front, fronts);
+            assert!(s.excess < last);
+            last = s.excess;
+        }
+        // the travel memory is the same as before: M(s) = 1 + g exp(-s / L)
+        let travel = Memory {
+            far_side: None,
+            ..m
+        };
+        let t = travel.advanced(travel.advanced(MemoryState::default(), 0.0, u0), u0, -u0);
+        assert_eq!(travel.factor_in(&t), 1.0 + g * (-3.0 * u0 / l).exp());
     }
 
     #[test]

@@ -82,9 +82,12 @@ pub struct LawFile {
     pub variants: Vec<crate::validation::VariantRow>,
 }
 
-pub const EQUATIONS: &str = "F = Pi_SD p R^2 Phi_u(|u|/R) z + c v [N]; Phi_u Bernstein in |u|/(R x_max), \
-Phi_u(0) = 1, nondecreasing; u_y dz/du = 1 - nu |z|^n (gamma + beta sgn(du z)), gamma = 1 - beta, \
-u_y = (u_y/R) R; nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du; u, F positive together; SI units";
+pub const EQUATIONS: &str = "F = Q Phi_u(|u|/R) M z + c v [N], Q = Pi_SD p_ref R^2 (p / p_ref)^alpha; \
+Phi_u Bernstein in |u|/(R x_max), Phi_u(0) = 1, nondecreasing (phi_toward where u z < 0, if given); \
+u_y dz/du = 1 - nu |z|^n (gamma + beta sgn(du z)), gamma = 1 - beta, u_y = (u_y/R) R; \
+nu = 1 + dnu eps, eps = (1/R) integral Phi_u z du; memory M = 1 + g exp(-s / (l_v R)), \
+s = integral |du| (travel), or with virgin_far_side_over_r M = 1 + g e y (territory: \
+fit/src/law.rs), g = a_v (p / p_ref)^-kappa; u, F positive together; SI units";
 
 impl LawFile {
     pub fn from_json(text: &str, origin: &str) -> Result<LawFile, String> {

@@ -17,9 +17,9 @@ use argmin::solver::particleswarm::ParticleSwarm;
 use rand_xoshiro::rand_core::SeedableRng;
 
 /// The shape parameters, in the order of [`get`] / [`set`]: the Bouc-Wen shape, the
-/// degradation, the pressure exponent, the virgin-loading gain and fade length, and the
-/// memory's pressure exponent kappa.
-pub const N_PARAMS: usize = 8;
+/// degradation, the pressure exponent, the virgin-loading gain and fade length, the memory's
+/// pressure exponent kappa, and the territory memory's far-side length.
+pub const N_PARAMS: usize = 9;
 pub const NAMES: [&str; N_PARAMS] = [
     "log10_uy_over_r",
     "n",
@@ -29,19 +29,29 @@ pub const NAMES: [&str; N_PARAMS] = [
     "virgin_gain",
     "log10_virgin_travel_over_r",
     "virgin_pressure_exponent",
+    "log10_virgin_far_side_over_r",
 ];
-pub const UNITS: [&str; N_PARAMS] = ["log10(-)", "-", "-", "-", "-", "-", "log10(-)", "-"];
+pub const UNITS: [&str; N_PARAMS] = [
+    "log10(-)", "-", "-", "-", "-", "-", "log10(-)", "-", "log10(-)",
+];
 /// beta spans the range the law accepts ([0.5, 5], `BoucWen::validate`): the isotropic DEM
 /// runs unload steeply (their fits ran into the former bound 3). kappa in [-1, 3]: from a
-/// memory that grows with p to one that is gone by 10 p_ref.
-pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0, -1.0];
-pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5, 3.0];
+/// memory that grows with p to one that is gone by 10 p_ref. The far-side length
+/// l_f in [0.1, 100] R: from a far side that has lost its peak by the time the piston gets
+/// there to one as fresh as the first.
+pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0, -1.0, -1.0];
+pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5, 3.0, 2.0];
 /// Indices into [`NAMES`].
 pub const DNU: usize = 3;
 pub const ALPHA: usize = 4;
 pub const VIRGIN_GAIN: usize = 5;
 pub const VIRGIN_TRAVEL: usize = 6;
 pub const MEMORY_PRESSURE: usize = 7;
+pub const VIRGIN_FAR_SIDE: usize = 8;
+/// The virgin gain the explored starts give a memory that starts switched off.
+pub const START_VIRGIN_GAIN: f64 = 0.3;
+/// The far-side length a territory fit starts from (l_f / R), inside its range.
+pub const START_FAR_SIDE_OVER_R: f64 = 3.0;
 
 pub fn get(l: &DamperLaw) -> [f64; N_PARAMS] {
     [
@@ -53,6 +63,9 @@ pub fn get(l: &DamperLaw) -> [f64; N_PARAMS] {
         l.virgin_gain,
         l.virgin_travel_over_r.log10(),
         l.virgin_pressure_exponent,
+        l.virgin_far_side_over_r
+            .unwrap_or(START_FAR_SIDE_OVER_R)
+            .log10(),
     ]
 }
 
@@ -68,6 +81,10 @@ pub fn set(l: &mut DamperLaw, p: &[f64; N_PARAMS]) {
     l.virgin_gain = p[5];
     l.virgin_travel_over_r = 10f64.powf(p[6]);
     l.virgin_pressure_exponent = p[7];
+    // the kind of memory is the family's: a travel memory stays one
+    if l.virgin_far_side_over_r.is_some() {
+        l.virgin_far_side_over_r = Some(10f64.powf(p[8]));
+    }
 }
 
 /// Force errors of one case, each over half the case's peak-to-peak measured force.
@@ -211,9 +228,15 @@ pub fn fit_shape(
     }
     if explore {
         if let Some(k) = free.iter().position(|&i| i == 1) {
+            // and with a memory switched on: at a gain of 0 the fade lengths have no gradient,
+            // so a polish from the present law never leaves a memory-free basin
+            let gain = free.iter().position(|&i| i == VIRGIN_GAIN);
             for n in [1.5, 3.0, 5.0] {
                 let mut s = here.clone();
                 s[k] = n;
+                if let Some(g) = gain {
+                    s[g] = s[g].max(START_VIRGIN_GAIN);
+                }
                 starts.push(s);
             }
         }

@@ -126,6 +126,45 @@ fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
     at_noise_floor(&f);
 }
 
+/// A law with a territory memory (a peak where the piston pushes into new ground, none on
+/// swept ground, the far side less fresh by the travel spent elsewhere): its gain, hump
+/// length, far-side length and kappa come back within 10 % from noisy loops.
+#[test]
+fn synthetic_loops_recover_the_territory_memory() {
+    let t = DamperLaw {
+        virgin_gain: 0.5,
+        virgin_travel_over_r: 0.5,
+        virgin_pressure_exponent: 0.8,
+        virgin_far_side_over_r: Some(4.0),
+        p_ref_pa: 2e6,
+        ..truth()
+    };
+    let f = fit_noisy(
+        &t,
+        Family {
+            memory: true,
+            kappa: true,
+            territory: true,
+            ..Family::MAKRIS
+        },
+    );
+    let l = &f.law;
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    for (name, got, want) in [
+        ("a_v", l.virgin_gain, t.virgin_gain),
+        ("l_v", l.virgin_travel_over_r, t.virgin_travel_over_r),
+        (
+            "kappa",
+            l.virgin_pressure_exponent,
+            t.virgin_pressure_exponent,
+        ),
+        ("l_f", l.virgin_far_side_over_r.unwrap_or(f64::NAN), 4.0),
+    ] {
+        assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
+    }
+    at_noise_floor(&f);
+}
+
 #[test]
 fn convex_stage_enforces_monotone_phi_on_decreasing_data() {
     // data whose force falls with stroke: the monotone constraint must hold anyway
