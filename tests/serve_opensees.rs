@@ -95,10 +95,19 @@ fn forces_are_the_law_on_the_committed_history() {
         );
         send(&mut s, &[13.0]);
         let kt = recv(&mut s);
-        // dz/du reaches (1 + |z|^n (beta - gamma)) / u_y on unloading: a few times k0
+        // dz/du reaches (1 + |z|^n (beta - gamma)) / u_y <= 2 beta / u_y on unloading, so
+        // dF/du <= 2 beta Phi_max k0 (k0 = Q M(0) / u_y, M <= M(0)), with a tenth for the
+        // slope of Phi_u and M times z
+        let phi_max = law
+            .phi
+            .coefficients
+            .iter()
+            .chain(law.phi_toward.iter().flat_map(|t| t.coefficients.iter()))
+            .fold(1.0f64, |m, &c| m.max(c));
+        let bound = 1.1 * 2.0 * law.beta * phi_max * k0[0];
         assert!(
-            kt[0].is_finite() && kt[0].abs() <= 20.0 * k0[0],
-            "{}",
+            kt[0].is_finite() && kt[0].abs() <= bound,
+            "sample {k}: tangent {} above {bound}",
             kt[0]
         );
         assert_eq!(kt[3], kt[0]);

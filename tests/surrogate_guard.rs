@@ -25,23 +25,23 @@ use common::bin;
 /// run when it was made (2026-12-17, family makris+memory+direction+kappa, from law.json's
 /// `cases`).
 const MEASURED: [(&str, f64, f64); 9] = [
-    ("p1-u40", 0.0484, 0.257),
-    ("p1-u60", 0.0394, 0.073),
-    ("p2-u40", 0.0352, 0.162),
-    ("p2-u60", 0.0319, 0.076),
-    ("p3-u40", 0.0308, 0.092),
-    ("p4-u40", 0.0293, 0.038),
-    ("p4-u60", 0.0368, 0.088),
-    ("p5-u40", 0.0303, 0.025),
-    ("p5-u60", 0.0428, 0.113),
+    ("p1-u40", 0.0467, 0.250),
+    ("p1-u60", 0.0376, 0.073),
+    ("p2-u40", 0.0332, 0.159),
+    ("p2-u60", 0.0303, 0.075),
+    ("p3-u40", 0.0288, 0.089),
+    ("p4-u40", 0.0275, 0.033),
+    ("p4-u60", 0.0352, 0.075),
+    ("p5-u40", 0.0291, 0.030),
+    ("p5-u60", 0.0419, 0.100),
 ];
 const MARGIN: f64 = 1.3;
 const ENERGY_CAP: f64 = 0.15;
 /// Runs whose energy error exceeded the cap when the law was made. p1-u40: the DEM's cycle 2
 /// (2.91 kJ) dissipates less than its cycle 3 (3.07 kJ), which no law whose strength only
-/// degrades can follow (the law: +25.7 % in cycle 2); p2-u40: +16.2 % in cycle 3. The dip is
+/// degrades can follow (the law: +25.0 % in cycle 2); p2-u40: +15.9 % in cycle 3. The dip is
 /// partly the DEM's seed scatter: on seed 2 of the same case (data/dem/k1.5-seeds/p1-u40-s2,
-/// not fitted) the law's worst cycle misses by 15.1 %.
+/// not fitted) the law's worst cycle misses by 14.5 %.
 const OVER_CAP: [&str; 2] = ["p1-u40", "p2-u40"];
 
 #[test]

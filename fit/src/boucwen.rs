@@ -4,7 +4,7 @@
 //! u_y dz/du = A - nu |z|^n (gamma + beta sgn(du z)),   A = 1,  beta + gamma = 1
 //! ```
 //!
-//! so the saturated |z| is nu^(-1/n) <= 1. beta in [0.5, 5] (gamma = 1 - beta in [-4, 0.5])
+//! so the saturated |z| is nu^(-1/n) <= 1. beta in [0.5, 60] (gamma = 1 - beta in [-59, 0.5])
 //! keeps it well posed (-beta <= gamma <= beta); beta = gamma = 0.5 is the CSI Wen link and
 //! unloads elastically. nu = 1 + dnu eps grows with the normalized dissipated energy eps, so the
 //! strength falls cycle by cycle (OpenSees' deltaNu).
@@ -19,8 +19,13 @@ use serde::{Deserialize, Serialize};
 /// Largest sub-step, in units of u_y, while at most `MAX_SUBSTEPS` sub-steps cover an increment.
 pub const H_MAX: f64 = 0.25;
 /// Beyond this many sub-steps an increment is split evenly: backward Euler stays stable for
-/// any sub-step, and a step of hundreds of u_y saturates z anyway.
-pub const MAX_SUBSTEPS: f64 = 64.0;
+/// any sub-step, and a step of hundreds of u_y saturates z anyway. The unloading branch is
+/// stiff (dz/du = 2 beta / u_y at a reversal); on the isotropic DEM fit's shape (beta 26,
+/// n 2.4, 200 samples a cycle at 60 mm) the rms error of z against a fine RK4 reference is
+/// 2.0e-3 with 8 sub-steps and 1.9e-3 with 16 (the test below), far under the DEM's force
+/// noise (NRMSE 0.03); with 8, calibrate on the default data takes about 8 s on one core
+/// against 12 s with 16, and its held-out errors are the same to 1e-4 (2026-12-17).
+pub const MAX_SUBSTEPS: f64 = 8.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BoucWen {
@@ -44,9 +49,9 @@ impl BoucWen {
         if !(self.n.is_finite() && (1.0..=50.0).contains(&self.n)) {
             return Err(format!("n = {}: must be in [1, 50]", self.n));
         }
-        if !(self.beta.is_finite() && (0.5..=5.0).contains(&self.beta)) {
+        if !(self.beta.is_finite() && (0.5..=60.0).contains(&self.beta)) {
             return Err(format!(
-                "beta = {}: must be in [0.5, 5] (gamma = 1 - beta must not exceed beta)",
+                "beta = {}: must be in [0.5, 60] (gamma = 1 - beta must not exceed beta)",
                 self.beta
             ));
         }
@@ -65,10 +70,19 @@ impl BoucWen {
 
     /// [`BoucWen::step`] with the saturated |z| taken from `cache` (a predictor keeps one).
     ///
-    /// Sub-steps are at most `H_MAX` u_y and at most 1 / stiffness, up to `MAX_SUBSTEPS`;
-    /// where that resolves the dynamics the trapezoidal rule (second order) is used, otherwise
-    /// backward Euler (L-stable, for stiff exponents and tiny u_y). Once z is saturated and the
-    /// motion keeps loading, z stays: the fast path of the plateau.
+    /// The result is a continuous function of du, so that Newton in an FE code, which tries
+    /// displacements nanometres apart near a reversal, sees no jump (a switch of the sub-step
+    /// count or of the rule is a jump of the discretization error: up to 70 N on the default
+    /// law, where Newton then cycled). Two regimes, equal where they meet:
+    /// - resolved: sub-steps of h_r = min(`H_MAX`, 1 / stiffness) u_y, as many as fit, then
+    ///   the remainder, all by the trapezoidal rule (second order), while they number at most
+    ///   `MAX_SUBSTEPS`;
+    /// - beyond: `MAX_SUBSTEPS` equal sub-steps h_s by the theta rule with
+    ///   theta = max(1/2, 1 - 1 / (2 k h_s)): 1/2 where the sub-steps still resolve the
+    ///   stiffness k, tending to backward Euler (L-stable, for the stiff unloading branch, stiff
+    ///   exponents and tiny u_y) as they grow.
+    ///
+    /// Once z is saturated and the motion keeps loading, z stays: the fast path of the plateau.
     #[inline]
     pub fn step_cached(&self, z: f64, du: f64, nu: f64, cache: &mut Saturation) -> f64 {
         if du == 0.0 {
@@ -80,18 +94,26 @@ impl BoucWen {
             // the strength, relaxes within a fraction of u_y to) the saturated value
             return sat.copysign(z);
         }
-        let h = du / self.uy;
+        let h = du.abs() / self.uy;
         let k = self.stiffness(nu);
-        let m = (h.abs() * (1.0 / H_MAX).max(k))
-            .ceil()
-            .clamp(1.0, MAX_SUBSTEPS);
-        let theta = if h.abs() / m * k <= 1.0 { 0.5 } else { 1.0 };
+        let resolved = H_MAX.min(1.0 / k);
+        let (hs, count, rest, theta) = if h <= MAX_SUBSTEPS * resolved {
+            let full = (h / resolved).floor();
+            (resolved, full as usize, h - full * resolved, 0.5)
+        } else {
+            let hs = h / MAX_SUBSTEPS;
+            let theta = (1.0 - 0.5 / (hs * k)).max(0.5);
+            (hs, MAX_SUBSTEPS as usize, 0.0, theta)
+        };
         // for du < 0 the mirror image y = -z obeys the same equation with -du
-        let (sign, hs) = (h.signum(), h.abs() / m);
+        let sign = du.signum();
         let mut y = sign * z;
         let mut f = self.rhs(y, nu).0;
-        for _ in 0..m as usize {
+        for _ in 0..count {
             (y, f) = self.solve_substep(y, f, hs, nu, theta);
+        }
+        if rest > 0.0 {
+            (y, _) = self.solve_substep(y, f, rest, nu, theta);
         }
         // the exact solution never passes saturation; the trapezoidal rule can by round-off
         (sign * y).clamp(-sat, sat)
@@ -258,14 +280,16 @@ mod tests {
 
     #[test]
     fn matches_fine_reference_and_stays_bounded() {
-        for (n, beta, uy) in [
-            (1.0, 0.5, 2e-3),
-            (2.0, 0.8, 1e-3),
-            (20.0, 0.5, 1e-5),
-            (5.0, 2.0, 3e-4),
+        for (n, beta, uy, per_cycle, amp) in [
+            (1.0, 0.5, 2e-3, 400, 0.04),
+            (2.0, 0.8, 1e-3, 400, 0.04),
+            (20.0, 0.5, 1e-5, 400, 0.04),
+            (5.0, 2.0, 3e-4, 400, 0.04),
+            // the isotropic DEM fit's stiff unloading at 60 mm, 200 samples a cycle
+            (2.4, 26.0, 3.1e-3, 200, 0.06),
         ] {
             let bw = BoucWen { uy, n, beta };
-            let us = history(400, 0.04);
+            let us = history(per_cycle, amp);
             let zr = reference(&bw, &us);
             let mut z = 0.0;
             let mut err2 = 0.0;
@@ -276,6 +300,41 @@ mod tests {
             }
             let rms = (err2 / us.len() as f64).sqrt();
             assert!(rms < 5e-3, "n {n} beta {beta} uy {uy}: rms error {rms}");
+        }
+    }
+
+    /// z after an increment is continuous in the increment: across every point where the
+    /// sub-step count changes and where the regime changes, from a loading and from an
+    /// unloading state, the jump over a relative 1e-9 of the increment is what the slope
+    /// dz/du <= 2 beta / u_y allows (a switch of the count or of the rule used to jump by the
+    /// discretization error, 1e-4-1e-3 in z on this shape, and Newton in OpenSees cycled).
+    #[test]
+    fn the_step_is_continuous_in_the_increment() {
+        let bw = BoucWen {
+            uy: 3.1e-3,
+            n: 2.4,
+            beta: 26.0,
+        };
+        for nu in [1.0, 1.3] {
+            let resolved = H_MAX.min(1.0 / bw.stiffness(nu));
+            let edges: Vec<f64> = (1..=MAX_SUBSTEPS as usize)
+                .map(|j| j as f64 * resolved * bw.uy)
+                .collect();
+            for (z0, sign) in [(0.3, 1.0), (0.97, -1.0), (-0.5, 1.0)] {
+                for &e in &edges {
+                    let du = sign * e;
+                    let (a, b) = (
+                        bw.step(z0, du * (1.0 - 1e-9), nu),
+                        bw.step(z0, du * (1.0 + 1e-9), nu),
+                    );
+                    let allowed = 2.0 * bw.beta * 2e-9 * e / bw.uy + 1e-13;
+                    assert!(
+                        (a - b).abs() <= allowed,
+                        "z0 {z0}, du {du}: jump {} > {allowed}",
+                        (a - b).abs()
+                    );
+                }
+            }
         }
     }
 
@@ -317,6 +376,7 @@ mod extreme {
             (1.0, 0.5, 1e-8),
             (50.0, 0.5, 1e-3),
             (50.0, 5.0, 1e-7),
+            (2.0, 60.0, 1e-3),
             (1.0, 5.0, 10.0),
             (3.7, 0.5, 1e-5),
         ] {

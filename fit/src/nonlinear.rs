@@ -34,13 +34,14 @@ pub const NAMES: [&str; N_PARAMS] = [
 pub const UNITS: [&str; N_PARAMS] = [
     "log10(-)", "-", "-", "-", "-", "-", "log10(-)", "-", "log10(-)",
 ];
-/// beta spans the range the law accepts ([0.5, 5], `BoucWen::validate`): the isotropic DEM
-/// runs unload steeply (their fits ran into the former bound 3). kappa in [-1, 3]: from a
+/// beta spans the range the law accepts ([0.5, 60], `BoucWen::validate`): the isotropic DEM
+/// runs unload steeply (their fits ran into the former bounds 3 and 5; with territory memory
+/// beta fits 26 inside this one). kappa in [-1, 3]: from a
 /// memory that grows with p to one that is gone by 10 p_ref. The far-side length
 /// l_f in [0.1, 100] R: from a far side that has lost its peak by the time the piston gets
 /// there to one as fresh as the first.
 pub const LOWER: [f64; N_PARAMS] = [-3.5, 1.0, 0.5, 0.0, 0.3, 0.0, -1.0, -1.0, -1.0];
-pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 5.0, 3.0, 1.5, 3.0, 1.5, 3.0, 2.0];
+pub const UPPER: [f64; N_PARAMS] = [-0.5, 8.0, 60.0, 3.0, 1.5, 3.0, 1.5, 3.0, 2.0];
 /// Indices into [`NAMES`].
 pub const DNU: usize = 3;
 pub const ALPHA: usize = 4;
