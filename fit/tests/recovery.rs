@@ -91,78 +91,52 @@ fn synthetic_loops_with_noise_recover_the_law() {
     assert!(f.parameters.iter().all(|p| p.value.is_finite()));
 }
 
-/// A law whose memory fades with pressure (a_v (p / p_ref)^(-kappa)): the gain, its fade
-/// length and kappa come back within 10 % from noisy loops at three pressures.
-#[test]
-fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
+/// A law with the memory (gain a_v, length l_v over R, pressure exponent kappa; a territory
+/// memory when `far_side` gives l_f over R), fitted from noisy loops with the family of that
+/// memory: a_v, l_v, kappa and l_f come back within 10 %.
+fn recovers_the_memory(gain: f64, length: f64, kappa: f64, far_side: Option<f64>) {
     let t = DamperLaw {
-        virgin_gain: 0.5,
-        virgin_travel_over_r: 3.0,
-        virgin_pressure_exponent: 0.8,
+        virgin_gain: gain,
+        virgin_travel_over_r: length,
+        virgin_pressure_exponent: kappa,
+        virgin_far_side_over_r: far_side,
         p_ref_pa: 2e6,
         ..truth()
     };
-    let f = fit_noisy(
-        &t,
-        Family {
-            memory: true,
-            kappa: true,
-            ..Family::MAKRIS
-        },
-    );
+    let family = Family {
+        memory: true,
+        kappa: true,
+        territory: far_side.is_some(),
+        ..Family::MAKRIS
+    };
+    let f = fit_noisy(&t, family);
     let l = &f.law;
     let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
-    for (name, got, want) in [
-        ("a_v", l.virgin_gain, t.virgin_gain),
-        ("l_v", l.virgin_travel_over_r, t.virgin_travel_over_r),
-        (
-            "kappa",
-            l.virgin_pressure_exponent,
-            t.virgin_pressure_exponent,
-        ),
-    ] {
+    let mut checks = vec![
+        ("a_v", l.virgin_gain, gain),
+        ("l_v", l.virgin_travel_over_r, length),
+        ("kappa", l.virgin_pressure_exponent, kappa),
+    ];
+    if let Some(want) = far_side {
+        checks.push(("l_f", l.virgin_far_side_over_r.unwrap_or(f64::NAN), want));
+    }
+    for (name, got, want) in checks {
         assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
     }
     at_noise_floor(&f);
 }
 
+/// A law whose memory fades with pressure (a_v (p / p_ref)^(-kappa)) and with travel.
+#[test]
+fn synthetic_loops_recover_the_memory_and_its_pressure_exponent() {
+    recovers_the_memory(0.5, 3.0, 0.8, None);
+}
+
 /// A law with a territory memory (a peak where the piston pushes into new ground, none on
-/// swept ground, the far side less fresh by the travel spent elsewhere): its gain, hump
-/// length, far-side length and kappa come back within 10 % from noisy loops.
+/// swept ground, the far side less fresh by the travel spent elsewhere).
 #[test]
 fn synthetic_loops_recover_the_territory_memory() {
-    let t = DamperLaw {
-        virgin_gain: 0.5,
-        virgin_travel_over_r: 0.5,
-        virgin_pressure_exponent: 0.8,
-        virgin_far_side_over_r: Some(4.0),
-        p_ref_pa: 2e6,
-        ..truth()
-    };
-    let f = fit_noisy(
-        &t,
-        Family {
-            memory: true,
-            kappa: true,
-            territory: true,
-            ..Family::MAKRIS
-        },
-    );
-    let l = &f.law;
-    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
-    for (name, got, want) in [
-        ("a_v", l.virgin_gain, t.virgin_gain),
-        ("l_v", l.virgin_travel_over_r, t.virgin_travel_over_r),
-        (
-            "kappa",
-            l.virgin_pressure_exponent,
-            t.virgin_pressure_exponent,
-        ),
-        ("l_f", l.virgin_far_side_over_r.unwrap_or(f64::NAN), 4.0),
-    ] {
-        assert!(rel(got, want) < 0.1, "{name} {got} vs {want}");
-    }
-    at_noise_floor(&f);
+    recovers_the_memory(0.5, 0.5, 0.8, Some(4.0));
 }
 
 #[test]
