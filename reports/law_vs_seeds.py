@@ -14,7 +14,7 @@ def energies(u, f, cyc):
             e += 0.5 * (f[a] + f[b]) * (u[b] - u[a])
         out.append(e)
     return out
-tot = miss = etot = emiss = 0
+print('# python3 reports/law_vs_seeds.py %s (%s); law vs mean is (law - mean) / |mean|; MISS: beyond 10 %% and beyond the seed spread' % (law, subprocess.run(['target/release/psd-fit', '--version'], capture_output=True, text=True).stdout.strip()))
 for g, (p, u0) in groups.items():
     runs = ['data/dem/k1.5/' + g] + sorted(d for d in glob.glob('data/dem/k1.5-seeds/%s-s*' % g) if os.path.exists(d + '/run.json'))
     pk = [json.load(open(r + '/run.json'))['peak_force_kn'] for r in runs]

@@ -242,7 +242,8 @@ pub(crate) fn fit_law(
     let mut law = start
         .cloned()
         .unwrap_or_else(|| initial_law(reference_pressure(cases, peaks)));
-    if opt.family.territory && free.contains(&nonlinear::VIRGIN_FAR_SIDE) {
+    // free_parameters frees the far-side length only for a territory family
+    if free.contains(&nonlinear::VIRGIN_FAR_SIDE) {
         law.virgin_far_side_over_r
             .get_or_insert(nonlinear::START_FAR_SIDE_OVER_R);
     }
