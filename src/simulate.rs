@@ -460,6 +460,7 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             "prep_grain_steps_per_s": (r.grain_steps - r.loading_grain_steps) / (r.wall_s - r.loading_wall_s).max(1e-9),
             "pairs_per_grain": r.pairs_per_grain,
             "contacts_per_grain": r.contacts_per_grain,
+            "memory": dem::output::Memory::new(&r),
             "rebuilds": r.diagnostics.rebuilds,
             "preparation": r.preparation,
         });

@@ -108,6 +108,63 @@ impl Grains {
     }
 }
 
+use crate::buffers::heap_bytes;
+
+impl Grains {
+    /// Give back the arrays' spare capacity.
+    pub fn shrink_to_fit(&mut self) {
+        for v in [
+            &mut self.x,
+            &mut self.v,
+            &mut self.w,
+            &mut self.ib,
+            &mut self.l,
+        ] {
+            v.shrink_to_fit();
+        }
+        for v in [
+            &mut self.r,
+            &mut self.r_full,
+            &mut self.m,
+            &mut self.inv_m,
+            &mut self.inv_i,
+        ] {
+            v.shrink_to_fit();
+        }
+        self.id.shrink_to_fit();
+        self.q.shrink_to_fit();
+        self.tmpl.shrink_to_fit();
+    }
+
+    /// Heap bytes of the grain arrays.
+    pub fn heap_bytes(&self) -> usize {
+        heap_bytes(&self.x)
+            + heap_bytes(&self.v)
+            + heap_bytes(&self.w)
+            + heap_bytes(&self.r)
+            + heap_bytes(&self.r_full)
+            + heap_bytes(&self.m)
+            + heap_bytes(&self.inv_m)
+            + heap_bytes(&self.inv_i)
+            + heap_bytes(&self.id)
+            + heap_bytes(&self.q)
+            + heap_bytes(&self.tmpl)
+            + heap_bytes(&self.ib)
+            + heap_bytes(&self.l)
+    }
+}
+
+impl Scratch {
+    /// Heap bytes of the spare buffers.
+    pub fn heap_bytes(&self) -> usize {
+        heap_bytes(&self.v3)
+            + heap_bytes(&self.f64)
+            + heap_bytes(&self.u32)
+            + heap_bytes(&self.u16)
+            + heap_bytes(&self.quat)
+    }
+}
+
 /// Spare buffers for [`Grains::permute`], kept between rebuilds so that none allocates.
 #[derive(Clone, Debug, Default)]
 pub struct Scratch {

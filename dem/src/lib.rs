@@ -13,6 +13,7 @@
 //! assert!((r.expected_grains() - 79_000.0).abs() < 2_000.0);
 //! ```
 
+pub mod buffers;
 pub mod checkpoint;
 pub mod configuration;
 pub mod contact;

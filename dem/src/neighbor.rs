@@ -90,6 +90,29 @@ pub struct CellSort {
 }
 
 impl CellSort {
+    /// Heap bytes of the sort's tables (cells and permutations).
+    pub fn heap_bytes(&self) -> usize {
+        use crate::buffers::heap_bytes;
+        heap_bytes(&self.cell_start)
+            + heap_bytes(&self.cell_of)
+            + heap_bytes(&self.fill)
+            + heap_bytes(&self.perm)
+            + heap_bytes(&self.inv)
+    }
+
+    /// Give back the tables' spare capacity.
+    pub fn shrink_to_fit(&mut self) {
+        for v in [
+            &mut self.cell_start,
+            &mut self.cell_of,
+            &mut self.fill,
+            &mut self.perm,
+            &mut self.inv,
+        ] {
+            v.shrink_to_fit();
+        }
+    }
+
     /// Sort grains by cell (stable counting sort; deterministic).
     pub fn sort(&mut self, x: &[V3], grid: Grid) {
         let n = x.len();
@@ -132,7 +155,10 @@ impl CellSort {
         row_start: &mut Vec<u32>,
     ) {
         let g = &self.grid;
+        // the last list's size with an eighth to spare, so that pushing rarely doubles it
+        let last = pairs.len();
         pairs.clear();
+        crate::buffers::reserve_for(pairs, last);
         row_start.clear();
         row_start.reserve(x.len() + 1);
         for i in 0..x.len() {
@@ -179,8 +205,7 @@ pub fn transpose(
     for k in 0..n {
         start[k + 1] += start[k];
     }
-    idx.clear();
-    idx.resize(pairs.len(), 0);
+    crate::buffers::refill(idx, pairs.len(), 0);
     // fill in pair order: each transpose row ends up ascending in pair index
     fill.clear();
     fill.extend_from_slice(&start[..n]);

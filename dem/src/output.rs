@@ -163,6 +163,7 @@ pub struct RunJson<'a> {
     pub dissipation_by_class_j: ClassSplit,
     pub preparation: &'a crate::protocol::PrepReport,
     pub diagnostics: &'a crate::system::Diagnostics,
+    pub memory: Memory,
     pub scene: &'a Scene,
     pub resolved: &'a crate::resolve::Resolved,
 }
@@ -206,10 +207,47 @@ impl<'a> RunJson<'a> {
             },
             preparation: &r.preparation,
             diagnostics: &r.diagnostics,
+            memory: Memory::new(r),
             scene,
             resolved: &r.resolved,
         }
     }
+}
+
+/// What a run held in memory: the system's buffers at the end, by what sizes them, and the
+/// process's resident set at the end and at its peak (Linux' VmRSS and VmHWM, kB; null where
+/// /proc is not there).
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct Memory {
+    pub heap_grain_bytes: usize,
+    pub heap_pair_bytes: usize,
+    /// (grain + pair bytes) / grains.
+    pub heap_bytes_per_grain: f64,
+    pub rss_kb: Option<u64>,
+    pub peak_rss_kb: Option<u64>,
+}
+
+impl Memory {
+    pub fn new(r: &RunResult) -> Memory {
+        let h = r.heap;
+        Memory {
+            heap_grain_bytes: h.grain_bytes,
+            heap_pair_bytes: h.pair_bytes,
+            heap_bytes_per_grain: (h.grain_bytes + h.pair_bytes) as f64
+                / r.preparation.grains.max(1) as f64,
+            rss_kb: proc_status_kb("VmRSS:"),
+            peak_rss_kb: proc_status_kb("VmHWM:"),
+        }
+    }
+}
+
+/// A size line of /proc/self/status (kB), e.g. `VmHWM:` (the peak resident set).
+fn proc_status_kb(key: &str) -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix(key))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
 }
 
 /// Write all run files into `dir` (created if needed); run.json goes last.

@@ -54,15 +54,12 @@ impl LoadingState {
 
 impl<S: Shape, R: Rolling> Protocol<S, R> {
     /// The largest grain-grain overlap over what its contact allows
-    /// ([`Shape::overlap_limit`]), from the last step's pair pass, which must have recorded
-    /// its contacts ([`Record::contacts`]).
+    /// ([`Shape::overlap_limit`]), from the last step's pair pass, which must have asked for
+    /// it ([`Record::overlap`]).
     fn max_overlap_ratio(&self) -> f64 {
-        let (g, shape) = (self.sys.grains(), self.sys.shape());
         self.sys
-            .contacts()
-            .expect("the step before an overlap check records its contacts")
-            .map(|(i, j, _, c)| c.overlap / shape.overlap_limit(g, i, j))
-            .fold(0.0, f64::max)
+            .max_overlap_ratio()
+            .expect("the step before an overlap check asks for it")
     }
 
     fn piston_force(&self) -> f64 {
@@ -77,6 +74,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
     ) -> Result<LoadingState, SceneError> {
         let preparation = self.prepare(obs)?;
         let prep_steps = self.sys.steps();
+        // the grown grains of the preparation listed more pairs than the loading will
+        self.sys.trim();
         self.sys.set_local_damping(0.0);
         self.sys.reset_ledger();
         let dt = self.sys.dt();
@@ -189,7 +188,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             let probing = sample && !res.probes.is_empty();
             let record = Record {
                 energy: sample,
-                contacts: guard || probing,
+                contacts: probing,
+                overlap: guard,
             };
             let mut probes: Option<Vec<ProbeSample>> = None;
             if probing {
@@ -277,6 +277,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             loading_grain_steps: n * n_steps as f64,
             pairs_per_grain: self.sys.n_pairs() as f64 / n,
             contacts_per_grain: contacts / n,
+            heap: self.sys.heap_use(),
             dissipation_by_class_j: {
                 let z = &self.sys.ledger().zones;
                 std::array::from_fn(|c| z.slip[c].iter().chain(&z.dashpot[c]).sum())

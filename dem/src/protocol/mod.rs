@@ -144,6 +144,8 @@ pub struct RunResult {
     /// Grain-grain pairs in the neighbour list and in contact at the end, per grain.
     pub pairs_per_grain: f64,
     pub contacts_per_grain: f64,
+    /// Heap held by the system's buffers at the end ([`HeapUse`]).
+    pub heap: crate::system::HeapUse,
     pub rolling: bool,
     /// Slip plus dashpot work by contact class (grain-grain, grain-piston, grain-housing and
     /// plates), J.

@@ -2,10 +2,12 @@
 //!
 //! A step at time t (positions x(t), half-step velocities v(t - dt/2), walls at z(t)):
 //! 1. rebuild the neighbour list if the displacement criterion asks for it;
-//! 2. pair pass (parallel over fixed chunks of pairs): each grain-grain pair evaluates the
-//!    contact law once and writes its force and the two torques to its own slot;
-//! 3. grain pass (parallel over fixed chunks of grains): each grain gathers its pair slots in a
-//!    fixed order, adds its wall contacts (history in per-grain slots), and takes one leapfrog
+//! 2. pair pass (parallel over fixed chunks of grains, each with its rows of pairs j > i): each
+//!    grain-grain pair evaluates the contact law once; the force and torque on i go into i's row
+//!    sum in pair order, those on j into the pair's own slot;
+//! 3. grain pass (parallel over the same chunks): each grain adds its reverse pair slots to its
+//!    row sum in a fixed order, adds its wall contacts (a history for each wall within reach),
+//!    and takes one leapfrog
 //!    step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
 //! 4. per-chunk partial sums (energy, wall forces) are added in chunk order.
 //!
@@ -16,24 +18,25 @@
 use crate::contact::rolling::Rolling;
 use crate::contact::ContactParams;
 use crate::grains::{Grains, Scratch};
-use crate::ledger::{Ledger, ZoneEnergy, Zones};
+use crate::ledger::{Ledger, Zones};
 use crate::math::V3;
 use crate::neighbor::CellSort;
 use crate::shape::Shape;
 use crate::walls::{Group, Wall};
-use passes::GrainAcc;
+use passes::{GrainAcc, PairAcc};
 
 mod passes;
+mod pieces;
 mod rebuild;
 mod state_io;
 
-pub const PAIR_CHUNK: usize = 2048;
 pub const GRAIN_CHUNK: usize = 256;
 /// Most walls a system can hold (wall masks are 16-bit).
 pub const MAX_WALLS: usize = 16;
-/// Wall contacts a grain can carry history for at once (a grain touches at most three walls in
-/// any damper geometry: e.g. rod, plate and a piston body).
+/// Wall contacts of a grain a checkpoint records (its format: a grain touches at most three
+/// walls in any damper geometry, e.g. rod, plate and a piston body).
 pub const WALL_SLOTS: usize = 4;
+/// The wall id of an empty checkpoint slot.
 const FREE: u8 = u8::MAX;
 
 /// History of one grain-grain pair, carried across steps and neighbour rebuilds.
@@ -44,11 +47,11 @@ pub struct PairHist<R> {
     pub touching: bool,
 }
 
-/// What the pair pass leaves for the gather: force on j, torques on i and j.
+/// What the pair pass leaves for the gather of grain j: the force and torque on j (the pass
+/// sums i's side into i's row sum itself).
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PairOut {
     pub f: V3,
-    pub ti: V3,
     pub tj: V3,
 }
 
@@ -66,9 +69,13 @@ pub struct Record {
     /// Refresh the ledger's stored strain and kinetic energy (state functions, needed only
     /// where the ledger is read).
     pub energy: bool,
-    /// Keep each touching pair's [`PairContact`] ([`System::contacts`]), for the blow-up guard
-    /// and the measurement spheres, which would otherwise re-run the narrow phase.
+    /// Give the step's probe each touching pair's [`PairContact`] ([`System::contacts`]), for
+    /// the measurement spheres. Oriented shapes keep them in a buffer (32 bytes a listed pair,
+    /// allocated once a step asks for it); spheres find them again, exactly, for free.
     pub contacts: bool,
+    /// Find the largest grain-grain overlap over its limit ([`System::max_overlap_ratio`]),
+    /// for the blow-up guard: a per-chunk maximum, no per-pair buffer.
+    pub overlap: bool,
 }
 
 impl Record {
@@ -76,29 +83,35 @@ impl Record {
     pub const NONE: Record = Record {
         energy: false,
         contacts: false,
+        overlap: false,
     };
     /// Refresh the ledger's stored energies.
     pub const ENERGY: Record = Record {
         energy: true,
         contacts: false,
+        overlap: false,
     };
 }
 
-#[derive(Clone, Copy, Debug)]
-pub struct WallSlot<R> {
-    pub wall: u8,
+/// History of one grain's contact with one wall within its reach (a bit of its wall mask),
+/// carried across steps and neighbour rebuilds.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct WallHist<R> {
     pub shear: V3,
     pub roll: R,
+    pub touching: bool,
 }
 
-impl<R: Default> Default for WallSlot<R> {
-    fn default() -> Self {
-        Self {
-            wall: FREE,
-            shear: V3::zeros(),
-            roll: R::default(),
-        }
-    }
+/// Heap held by a system's buffers (bytes, by capacity: what the process holds), split by what
+/// sizes them, so that a memory budget per grain can be read off a run: the per-pair buffers
+/// scale with the listed pairs (about 7 a grain in a dense sample), the rest with the grains.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct HeapUse {
+    /// Buffers sized by the grains: state, forces, wall histories, neighbour sort, scratch.
+    pub grain_bytes: usize,
+    /// Buffers sized by the listed pairs: pairs, history, outputs, dashpots, transposition,
+    /// contact points, and the history carried across a rebuild.
+    pub pair_bytes: usize,
 }
 
 /// A wall of a system by its position, found by name once ([`System::wall_id`]).
@@ -116,9 +129,11 @@ pub struct Friction {
 #[derive(Clone, Debug, Default, serde::Serialize, serde::Deserialize)]
 pub struct Diagnostics {
     pub rebuilds: u64,
-    /// Wall contacts computed without history because a grain's slots were full.
+    /// Wall contacts computed without history because a grain's slots were full (none since
+    /// 2026-12-17: every wall within a grain's reach has its own history; kept for run.json).
     pub slot_overflows: u64,
-    /// Touching pairs that a rebuild did not find again (must stay 0: the skin was too small).
+    /// Touching contacts (grain pairs, grains on walls) that a rebuild did not find again (must
+    /// stay 0: the skin was too small).
     pub lost_contacts: u64,
     /// Grain-steps that produced a non-finite position.
     pub nonfinite: u64,
@@ -150,10 +165,13 @@ pub struct System<S: Shape, R: Rolling> {
     wall_force: Vec<V3>,
     wall_normal: Vec<f64>,
     wall_contacts: Vec<u32>,
-    /// Each pair's contact point and overlap from the last step's pair pass, kept only on a
-    /// step that asked for them ([`Record::contacts`]); `contacts_valid` until the next step.
+    /// Each pair's contact point and overlap from this step's pair pass, kept only for oriented
+    /// shapes on a step that asked for them ([`Record::contacts`]); `contacts_valid` only
+    /// inside that step's probe.
     contact: Vec<PairContact>,
     contacts_valid: bool,
+    /// The largest overlap ratio of the last step, where it asked for it ([`Record::overlap`]).
+    max_overlap: Option<f64>,
 
     radius_scale: f64,
     /// Largest full grain radius.
@@ -161,6 +179,8 @@ pub struct System<S: Shape, R: Rolling> {
     sort: CellSort,
     pairs: Vec<[u32; 2]>,
     row_start: Vec<u32>,
+    /// `row_start` at each grain chunk's first grain (the pair pass's pieces).
+    chunk_rows: Vec<u32>,
     rev_start: Vec<u32>,
     rev_idx: Vec<u32>,
     cn: Vec<f64>,
@@ -171,18 +191,48 @@ pub struct System<S: Shape, R: Rolling> {
     /// speeds up the contact search.
     cache: Vec<S::PairCache>,
     out: Vec<PairOut>,
-    slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
+    /// The walls within reach of each grain at the last rebuild (bit k: wall k).
     wall_mask: Vec<u16>,
+    /// Each grain's wall histories, one per bit of its mask in bit order, at
+    /// `wall_hist[wall_start[i]..wall_start[i + 1]]` (a tenth of the grains reach a wall, so
+    /// this costs a few bytes a grain where four slots each cost 128).
+    wall_start: Vec<u32>,
+    wall_hist: Vec<WallHist<R>>,
+    /// `wall_start` at each grain chunk's first grain (the gather's pieces).
+    chunk_walls: Vec<u32>,
     x_ref: Vec<V3>,
     wall_z_ref: Vec<f64>,
     scale_ref: f64,
     max_disp: f64,
     built: bool,
-    pair_acc: Vec<ZoneEnergy>,
+    pair_acc: Vec<PairAcc>,
     grain_acc: Vec<GrainAcc>,
     remap: Vec<(u64, PairHist<R>, S::PairCache)>,
     scratch: Scratch,
-    scratch_slots: Vec<[WallSlot<R>; WALL_SLOTS]>,
+    /// The wall tables before a rebuild, while it carries their histories over.
+    old_mask: Vec<u16>,
+    old_start: Vec<u32>,
+    old_hist: Vec<WallHist<R>>,
+}
+
+/// `start` (a table's first entry of each grain, one more than the grains) at each grain
+/// chunk's first grain, and its end: the bounds of the chunks' pieces of that table.
+fn chunk_bounds(start: &[u32], bounds: &mut Vec<u32>) {
+    let n = start.len() - 1;
+    bounds.clear();
+    bounds.extend((0..=n.div_ceil(GRAIN_CHUNK)).map(|c| start[(c * GRAIN_CHUNK).min(n)]));
+}
+
+/// The set bits of a wall mask, lowest first: the walls within a grain's reach, in the order
+/// of its wall histories.
+fn mask_bits(mut bits: u16) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (bits != 0).then(|| {
+            let b = bits.trailing_zeros() as usize;
+            bits &= bits - 1;
+            b
+        })
+    })
 }
 
 /// Critical time step sqrt(m_min / k_max): the stability limit of the stiffest single contact
@@ -208,11 +258,13 @@ impl<S: Shape, R: Rolling> System<S, R> {
         let r_max = grains.max_radius();
         Self {
             x_ref: grains.x.clone(),
-            slots: vec![[WallSlot::default(); WALL_SLOTS]; n],
             force: vec![V3::zeros(); n],
             torque: vec![V3::zeros(); n],
             shape,
             wall_mask: vec![0; n],
+            wall_start: vec![0; n + 1],
+            wall_hist: Vec::new(),
+            chunk_walls: vec![0; n.div_ceil(GRAIN_CHUNK) + 1],
             grains,
             wall_z_ref: walls.iter().map(|w| w.z).collect(),
             ledger: Ledger::new(nw),
@@ -233,6 +285,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             sort: CellSort::default(),
             pairs: Vec::new(),
             row_start: Vec::new(),
+            chunk_rows: Vec::new(),
             rev_start: Vec::new(),
             rev_idx: Vec::new(),
             cn: Vec::new(),
@@ -246,9 +299,12 @@ impl<S: Shape, R: Rolling> System<S, R> {
             grain_acc: Vec::new(),
             remap: Vec::new(),
             scratch: Scratch::default(),
-            scratch_slots: Vec::new(),
+            old_mask: Vec::new(),
+            old_start: Vec::new(),
+            old_hist: Vec::new(),
             contact: Vec::new(),
             contacts_valid: false,
+            max_overlap: None,
         }
     }
 
@@ -455,21 +511,99 @@ impl<S: Shape, R: Rolling> System<S, R> {
     }
 
     /// The touching grain-grain pairs with their force on j and their contact point and
-    /// overlap, as the last step's pair pass saw them (in a probe: this step's); None unless
-    /// that step recorded them ([`Record::contacts`]).
+    /// overlap, as this step's pair pass saw them; Some only inside the probe of a step that
+    /// asked for them ([`Record::contacts`]), before the grains move. A sphere pair's contact is
+    /// a pure function of the two positions and radii, so it is found again here, exactly;
+    /// an oriented shape's narrow phase starts from its pair cache, which the pass has moved
+    /// on, so its pass keeps the contacts in a buffer.
     #[allow(clippy::type_complexity)]
     pub fn contacts(
         &self,
-    ) -> Option<impl Iterator<Item = (usize, usize, &PairOut, &PairContact)> + '_> {
+    ) -> Option<impl Iterator<Item = (usize, usize, &PairOut, PairContact)> + '_> {
         self.contacts_valid.then(|| {
             self.pairs
                 .iter()
                 .zip(&self.hist)
                 .zip(&self.out)
-                .zip(&self.contact)
-                .filter(|(((_, h), _), _)| h.touching)
-                .map(|(((p, _), o), c)| (p[0] as usize, p[1] as usize, o, c))
+                .enumerate()
+                .filter(|(_, ((_, h), _))| h.touching)
+                .filter_map(|(k, ((p, _), o))| {
+                    let (i, j) = (p[0] as usize, p[1] as usize);
+                    let c = if S::ORIENTED {
+                        self.contact[k]
+                    } else {
+                        let geom = self.shape.pair(&self.grains, i, j)?;
+                        PairContact {
+                            point: self.grains.x[i] + geom.arm_a,
+                            overlap: geom.delta,
+                        }
+                    };
+                    Some((i, j, o, c))
+                })
         })
+    }
+
+    /// The largest grain-grain overlap over its limit ([`Shape::overlap_limit`]) in the last
+    /// step's pair pass; None unless that step asked for it ([`Record::overlap`]).
+    pub fn max_overlap_ratio(&self) -> Option<f64> {
+        self.max_overlap
+    }
+
+    /// Give back the spare capacity of every buffer (the preparation's grown grains list more
+    /// pairs than the loading keeps; a grain list built by pushes holds up to twice its size).
+    /// Nothing changes but the memory held; a later rebuild grows what it needs again.
+    pub fn trim(&mut self) {
+        self.grains.shrink_to_fit();
+        self.scratch = Scratch::default();
+        self.old_mask = Vec::new();
+        self.old_start = Vec::new();
+        self.old_hist = Vec::new();
+        self.remap = Vec::new();
+        self.contact.shrink_to_fit();
+        for v in [&mut self.force, &mut self.torque, &mut self.x_ref] {
+            v.shrink_to_fit();
+        }
+        self.pairs.shrink_to_fit();
+        self.hist.shrink_to_fit();
+        self.cache.shrink_to_fit();
+        self.out.shrink_to_fit();
+        self.cn.shrink_to_fit();
+        self.rev_idx.shrink_to_fit();
+        self.wall_hist.shrink_to_fit();
+        self.sort.shrink_to_fit();
+    }
+
+    /// Heap bytes of the system's buffers ([`HeapUse`]).
+    pub fn heap_use(&self) -> HeapUse {
+        use crate::buffers::heap_bytes as b;
+        HeapUse {
+            grain_bytes: self.grains.heap_bytes()
+                + self.scratch.heap_bytes()
+                + self.sort.heap_bytes()
+                + b(&self.force)
+                + b(&self.torque)
+                + b(&self.wall_mask)
+                + b(&self.wall_start)
+                + b(&self.wall_hist)
+                + b(&self.chunk_walls)
+                + b(&self.old_mask)
+                + b(&self.old_start)
+                + b(&self.old_hist)
+                + b(&self.x_ref)
+                + b(&self.row_start)
+                + b(&self.chunk_rows)
+                + b(&self.rev_start)
+                + b(&self.grain_acc),
+            pair_bytes: b(&self.pairs)
+                + b(&self.hist)
+                + b(&self.cache)
+                + b(&self.out)
+                + b(&self.cn)
+                + b(&self.rev_idx)
+                + b(&self.contact)
+                + b(&self.remap)
+                + b(&self.pair_acc),
+        }
     }
 
     pub fn n_pairs(&self) -> usize {
@@ -486,6 +620,12 @@ impl<S: Shape, R: Rolling> System<S, R> {
             .map(|((p, _), o)| (p[0] as usize, p[1] as usize, o))
     }
 
+    /// Grain i's wall histories with their walls' indices, in wall order.
+    fn wall_histories(&self, i: usize) -> impl Iterator<Item = (usize, &WallHist<R>)> + '_ {
+        let hist = &self.wall_hist[self.wall_start[i] as usize..self.wall_start[i + 1] as usize];
+        mask_bits(self.wall_mask[i]).zip(hist)
+    }
+
     /// Sum of the contact-force magnitudes on each grain (grain-grain and walls), for snapshots.
     pub fn contact_force_magnitudes(&self) -> Vec<f64> {
         let n = self.grains.len();
@@ -495,11 +635,13 @@ impl<S: Shape, R: Rolling> System<S, R> {
             f[i] += m;
             f[j] += m;
         }
-        for (i, slots) in self.slots.iter().enumerate() {
-            for s in slots.iter().filter(|s| s.wall != FREE) {
-                let w = &self.walls[s.wall as usize];
-                if let Some(geom) = self.shape.wall(&self.grains, i, w) {
-                    f[i] += w.params.kn * geom.delta;
+        for (i, f) in f.iter_mut().enumerate() {
+            for (wi, h) in self.wall_histories(i) {
+                if h.touching {
+                    let w = &self.walls[wi];
+                    if let Some(geom) = self.shape.wall(&self.grains, i, w) {
+                        *f += w.params.kn * geom.delta;
+                    }
                 }
             }
         }
@@ -512,14 +654,16 @@ impl<S: Shape, R: Rolling> System<S, R> {
         if self.needs_rebuild() {
             self.rebuild();
         }
-        self.contacts_valid = false;
+        self.max_overlap = None;
         self.pair_pass(record);
         if let Some(p) = probe {
+            self.contacts_valid = record.contacts;
             p(self);
+            self.contacts_valid = false;
         }
         self.gather_pass(record.energy);
         self.integrate_pass();
-        self.reduce(record.energy);
+        self.reduce(record.energy, record.overlap);
         self.time += self.dt;
         self.steps += 1;
     }

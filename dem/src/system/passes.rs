@@ -1,8 +1,9 @@
 //! The passes of one step (see the module above): the pair pass, the gather with the wall
 //! contacts, the leapfrog and the reduction of the per-chunk sums, each over fixed chunks.
 
-use super::{PairContact, PairHist, PairOut, Record, System, WallSlot, FREE, GRAIN_CHUNK};
-use super::{MAX_WALLS, PAIR_CHUNK, WALL_SLOTS};
+use super::pieces::pieces_mut;
+use super::MAX_WALLS;
+use super::{mask_bits, PairContact, PairHist, PairOut, Record, System, WallHist, GRAIN_CHUNK};
 use crate::contact::linear;
 use crate::contact::rolling::Rolling;
 use crate::contact::{ContactEnergy, ContactParams};
@@ -13,6 +14,14 @@ use crate::shape::{Geom, RotationPass, Shape};
 use crate::walls::Wall;
 use rayon::prelude::*;
 
+/// Per-chunk partial sums of the pair pass: the energy booked, and the largest overlap ratio
+/// where the step asked for it.
+#[derive(Clone, Debug, Default)]
+pub(super) struct PairAcc {
+    energy: ZoneEnergy,
+    max_overlap: f64,
+}
+
 /// Per-chunk partial sums of the grain pass.
 #[derive(Clone, Debug)]
 pub(super) struct GrainAcc {
@@ -22,7 +31,6 @@ pub(super) struct GrainAcc {
     wall_force: [V3; MAX_WALLS],
     wall_normal: [f64; MAX_WALLS],
     wall_contacts: [u32; MAX_WALLS],
-    overflow: u64,
     nonfinite: u64,
 }
 
@@ -35,7 +43,6 @@ impl Default for GrainAcc {
             wall_force: [V3::zeros(); MAX_WALLS],
             wall_normal: [0.0; MAX_WALLS],
             wall_contacts: [0; MAX_WALLS],
-            overflow: 0,
             nonfinite: 0,
         }
     }
@@ -43,7 +50,7 @@ impl Default for GrainAcc {
 
 impl<S: Shape, R: Rolling> System<S, R> {
     /// The pair pass over fixed chunks of pairs, keeping each pair's contact point and overlap
-    /// where `record.contacts` asks for them.
+    /// where `record.contacts` asks for them of an oriented shape.
     pub(super) fn pair_pass(&mut self, record: Record) {
         let ctx = PairCtx {
             p: self.gg,
@@ -54,83 +61,106 @@ impl<S: Shape, R: Rolling> System<S, R> {
             shear_ratio: self.gg.shear_dashpot_ratio(),
             dt: self.dt,
             sample: record.energy,
+            overlap: record.overlap,
+        };
+        let (rows, chunk_rows) = (&self.row_start, &self.chunk_rows);
+        let (pairs, cn) = (&self.pairs, &self.cn);
+        // grain chunk ci: its grains' rows of pairs, pairs[chunk_rows[ci]..chunk_rows[ci + 1]]
+        let run = |ci: usize, fs: &mut [V3], ts: &mut [V3], tables: PairTables<S, R>| {
+            let g0 = ci * GRAIN_CHUNK;
+            let (p0, p1) = (chunk_rows[ci] as usize, chunk_rows[ci + 1] as usize);
+            ctx.chunk(
+                &rows[g0..=g0 + fs.len()],
+                fs,
+                ts,
+                &pairs[p0..p1],
+                &cn[p0..p1],
+                tables,
+            )
         };
         let chunks = self
-            .out
-            .par_chunks_mut(PAIR_CHUNK)
-            .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.pairs.par_chunks(PAIR_CHUNK))
-            .zip(self.cn.par_chunks(PAIR_CHUNK))
-            .zip(self.pair_acc.par_iter_mut());
-        if record.contacts {
-            self.contact
-                .resize(self.pairs.len(), PairContact::default());
+            .force
+            .par_chunks_mut(GRAIN_CHUNK)
+            .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
+            .zip(pieces_mut(&mut self.out, chunk_rows))
+            .zip(pieces_mut(&mut self.hist, chunk_rows))
+            .zip(pieces_mut(&mut self.cache, chunk_rows))
+            .zip(self.pair_acc.par_iter_mut())
+            .enumerate();
+        if record.contacts && S::ORIENTED {
+            crate::buffers::refill(&mut self.contact, self.pairs.len(), PairContact::default());
             chunks
-                .zip(self.contact.par_chunks_mut(PAIR_CHUNK))
-                .for_each(|((((((out, hist), cache), pairs), cn), acc), contact)| {
-                    ctx.chunk(out, hist, cache, pairs, cn, acc, Some(contact))
+                .zip(pieces_mut(&mut self.contact, chunk_rows))
+                .for_each(|((ci, (((((fs, ts), out), hist), cache), acc)), contact)| {
+                    let contact = Some(contact);
+                    run(
+                        ci,
+                        fs,
+                        ts,
+                        PairTables {
+                            out,
+                            hist,
+                            cache,
+                            acc,
+                            contact,
+                        },
+                    )
                 });
-            self.contacts_valid = true;
         } else {
-            chunks.for_each(|(((((out, hist), cache), pairs), cn), acc)| {
-                ctx.chunk(out, hist, cache, pairs, cn, acc, None)
+            chunks.for_each(|(ci, (((((fs, ts), out), hist), cache), acc))| {
+                let contact = None;
+                run(
+                    ci,
+                    fs,
+                    ts,
+                    PairTables {
+                        out,
+                        hist,
+                        cache,
+                        acc,
+                        contact,
+                    },
+                )
             });
         }
     }
 
-    /// Sum the pair slots of every grain in a fixed order and add its wall contacts.
+    /// Add to every grain's row sum (the pair pass's) its reverse pair slots in a fixed order
+    /// and its wall contacts.
     pub(super) fn gather_pass(&mut self, sample: bool) {
         let dt = self.dt;
         let zones = self.zones;
         let walls = &self.walls;
         let shape = &self.shape;
         let g = &self.grains;
-        let (out, row_start, rev_start, rev_idx) =
-            (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
-        let mask = &self.wall_mask;
+        let (out, rev_start, rev_idx) = (&self.out, &self.rev_start, &self.rev_idx);
+        let (mask, wall_start, chunk_walls) =
+            (&self.wall_mask, &self.wall_start, &self.chunk_walls);
         self.force
             .par_chunks_mut(GRAIN_CHUNK)
             .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
-            .zip(self.slots.par_chunks_mut(GRAIN_CHUNK))
+            .zip(pieces_mut(&mut self.wall_hist, chunk_walls))
             .zip(self.grain_acc.par_iter_mut())
             .enumerate()
-            .for_each(|(ci, (((fs, ts), slots), acc))| {
+            .for_each(|(ci, (((fs, ts), hist), acc))| {
                 *acc = GrainAcc::default();
                 for l in 0..fs.len() {
                     let gi = ci * GRAIN_CHUNK + l;
-                    let mut f = V3::zeros();
-                    let mut t = V3::zeros();
-                    for o in &out[row_start[gi] as usize..row_start[gi + 1] as usize] {
-                        f -= o.f;
-                        t += o.ti;
-                    }
+                    let (mut f, mut t) = (fs[l], ts[l]);
                     for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
                         f += out[k as usize].f;
                         t += out[k as usize].tj;
                     }
-                    let mut bits = mask[gi];
-                    while bits != 0 {
-                        let wi = bits.trailing_zeros() as usize;
-                        bits &= bits - 1;
+                    let first = (wall_start[gi] - chunk_walls[ci]) as usize;
+                    for (h, wi) in hist[first..].iter_mut().zip(mask_bits(mask[gi])) {
                         let geom = shape.wall(g, gi, &walls[wi]);
                         if S::COUPLED {
                             if let Some(c) = &geom {
                                 t += c.couple * walls[wi].params.kn;
                             }
                         }
-                        let (df, dtq) = wall_contact(
-                            &walls[wi],
-                            wi,
-                            geom,
-                            g,
-                            gi,
-                            &mut slots[l],
-                            dt,
-                            &zones,
-                            sample,
-                            acc,
-                        );
+                        let (df, dtq) =
+                            wall_contact(&walls[wi], wi, geom, g, gi, h, dt, &zones, sample, acc);
                         f += df;
                         t += dtq;
                     }
@@ -155,10 +185,12 @@ impl<S: Shape, R: Rolling> System<S, R> {
     }
 
     /// Add the chunk sums in chunk order and book the step in the ledger.
-    pub(super) fn reduce(&mut self, sample: bool) {
+    pub(super) fn reduce(&mut self, sample: bool, overlap_asked: bool) {
         let mut step = ZoneEnergy::default();
+        let mut overlap: f64 = 0.0;
         for a in &self.pair_acc {
-            step.accumulate(a);
+            step.accumulate(&a.energy);
+            overlap = overlap.max(a.max_overlap);
         }
         let nw = self.walls.len();
         let mut kinetic = 0.0;
@@ -175,7 +207,6 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 normal[k] += a.wall_normal[k];
                 contacts[k] += a.wall_contacts[k];
             }
-            self.diag.slot_overflows += a.overflow;
             self.diag.nonfinite += a.nonfinite;
         }
         self.max_disp = disp2.sqrt();
@@ -190,6 +221,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
             self.wall_contacts[k] = contacts[k];
         }
         self.ledger.book_step(&step, kinetic, sample);
+        if overlap_asked {
+            self.max_overlap = Some(overlap);
+        }
     }
 }
 
@@ -251,8 +285,8 @@ impl RotationPass for Leapfrog<'_> {
     }
 }
 
-/// One grain against one wall: contact law with the grain's slot history, the wall's force sum
-/// and the ledger. Returns the force and torque on the grain.
+/// One grain against one wall: contact law with the history of that grain and wall, the
+/// wall's force sum and the ledger. Returns the force and torque on the grain.
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn wall_contact<R: Rolling>(
@@ -261,41 +295,30 @@ fn wall_contact<R: Rolling>(
     geom: Option<Geom>,
     g: &Grains,
     i: usize,
-    slots: &mut [WallSlot<R>; WALL_SLOTS],
+    slot: &mut WallHist<R>,
     dt: f64,
     zones: &Zones,
     sample: bool,
     acc: &mut GrainAcc,
 ) -> (V3, V3) {
     let (x, v, w, r) = (&g.x[i], &g.v[i], &g.w[i], g.r[i]);
-    let held = slots.iter().position(|s| s.wall == wi as u8);
     let Some(geom) = geom else {
-        if let Some(s) = held {
+        if slot.touching {
             let p = &wall.params;
             let e = ContactEnergy {
-                slip: linear::release_on_separation(p, &slots[s].shear)
-                    + slots[s]
+                slip: linear::release_on_separation(p, &slot.shear)
+                    + slot
                         .roll
                         .release(p.rolling_stiffness(wall.rolling_radius(r))),
                 ..Default::default()
             };
             acc.energy
                 .book(wall.class as usize, zones.index(x), &e, false);
-            slots[s] = WallSlot::default();
+            *slot = WallHist::default();
         }
         return (V3::zeros(), V3::zeros());
     };
-    let mut spare = WallSlot::<R>::default();
-    let slot = match held.or_else(|| slots.iter().position(|s| s.wall == FREE)) {
-        Some(s) => {
-            slots[s].wall = wi as u8;
-            &mut slots[s]
-        }
-        None => {
-            acc.overflow += 1;
-            &mut spare
-        }
-    };
+    slot.touching = true;
     let p = &wall.params;
     let n = geom.n;
     let arm = geom.arm_b;
@@ -345,94 +368,137 @@ struct PairCtx<'a, S> {
     shear_ratio: f64,
     dt: f64,
     sample: bool,
+    overlap: bool,
+}
+
+/// A grain chunk's pieces of the per-pair tables (and the chunk's partial sums).
+struct PairTables<'a, S: Shape, R> {
+    out: &'a mut [PairOut],
+    hist: &'a mut [PairHist<R>],
+    cache: &'a mut [S::PairCache],
+    acc: &'a mut PairAcc,
+    contact: Option<&'a mut [PairContact]>,
 }
 
 impl<S: Shape> PairCtx<'_, S> {
-    /// One chunk of pairs: each pair evaluates the contact law once and writes its force and
-    /// the two torques to its own slot (and, with `contact`, its contact point and overlap).
-    #[allow(clippy::too_many_arguments)]
+    /// One chunk of grains, each with its row of pairs (j > i): each pair evaluates the
+    /// contact law once; the force and torque on i are summed in pair order into the grain's
+    /// `fs` and `ts` (the gather adds the rest), and the force and torque on j go to the pair's
+    /// slot (with `contact`, also its contact point and overlap). `rows` holds the chunk's
+    /// `row_start` entries, one more than its grains; `pairs` and `cn` are its rows' pairs.
     #[inline(always)]
     fn chunk<R: Rolling>(
         &self,
-        out: &mut [PairOut],
-        hist: &mut [PairHist<R>],
-        cache: &mut [S::PairCache],
+        rows: &[u32],
+        fs: &mut [V3],
+        ts: &mut [V3],
         pairs: &[[u32; 2]],
         cn: &[f64],
-        acc: &mut ZoneEnergy,
-        mut contact: Option<&mut [PairContact]>,
+        t: PairTables<S, R>,
     ) {
-        let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
-        *acc = ZoneEnergy::default();
-        for k in 0..out.len() {
-            let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
-            let h = &mut hist[k];
-            let Some(geom) = self.shape.pair_cached(g, i, j, &mut cache[k]) else {
-                if h.touching {
-                    let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
-                    let e = ContactEnergy {
-                        slip: linear::release_on_separation(p, &h.shear)
-                            + h.roll.release(p.rolling_stiffness(reff)),
-                        ..Default::default()
-                    };
-                    acc.book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
-                    *h = PairHist::default();
-                }
-                out[k] = PairOut::default();
-                if let Some(c) = contact.as_deref_mut() {
-                    c[k] = PairContact::default();
-                }
-                continue;
-            };
-            let n = geom.n;
-            let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
-            let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
-            let (c_n, c_s) = (cn[k], cn[k] * self.shear_ratio);
-            let law = linear::evaluate(
-                p,
-                &n,
-                geom.delta,
-                geom.gain,
-                &(vj - vi),
-                &mut h.shear,
-                c_n,
-                c_s,
-                dt,
-            );
-            h.touching = true;
-            let mut e = law.energy;
-            let (mut ti, mut tj) = (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
-            if S::COUPLED {
-                let c = geom.couple * p.kn;
-                ti -= c;
-                tj += c;
+        let PairTables {
+            out,
+            hist,
+            cache,
+            acc,
+            mut contact,
+        } = t;
+        *acc = PairAcc::default();
+        let base = rows[0] as usize;
+        for l in 0..fs.len() {
+            let (mut f, mut t) = (V3::zeros(), V3::zeros());
+            for k in rows[l] as usize - base..rows[l + 1] as usize - base {
+                let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                let c = contact.as_deref_mut().map(|c| &mut c[k]);
+                let (force, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
+                f -= force;
+                t += ti;
+                out[k] = PairOut { f: force, tj };
             }
-            if self.roll_on {
-                let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
-                let (m, s, st) = h.roll.update(
-                    &n,
-                    &((g.w[j] - g.w[i]) * dt),
-                    p.rolling_stiffness(reff),
-                    p.rolling_friction * reff * law.normal_spring,
-                );
-                ti -= m;
-                tj += m;
-                e.slip += s;
-                e.strain += st;
-            }
-            let point = g.x[i] + geom.arm_a;
-            acc.book(0, zones.index(&point), &e, self.sample);
-            out[k] = PairOut {
-                f: law.force,
-                ti,
-                tj,
-            };
-            if let Some(c) = contact.as_deref_mut() {
-                c[k] = PairContact {
-                    point,
-                    overlap: geom.delta,
-                };
-            }
+            fs[l] = f;
+            ts[l] = t;
         }
+    }
+
+    /// One pair of the neighbour list: the contact law with the pair's history, its energy
+    /// booked; returns the force on j and the torques on i and j (all zero apart).
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn pair<R: Rolling>(
+        &self,
+        i: usize,
+        j: usize,
+        h: &mut PairHist<R>,
+        cache: &mut S::PairCache,
+        cn: f64,
+        acc: &mut PairAcc,
+        contact: Option<&mut PairContact>,
+    ) -> (V3, V3, V3) {
+        let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
+        let Some(geom) = self.shape.pair_cached(g, i, j, cache) else {
+            if h.touching {
+                let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+                let e = ContactEnergy {
+                    slip: linear::release_on_separation(p, &h.shear)
+                        + h.roll.release(p.rolling_stiffness(reff)),
+                    ..Default::default()
+                };
+                acc.energy
+                    .book(0, zones.index(&(0.5 * (g.x[i] + g.x[j]))), &e, false);
+                *h = PairHist::default();
+            }
+            if let Some(c) = contact {
+                *c = PairContact::default();
+            }
+            return (V3::zeros(), V3::zeros(), V3::zeros());
+        };
+        let n = geom.n;
+        let vi = g.v[i] + g.w[i].cross(&geom.arm_a);
+        let vj = g.v[j] + g.w[j].cross(&geom.arm_b);
+        let law = linear::evaluate(
+            p,
+            &n,
+            geom.delta,
+            geom.gain,
+            &(vj - vi),
+            &mut h.shear,
+            cn,
+            cn * self.shear_ratio,
+            dt,
+        );
+        h.touching = true;
+        let mut e = law.energy;
+        let (mut ti, mut tj) = (geom.arm_a.cross(&-law.force), geom.arm_b.cross(&law.force));
+        if S::COUPLED {
+            let c = geom.couple * p.kn;
+            ti -= c;
+            tj += c;
+        }
+        if self.roll_on {
+            let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
+            let (m, s, st) = h.roll.update(
+                &n,
+                &((g.w[j] - g.w[i]) * dt),
+                p.rolling_stiffness(reff),
+                p.rolling_friction * reff * law.normal_spring,
+            );
+            ti -= m;
+            tj += m;
+            e.slip += s;
+            e.strain += st;
+        }
+        let point = g.x[i] + geom.arm_a;
+        acc.energy.book(0, zones.index(&point), &e, self.sample);
+        if self.overlap {
+            let ratio = geom.delta / self.shape.overlap_limit(g, i, j);
+            acc.max_overlap = acc.max_overlap.max(ratio);
+        }
+        if let Some(c) = contact {
+            *c = PairContact {
+                point,
+                overlap: geom.delta,
+            };
+        }
+        (law.force, ti, tj)
     }
 }

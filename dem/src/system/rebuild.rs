@@ -2,15 +2,14 @@
 //! radius growth) and the rebuild itself (grains sorted by cell, contact history carried over to
 //! the new numbering, pairs found, the per-pair and per-grain tables sized).
 
-use super::{PairHist, PairOut, System, GRAIN_CHUNK, PAIR_CHUNK};
+use super::{chunk_bounds, mask_bits, PairHist, PairOut, System, WallHist, GRAIN_CHUNK};
+use crate::buffers::{refill, reserve_for};
 use crate::contact::rolling::Rolling;
-use crate::grains::permute_into;
-use crate::ledger::ZoneEnergy;
 use crate::math::V3;
 use crate::neighbor::{transpose, Grid};
 use crate::shape::Shape;
 
-use super::passes::GrainAcc;
+use super::passes::{GrainAcc, PairAcc};
 
 impl<S: Shape, R: Rolling> System<S, R> {
     pub(super) fn needs_rebuild(&self) -> bool {
@@ -52,7 +51,13 @@ impl<S: Shape, R: Rolling> System<S, R> {
 
         // contact history, renumbered to the new order (i < j), sorted by key; the caches of
         // oriented grains' pairs go with it whether they touch or not
+        let carried = if S::ORIENTED {
+            self.hist.len()
+        } else {
+            self.hist.iter().filter(|h| h.touching).count()
+        };
         self.remap.clear();
+        reserve_for(&mut self.remap, carried);
         for ((p, h), c) in self.pairs.iter().zip(&self.hist).zip(&self.cache) {
             if !h.touching && !S::ORIENTED {
                 continue;
@@ -77,7 +82,6 @@ impl<S: Shape, R: Rolling> System<S, R> {
 
         let perm = &self.sort.perm;
         self.grains.permute(perm, &mut self.scratch);
-        permute_into(&mut self.slots, perm, &mut self.scratch_slots);
 
         self.sort.pairs(
             &self.grains.x,
@@ -87,12 +91,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
             &mut self.row_start,
         );
         let np = self.pairs.len();
-        self.hist.clear();
-        self.hist.resize(np, PairHist::default());
-        self.cache.clear();
-        self.cache.resize(np, S::PairCache::default());
-        self.out.clear();
-        self.out.resize(np, PairOut::default());
+        refill(&mut self.hist, np, PairHist::default());
+        refill(&mut self.cache, np, S::PairCache::default());
+        refill(&mut self.out, np, PairOut::default());
         let mut q = 0;
         for (k, p) in self.pairs.iter().enumerate() {
             let key = ((p[0] as u64) << 32) | p[1] as u64;
@@ -111,6 +112,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
 
         let m = &self.grains.m;
         self.cn.clear();
+        reserve_for(&mut self.cn, np);
         self.cn.extend(self.pairs.iter().map(|p| {
             let (mi, mj) = (m[p[0] as usize], m[p[1] as usize]);
             self.gg.normal_dashpot(mi * mj / (mi + mj))
@@ -123,8 +125,30 @@ impl<S: Shape, R: Rolling> System<S, R> {
             &mut self.scratch.u32,
         );
 
-        let skin = self.skin;
-        let walls = &self.walls;
+        self.rebuild_wall_tables();
+        self.x_ref.clear();
+        self.x_ref.extend_from_slice(&self.grains.x);
+        self.wall_z_ref.clear();
+        self.wall_z_ref.extend(self.walls.iter().map(|w| w.z));
+        self.scale_ref = self.radius_scale;
+        self.max_disp = 0.0;
+        chunk_bounds(&self.row_start, &mut self.chunk_rows);
+        self.pair_acc
+            .resize(n.div_ceil(GRAIN_CHUNK), PairAcc::default());
+        self.grain_acc
+            .resize(n.div_ceil(GRAIN_CHUNK), GrainAcc::default());
+        self.built = true;
+    }
+
+    /// The walls within reach of each grain (surface gap below the skin), and their histories
+    /// carried over from the numbering before the sort (`sort.perm`): a wall still within reach
+    /// keeps its history, a new one starts empty, and a touching contact that fell out of reach
+    /// is counted lost (the skin criterion rules it out, as for the pairs).
+    fn rebuild_wall_tables(&mut self) {
+        std::mem::swap(&mut self.wall_mask, &mut self.old_mask);
+        std::mem::swap(&mut self.wall_start, &mut self.old_start);
+        std::mem::swap(&mut self.wall_hist, &mut self.old_hist);
+        let (skin, walls) = (self.skin, &self.walls);
         self.wall_mask.clear();
         self.wall_mask
             .extend(self.grains.x.iter().zip(&self.grains.r).map(|(x, r)| {
@@ -136,16 +160,41 @@ impl<S: Shape, R: Rolling> System<S, R> {
                     }
                 })
             }));
-        self.x_ref.clear();
-        self.x_ref.extend_from_slice(&self.grains.x);
-        self.wall_z_ref.clear();
-        self.wall_z_ref.extend(self.walls.iter().map(|w| w.z));
-        self.scale_ref = self.radius_scale;
-        self.max_disp = 0.0;
-        self.pair_acc
-            .resize(np.div_ceil(PAIR_CHUNK), ZoneEnergy::default());
-        self.grain_acc
-            .resize(n.div_ceil(GRAIN_CHUNK), GrainAcc::default());
-        self.built = true;
+        let n = self.wall_mask.len();
+        self.wall_start.clear();
+        reserve_for(&mut self.wall_start, n + 1);
+        let last = self.old_hist.len();
+        self.wall_hist.clear();
+        reserve_for(&mut self.wall_hist, last);
+        // the first build has no tables to carry over
+        let carried = self.old_mask.len() == n;
+        for (k, &mask) in self.wall_mask.iter().enumerate() {
+            self.wall_start.push(self.wall_hist.len() as u32);
+            let (o_mask, o_hist) = if carried {
+                let o = self.sort.perm[k] as usize;
+                let start = self.old_start[o] as usize;
+                (
+                    self.old_mask[o],
+                    &self.old_hist[start..self.old_start[o + 1] as usize],
+                )
+            } else {
+                (0, &[][..])
+            };
+            for b in mask_bits(mask | o_mask) {
+                let old = (o_mask >> b) & 1 == 1;
+                let h = if old {
+                    o_hist[(o_mask & ((1 << b) - 1)).count_ones() as usize]
+                } else {
+                    WallHist::default()
+                };
+                if (mask >> b) & 1 == 1 {
+                    self.wall_hist.push(h);
+                } else {
+                    self.diag.lost_contacts += h.touching as u64;
+                }
+            }
+        }
+        self.wall_start.push(self.wall_hist.len() as u32);
+        chunk_bounds(&self.wall_start, &mut self.chunk_walls);
     }
 }

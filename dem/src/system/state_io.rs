@@ -81,10 +81,18 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 .map(|h| h.touching as u32)
                 .collect::<Vec<_>>(),
         );
-        let slots = self.slots.iter().flatten();
-        w.u32s(&slots.clone().map(|s| s.wall as u32).collect::<Vec<_>>());
-        w.v3s(&slots.clone().map(|s| s.shear).collect::<Vec<_>>());
-        w.v3s(&slots.map(|s| s.roll.to_v3()).collect::<Vec<_>>());
+        let n = g.len();
+        // the format's WALL_SLOTS slots a grain: its touching wall contacts, then empty ones
+        let mut slots = vec![(FREE, V3::zeros(), V3::zeros()); n * WALL_SLOTS];
+        for i in 0..n {
+            let touching = self.wall_histories(i).filter(|(_, h)| h.touching);
+            for (s, (wi, h)) in touching.take(WALL_SLOTS).enumerate() {
+                slots[i * WALL_SLOTS + s] = (wi as u8, h.shear, h.roll.to_v3());
+            }
+        }
+        w.u32s(&slots.iter().map(|s| s.0 as u32).collect::<Vec<_>>());
+        w.v3s(&slots.iter().map(|s| s.1).collect::<Vec<_>>());
+        w.v3s(&slots.iter().map(|s| s.2).collect::<Vec<_>>());
         w.u32s(&self.wall_mask.iter().map(|&m| m as u32).collect::<Vec<_>>());
         w.v3s(&self.x_ref);
         w.f64s(&self.wall_z_ref);
@@ -202,19 +210,40 @@ impl<S: Shape, R: Rolling> System<S, R> {
         if ids.len() != n * WALL_SLOTS || sh.len() != ids.len() || ro.len() != ids.len() {
             return Err("checkpoint: wall contact history size differs".into());
         }
-        self.slots = (0..n)
-            .map(|i| {
-                std::array::from_fn(|s| {
-                    let k = i * WALL_SLOTS + s;
-                    WallSlot {
-                        wall: ids[k] as u8,
-                        shear: sh[k],
-                        roll: R::from_v3(ro[k]),
-                    }
-                })
-            })
-            .collect();
         self.wall_mask = r.u32s()?.into_iter().map(|m| m as u16).collect();
+        if self.wall_mask.len() != n {
+            return Err("checkpoint: wall masks differ in size from the grains".into());
+        }
+        self.wall_start.clear();
+        self.wall_hist.clear();
+        for i in 0..n {
+            self.wall_start.push(self.wall_hist.len() as u32);
+            let slots = i * WALL_SLOTS..(i + 1) * WALL_SLOTS;
+            let mask = self.wall_mask[i];
+            if let Some(s) = slots
+                .clone()
+                .find(|&s| ids[s] != FREE as u32 && (ids[s] >= 16 || (mask >> ids[s]) & 1 == 0))
+            {
+                return Err(format!(
+                    "checkpoint: grain {i} has a wall contact (wall {}) outside the walls within \
+                     its reach: the file is damaged",
+                    ids[s]
+                ));
+            }
+            for b in super::mask_bits(mask) {
+                let held = slots.clone().find(|&s| ids[s] == b as u32);
+                self.wall_hist.push(match held {
+                    Some(s) => WallHist {
+                        shear: sh[s],
+                        roll: R::from_v3(ro[s]),
+                        touching: true,
+                    },
+                    None => WallHist::default(),
+                });
+            }
+        }
+        self.wall_start.push(self.wall_hist.len() as u32);
+        chunk_bounds(&self.wall_start, &mut self.chunk_walls);
         self.x_ref = r.v3s()?;
         self.wall_z_ref = r.f64s()?;
         let np = self.pairs.len();
@@ -225,7 +254,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.out = vec![PairOut::default(); np];
         self.force = vec![V3::zeros(); n];
         self.torque = vec![V3::zeros(); n];
-        self.pair_acc = vec![ZoneEnergy::default(); np.div_ceil(PAIR_CHUNK)];
+        chunk_bounds(&self.row_start, &mut self.chunk_rows);
+        self.pair_acc = vec![PairAcc::default(); n.div_ceil(GRAIN_CHUNK)];
         self.grain_acc = vec![GrainAcc::default(); n.div_ceil(GRAIN_CHUNK)];
         Ok(())
     }
