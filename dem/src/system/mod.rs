@@ -2,12 +2,11 @@
 //!
 //! A step at time t (positions x(t), half-step velocities v(t - dt/2), walls at z(t)):
 //! 1. rebuild the neighbour list if the displacement criterion asks for it;
-//! 2. pair pass (parallel over fixed chunks of grains, each with its rows of pairs j > i): each
-//!    grain-grain pair evaluates the contact law once; the force and torque on i go into i's row
-//!    sum in pair order, those on j into the pair's own slot;
-//! 3. grain pass (parallel over the same chunks): each grain adds its reverse pair slots to its
-//!    row sum in a fixed order, adds its wall contacts (a history for each wall within reach),
-//!    and takes one leapfrog
+//! 2. pair pass (parallel over fixed chunks of pairs): each grain-grain pair evaluates the
+//!    contact law once and writes its force and the two torques to its own slot;
+//! 3. grain pass (parallel over fixed chunks of grains): each grain gathers its pair slots in a
+//!    fixed order, adds its wall contacts (a history for each wall within reach), and takes one
+//!    leapfrog
 //!    step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
 //! 4. per-chunk partial sums (energy, wall forces) are added in chunk order.
 //!
@@ -30,6 +29,7 @@ mod pieces;
 mod rebuild;
 mod state_io;
 
+pub const PAIR_CHUNK: usize = 2048;
 pub const GRAIN_CHUNK: usize = 256;
 /// Most walls a system can hold (wall masks are 16-bit).
 pub const MAX_WALLS: usize = 16;
@@ -47,11 +47,11 @@ pub struct PairHist<R> {
     pub touching: bool,
 }
 
-/// What the pair pass leaves for the gather of grain j: the force and torque on j (the pass
-/// sums i's side into i's row sum itself).
+/// What the pair pass leaves for the gather: force on j, torques on i and j.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct PairOut {
     pub f: V3,
+    pub ti: V3,
     pub tj: V3,
 }
 
@@ -179,8 +179,6 @@ pub struct System<S: Shape, R: Rolling> {
     sort: CellSort,
     pairs: Vec<[u32; 2]>,
     row_start: Vec<u32>,
-    /// `row_start` at each grain chunk's first grain (the pair pass's pieces).
-    chunk_rows: Vec<u32>,
     rev_start: Vec<u32>,
     rev_idx: Vec<u32>,
     cn: Vec<f64>,
@@ -285,7 +283,6 @@ impl<S: Shape, R: Rolling> System<S, R> {
             sort: CellSort::default(),
             pairs: Vec::new(),
             row_start: Vec::new(),
-            chunk_rows: Vec::new(),
             rev_start: Vec::new(),
             rev_idx: Vec::new(),
             cn: Vec::new(),
@@ -591,7 +588,6 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 + b(&self.old_hist)
                 + b(&self.x_ref)
                 + b(&self.row_start)
-                + b(&self.chunk_rows)
                 + b(&self.rev_start)
                 + b(&self.grain_acc),
             pair_bytes: b(&self.pairs)

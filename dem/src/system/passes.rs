@@ -2,8 +2,8 @@
 //! contacts, the leapfrog and the reduction of the per-chunk sums, each over fixed chunks.
 
 use super::pieces::pieces_mut;
-use super::MAX_WALLS;
 use super::{mask_bits, PairContact, PairHist, PairOut, Record, System, WallHist, GRAIN_CHUNK};
+use super::{MAX_WALLS, PAIR_CHUNK};
 use crate::contact::linear;
 use crate::contact::rolling::Rolling;
 use crate::contact::{ContactEnergy, ContactParams};
@@ -63,77 +63,37 @@ impl<S: Shape, R: Rolling> System<S, R> {
             sample: record.energy,
             overlap: record.overlap,
         };
-        let (rows, chunk_rows) = (&self.row_start, &self.chunk_rows);
-        let (pairs, cn) = (&self.pairs, &self.cn);
-        // grain chunk ci: its grains' rows of pairs, pairs[chunk_rows[ci]..chunk_rows[ci + 1]]
-        let run = |ci: usize, fs: &mut [V3], ts: &mut [V3], tables: PairTables<S, R>| {
-            let g0 = ci * GRAIN_CHUNK;
-            let (p0, p1) = (chunk_rows[ci] as usize, chunk_rows[ci + 1] as usize);
-            ctx.chunk(
-                &rows[g0..=g0 + fs.len()],
-                fs,
-                ts,
-                &pairs[p0..p1],
-                &cn[p0..p1],
-                tables,
-            )
-        };
         let chunks = self
-            .force
-            .par_chunks_mut(GRAIN_CHUNK)
-            .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
-            .zip(pieces_mut(&mut self.out, chunk_rows))
-            .zip(pieces_mut(&mut self.hist, chunk_rows))
-            .zip(pieces_mut(&mut self.cache, chunk_rows))
-            .zip(self.pair_acc.par_iter_mut())
-            .enumerate();
+            .out
+            .par_chunks_mut(PAIR_CHUNK)
+            .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
+            .zip(self.pairs.par_chunks(PAIR_CHUNK))
+            .zip(self.cn.par_chunks(PAIR_CHUNK))
+            .zip(self.pair_acc.par_iter_mut());
         if record.contacts && S::ORIENTED {
             crate::buffers::refill(&mut self.contact, self.pairs.len(), PairContact::default());
             chunks
-                .zip(pieces_mut(&mut self.contact, chunk_rows))
-                .for_each(|((ci, (((((fs, ts), out), hist), cache), acc)), contact)| {
-                    let contact = Some(contact);
-                    run(
-                        ci,
-                        fs,
-                        ts,
-                        PairTables {
-                            out,
-                            hist,
-                            cache,
-                            acc,
-                            contact,
-                        },
-                    )
+                .zip(self.contact.par_chunks_mut(PAIR_CHUNK))
+                .for_each(|((((((out, hist), cache), pairs), cn), acc), contact)| {
+                    ctx.chunk(out, hist, cache, pairs, cn, acc, Some(contact))
                 });
         } else {
-            chunks.for_each(|(ci, (((((fs, ts), out), hist), cache), acc))| {
-                let contact = None;
-                run(
-                    ci,
-                    fs,
-                    ts,
-                    PairTables {
-                        out,
-                        hist,
-                        cache,
-                        acc,
-                        contact,
-                    },
-                )
+            chunks.for_each(|(((((out, hist), cache), pairs), cn), acc)| {
+                ctx.chunk(out, hist, cache, pairs, cn, acc, None)
             });
         }
     }
 
-    /// Add to every grain's row sum (the pair pass's) its reverse pair slots in a fixed order
-    /// and its wall contacts.
+    /// Sum the pair slots of every grain in a fixed order and add its wall contacts.
     pub(super) fn gather_pass(&mut self, sample: bool) {
         let dt = self.dt;
         let zones = self.zones;
         let walls = &self.walls;
         let shape = &self.shape;
         let g = &self.grains;
-        let (out, rev_start, rev_idx) = (&self.out, &self.rev_start, &self.rev_idx);
+        let (out, row_start, rev_start, rev_idx) =
+            (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
         let (mask, wall_start, chunk_walls) =
             (&self.wall_mask, &self.wall_start, &self.chunk_walls);
         self.force
@@ -146,7 +106,12 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 *acc = GrainAcc::default();
                 for l in 0..fs.len() {
                     let gi = ci * GRAIN_CHUNK + l;
-                    let (mut f, mut t) = (fs[l], ts[l]);
+                    let mut f = V3::zeros();
+                    let mut t = V3::zeros();
+                    for o in &out[row_start[gi] as usize..row_start[gi + 1] as usize] {
+                        f -= o.f;
+                        t += o.ti;
+                    }
                     for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
                         f += out[k as usize].f;
                         t += out[k as usize].tj;
@@ -371,52 +336,27 @@ struct PairCtx<'a, S> {
     overlap: bool,
 }
 
-/// A grain chunk's pieces of the per-pair tables (and the chunk's partial sums).
-struct PairTables<'a, S: Shape, R> {
-    out: &'a mut [PairOut],
-    hist: &'a mut [PairHist<R>],
-    cache: &'a mut [S::PairCache],
-    acc: &'a mut PairAcc,
-    contact: Option<&'a mut [PairContact]>,
-}
-
 impl<S: Shape> PairCtx<'_, S> {
-    /// One chunk of grains, each with its row of pairs (j > i): each pair evaluates the
-    /// contact law once; the force and torque on i are summed in pair order into the grain's
-    /// `fs` and `ts` (the gather adds the rest), and the force and torque on j go to the pair's
-    /// slot (with `contact`, also its contact point and overlap). `rows` holds the chunk's
-    /// `row_start` entries, one more than its grains; `pairs` and `cn` are its rows' pairs.
+    /// One chunk of pairs: each pair evaluates the contact law once and writes its force and
+    /// the two torques to its own slot (and, with `contact`, its contact point and overlap).
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn chunk<R: Rolling>(
         &self,
-        rows: &[u32],
-        fs: &mut [V3],
-        ts: &mut [V3],
+        out: &mut [PairOut],
+        hist: &mut [PairHist<R>],
+        cache: &mut [S::PairCache],
         pairs: &[[u32; 2]],
         cn: &[f64],
-        t: PairTables<S, R>,
+        acc: &mut PairAcc,
+        mut contact: Option<&mut [PairContact]>,
     ) {
-        let PairTables {
-            out,
-            hist,
-            cache,
-            acc,
-            mut contact,
-        } = t;
         *acc = PairAcc::default();
-        let base = rows[0] as usize;
-        for l in 0..fs.len() {
-            let (mut f, mut t) = (V3::zeros(), V3::zeros());
-            for k in rows[l] as usize - base..rows[l + 1] as usize - base {
-                let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
-                let c = contact.as_deref_mut().map(|c| &mut c[k]);
-                let (force, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
-                f -= force;
-                t += ti;
-                out[k] = PairOut { f: force, tj };
-            }
-            fs[l] = f;
-            ts[l] = t;
+        for k in 0..out.len() {
+            let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+            let c = contact.as_deref_mut().map(|c| &mut c[k]);
+            let (f, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
+            out[k] = PairOut { f, ti, tj };
         }
     }
 

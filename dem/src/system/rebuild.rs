@@ -2,7 +2,9 @@
 //! radius growth) and the rebuild itself (grains sorted by cell, contact history carried over to
 //! the new numbering, pairs found, the per-pair and per-grain tables sized).
 
-use super::{chunk_bounds, mask_bits, PairHist, PairOut, System, WallHist, GRAIN_CHUNK};
+use super::{
+    chunk_bounds, mask_bits, PairHist, PairOut, System, WallHist, GRAIN_CHUNK, PAIR_CHUNK,
+};
 use crate::buffers::{refill, reserve_for};
 use crate::contact::rolling::Rolling;
 use crate::math::V3;
@@ -132,9 +134,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.wall_z_ref.extend(self.walls.iter().map(|w| w.z));
         self.scale_ref = self.radius_scale;
         self.max_disp = 0.0;
-        chunk_bounds(&self.row_start, &mut self.chunk_rows);
         self.pair_acc
-            .resize(n.div_ceil(GRAIN_CHUNK), PairAcc::default());
+            .resize(np.div_ceil(PAIR_CHUNK), PairAcc::default());
         self.grain_acc
             .resize(n.div_ceil(GRAIN_CHUNK), GrainAcc::default());
         self.built = true;

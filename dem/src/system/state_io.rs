@@ -254,8 +254,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.out = vec![PairOut::default(); np];
         self.force = vec![V3::zeros(); n];
         self.torque = vec![V3::zeros(); n];
-        chunk_bounds(&self.row_start, &mut self.chunk_rows);
-        self.pair_acc = vec![PairAcc::default(); n.div_ceil(GRAIN_CHUNK)];
+        self.pair_acc = vec![PairAcc::default(); np.div_ceil(PAIR_CHUNK)];
         self.grain_acc = vec![GrainAcc::default(); n.div_ceil(GRAIN_CHUNK)];
         Ok(())
     }
