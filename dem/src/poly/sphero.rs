@@ -206,16 +206,26 @@ struct Near {
 const MAX_EDGES: usize = 3 * MAX_VERTICES - 6;
 
 impl Near {
-    /// The vertices of `body` within `band` of the extreme `at` along `n` (`sign` +1: at the
-    /// top, -1: at the bottom).
     #[inline]
-    fn of(body: &Posed, n: &V3, at: f64, band: f64, sign: f64) -> Near {
-        let mut o = Near {
+    fn new() -> Near {
+        Near {
             depth: ArrayVec::new(),
             verts: ArrayVec::new(),
             faces: 0,
             edges: ArrayVec::new(),
-        };
+        }
+    }
+
+    /// Fill with the vertices of `body` within `band` of the extreme `at` along `n` (`sign` +1:
+    /// at the top, -1: at the bottom). In place: the table holds up to 8 kB, and returning it
+    /// by value copied it twice a contact (`memmove`, 6.5 % of a polyhedron run).
+    #[inline]
+    fn fill(&mut self, body: &Posed, n: &V3, at: f64, band: f64, sign: f64) {
+        let o = self;
+        o.depth.clear();
+        o.verts.clear();
+        o.faces = 0;
+        o.edges.clear();
         for (k, p) in body.v.iter().enumerate() {
             let depth = sign * (at - p.dot(n));
             o.depth.push(depth);
@@ -231,7 +241,6 @@ impl Near {
                 o.edges.push((k as u16, clip_ball(p0, p1, t0, t1, band)));
             }
         }
-        o
     }
 
     /// The part of face `ids` (vertex indices, in order round it) within the band, as the
@@ -386,8 +395,9 @@ fn in_band(
     xb: &V3,
 ) -> Option<Geom> {
     let r = a.round + b.round;
-    let na = Near::of(a, n, top, band, 1.0);
-    let nb = Near::of(b, n, bottom, band, -1.0);
+    let (mut na, mut nb) = (Near::new(), Near::new());
+    na.fill(a, n, top, band, 1.0);
+    nb.fill(b, n, bottom, band, -1.0);
     let origin = (xa + xb) * 0.5;
     let mut s = Sums {
         r,
@@ -548,7 +558,9 @@ mod tests {
                     .fold(f64::NEG_INFINITY, f64::max);
                 let bottom = vb.iter().map(|p| p.dot(&n)).fold(f64::INFINITY, f64::min);
                 let band = r - (bottom - top);
-                if tilt < 0.05 && Near::of(&a, &n, top, band, 1.0).verts.len() < va.len() {
+                let mut near = Near::new();
+                near.fill(&a, &n, top, band, 1.0);
+                if tilt < 0.05 && near.verts.len() < va.len() {
                     culled += 1;
                 }
             }
