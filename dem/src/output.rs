@@ -215,8 +215,8 @@ impl<'a> RunJson<'a> {
 }
 
 /// What a run held in memory: the system's buffers at the end, by what sizes them, and the
-/// process's resident set at the end and at its peak (Linux' VmRSS and VmHWM, kB; null where
-/// /proc is not there).
+/// process's resident set when the loading ended (its buffers still held) and at its peak
+/// (Linux' VmRSS and VmHWM, kB; null where /proc is not there).
 #[derive(Clone, Copy, Debug, Serialize)]
 pub struct Memory {
     pub heap_grain_bytes: usize,
@@ -235,14 +235,14 @@ impl Memory {
             heap_pair_bytes: h.pair_bytes,
             heap_bytes_per_grain: (h.grain_bytes + h.pair_bytes) as f64
                 / r.preparation.grains.max(1) as f64,
-            rss_kb: proc_status_kb("VmRSS:"),
+            rss_kb: r.rss_kb,
             peak_rss_kb: proc_status_kb("VmHWM:"),
         }
     }
 }
 
 /// A size line of /proc/self/status (kB), e.g. `VmHWM:` (the peak resident set).
-fn proc_status_kb(key: &str) -> Option<u64> {
+pub(crate) fn proc_status_kb(key: &str) -> Option<u64> {
     let status = std::fs::read_to_string("/proc/self/status").ok()?;
     status
         .lines()

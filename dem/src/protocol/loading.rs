@@ -278,6 +278,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             pairs_per_grain: self.sys.n_pairs() as f64 / n,
             contacts_per_grain: contacts / n,
             heap: self.sys.heap_use(),
+            rss_kb: crate::output::proc_status_kb("VmRSS:"),
             dissipation_by_class_j: {
                 let z = &self.sys.ledger().zones;
                 std::array::from_fn(|c| z.slip[c].iter().chain(&z.dashpot[c]).sum())

@@ -146,6 +146,9 @@ pub struct RunResult {
     pub contacts_per_grain: f64,
     /// Heap held by the system's buffers at the end ([`HeapUse`]).
     pub heap: crate::system::HeapUse,
+    /// The process's resident set when the loading ended, the system's buffers still held
+    /// (kB; None where /proc is not there): read here, since after the run they are freed.
+    pub rss_kb: Option<u64>,
     pub rolling: bool,
     /// Slip plus dashpot work by contact class (grain-grain, grain-piston, grain-housing and
     /// plates), J.
