@@ -2,6 +2,7 @@
 //! v(t - dt/2); positions are at t. Arrays are reordered by cell at neighbour rebuilds, so `id`
 //! keeps each grain's identity for output.
 
+use crate::buffers::heap_bytes;
 use crate::math::Quat;
 use crate::math::V3;
 
@@ -107,8 +108,6 @@ impl Grains {
         }
     }
 }
-
-use crate::buffers::heap_bytes;
 
 impl Grains {
     /// Give back the arrays' spare capacity.

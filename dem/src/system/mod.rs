@@ -6,8 +6,7 @@
 //!    contact law once and writes its force and the two torques to its own slot;
 //! 3. grain pass (parallel over fixed chunks of grains): each grain gathers its pair slots in a
 //!    fixed order, adds its wall contacts (a history for each wall within reach), and takes one
-//!    leapfrog
-//!    step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
+//!    leapfrog step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
 //! 4. per-chunk partial sums (energy, wall forces) are added in chunk order.
 //!
 //! Chunk sizes are constants, never derived from the thread count, so every floating-point sum
@@ -104,7 +103,8 @@ pub struct WallHist<R> {
 
 /// Heap held by a system's buffers (bytes, by capacity: what the process holds), split by what
 /// sizes them, so that a memory budget per grain can be read off a run: the per-pair buffers
-/// scale with the listed pairs (about 7 a grain in a dense sample), the rest with the grains.
+/// scale with the listed pairs (3.4-3.8 a grain in the isotropic ci, coarse-2 and base samples),
+/// the rest with the grains.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct HeapUse {
     /// Buffers sized by the grains: state, forces, wall histories, neighbour sort, scratch.
@@ -192,8 +192,8 @@ pub struct System<S: Shape, R: Rolling> {
     /// The walls within reach of each grain at the last rebuild (bit k: wall k).
     wall_mask: Vec<u16>,
     /// Each grain's wall histories, one per bit of its mask in bit order, at
-    /// `wall_hist[wall_start[i]..wall_start[i + 1]]` (a tenth of the grains reach a wall, so
-    /// this costs a few bytes a grain where four slots each cost 128).
+    /// `wall_hist[wall_start[i]..wall_start[i + 1]]` (only the grains near a wall have any,
+    /// where four fixed slots a grain and their permutation scratch cost 256 bytes each).
     wall_start: Vec<u32>,
     wall_hist: Vec<WallHist<R>>,
     /// `wall_start` at each grain chunk's first grain (the gather's pieces).

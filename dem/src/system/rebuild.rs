@@ -167,20 +167,13 @@ impl<S: Shape, R: Rolling> System<S, R> {
         let last = self.old_hist.len();
         self.wall_hist.clear();
         reserve_for(&mut self.wall_hist, last);
-        // the first build has no tables to carry over
-        let carried = self.old_mask.len() == n;
+        // the tables before the sort always cover every grain (empty masks before the first
+        // build: System::new sizes them)
         for (k, &mask) in self.wall_mask.iter().enumerate() {
             self.wall_start.push(self.wall_hist.len() as u32);
-            let (o_mask, o_hist) = if carried {
-                let o = self.sort.perm[k] as usize;
-                let start = self.old_start[o] as usize;
-                (
-                    self.old_mask[o],
-                    &self.old_hist[start..self.old_start[o + 1] as usize],
-                )
-            } else {
-                (0, &[][..])
-            };
+            let o = self.sort.perm[k] as usize;
+            let o_mask = self.old_mask[o];
+            let o_hist = &self.old_hist[self.old_start[o] as usize..self.old_start[o + 1] as usize];
             for b in mask_bits(mask | o_mask) {
                 let old = (o_mask >> b) & 1 == 1;
                 let h = if old {

@@ -220,10 +220,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
             self.wall_start.push(self.wall_hist.len() as u32);
             let slots = i * WALL_SLOTS..(i + 1) * WALL_SLOTS;
             let mask = self.wall_mask[i];
-            if let Some(s) = slots
-                .clone()
-                .find(|&s| ids[s] != FREE as u32 && (ids[s] >= 16 || (mask >> ids[s]) & 1 == 0))
-            {
+            if let Some(s) = slots.clone().find(|&s| {
+                ids[s] != FREE as u32 && (ids[s] as usize >= MAX_WALLS || (mask >> ids[s]) & 1 == 0)
+            }) {
                 return Err(format!(
                     "checkpoint: grain {i} has a wall contact (wall {}) outside the walls within \
                      its reach: the file is damaged",
