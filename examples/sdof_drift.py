@@ -11,11 +11,12 @@ law's OpenSees card with `psd-fit export` (cargo builds psd-fit if needed), and 
 motion (random-phase sines of 0.5-5 Hz under the envelope t exp(-t / 2 s), 12 s) scaled to peak
 ground accelerations of 0.05-0.5 g, bare and with one damper at 1 MPa and at 3 MPa: the whole
 law (Phi_u(|u|), memory, degradation) through OpenSees' genericClient element served by
-`psd-fit serve-opensees`, and the per-amplitude BoucWen card designed for a 60 mm stroke.
+`psd-fit serve-opensees`, and the two cards `psd-fit export` writes for a 60 mm stroke: the
+single BoucWen card and the two-part card (a Parallel of a steady and a virgin BoucWen).
 Writes examples/sdof_drift.png and examples/sdof_drift.csv.
 
-The card is the BoucWen equivalent of the law at one amplitude (its header states its errors
-against the full law); tests/opensees.rs checks the same SDOF set-up in CI, for both.
+The cards are equivalents of the law at one amplitude (their headers state their errors
+against the full law); tests/opensees.rs checks the same SDOF set-up in CI.
 """
 
 import math
@@ -109,8 +110,8 @@ def ground_motion(dt, pga):
 
 def peak_drift(ops, damper, ag, dt):
     """Peak |u| (m) and the damper's peak |F| (N) of the frame. damper: None (bare), a card
-    module (the BoucWen card in parallel with the storey spring) or a p in MPa (the whole law,
-    a genericClient element beside the spring)."""
+    (a pair: the card module and "single" or "two-part", in parallel with the storey spring) or
+    a p in MPa (the whole law, a genericClient element beside the spring)."""
     m = 5.0e4
     k = m * (2.0 * math.pi / 0.5) ** 2
     ops.wipe()
@@ -127,7 +128,8 @@ def peak_drift(ops, damper, ag, dt):
         ops.element("genericClient", 2, "-node", 1, 2, "-dof", 1, "-dof", 1,
                     "-server", server.port, "127.0.0.1")
     elif damper is not None:
-        tags = damper.define_materials()
+        card, kind = damper
+        tags = card.define_materials() if kind == "single" else card.define_two_part_materials()
         mats.append(tags[60])
     ops.uniaxialMaterial("Parallel", 100, *mats)
     ops.element("zeroLength", 1, 1, 2, "-mat", 100, "-dir", 1)
@@ -186,19 +188,25 @@ def main():
         bare, _ = peak_drift(ops, None, ag, dt)
         row = [pga, bare * 1e3]
         for p in (1, 3):
-            u, f = peak_drift(ops, cards[p], ag, dt)
+            u, f = peak_drift(ops, (cards[p], "single"), ag, dt)
             row += [u * 1e3, f / 1e3]
         for p in (1, 3):
             u, f = peak_drift(ops, p, ag, dt)
             row += [u * 1e3, f / 1e3]
+        for p in (1, 3):
+            u, f = peak_drift(ops, (cards[p], "two-part"), ag, dt)
+            row += [u * 1e3, f / 1e3]
         rows.append(row)
         print("PGA %.2f g: peak drift bare %.1f mm; 60 mm card: 1 MPa %.1f mm (%.1f kN), "
               "3 MPa %.1f mm (%.1f kN); whole law: 1 MPa %.1f mm (%.1f kN), "
+              "3 MPa %.1f mm (%.1f kN); 60 mm two-part card: 1 MPa %.1f mm (%.1f kN), "
               "3 MPa %.1f mm (%.1f kN)" % tuple(row))
     with open(os.path.join(HERE, "sdof_drift.csv"), "w") as f:
-        # the card's columns keep their names; the whole law's follow them
+        # the single card's columns keep their names; the whole law's and the two-part card's
+        # follow them
         f.write("pga_g,drift_bare_mm,drift_p1_mm,damper_p1_kn,drift_p3_mm,damper_p3_kn,"
-                "drift_p1_law_mm,damper_p1_law_kn,drift_p3_law_mm,damper_p3_law_kn\n")
+                "drift_p1_law_mm,damper_p1_law_kn,drift_p3_law_mm,damper_p3_law_kn,"
+                "drift_p1_2part_mm,damper_p1_2part_kn,drift_p3_2part_mm,damper_p3_2part_kn\n")
         for r in rows:
             f.write(",".join("%.6g" % x for x in r) + "\n")
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
@@ -207,6 +215,8 @@ def main():
     ax.plot(pgas, [r[2] for r in rows], "s--", color="C1", alpha=0.6, label="p = 1 MPa, 60 mm card")
     ax.plot(pgas, [r[8] for r in rows], "^-", color="C2", label="p = 3 MPa, whole law")
     ax.plot(pgas, [r[4] for r in rows], "^--", color="C2", alpha=0.6, label="p = 3 MPa, 60 mm card")
+    ax.plot(pgas, [r[10] for r in rows], "x:", color="C1", label="p = 1 MPa, 60 mm two-part card")
+    ax.plot(pgas, [r[12] for r in rows], "+:", color="C2", label="p = 3 MPa, 60 mm two-part card")
     ax.set_xlabel("peak ground acceleration (g)")
     ax.set_ylabel("peak storey drift (mm)")
     ax.set_title("50 t frame, T = 0.5 s, 2 % damping; default law")

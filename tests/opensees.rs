@@ -78,13 +78,19 @@ for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
 import openseespy.opensees as ops
 "#;
 
-/// The replay: define the card, drive it by strain; prints the stress per strain.
+/// The replay: define the card (one BoucWen, or several in Parallel: the two-part card), drive
+/// it by strain; prints the stress per strain.
 const REPLAY: &str = r#"
-args = json.loads(sys.argv[1])
+parts = json.loads(sys.argv[1])
 us = [float(x) for x in open(sys.argv[2]).read().split()]
 ops.wipe()
-ops.uniaxialMaterial('BoucWen', 1, *args)
-ops.testUniaxialMaterial(1)
+for i, args in enumerate(parts):
+    ops.uniaxialMaterial('BoucWen', i + 1, *args)
+tag = 1
+if len(parts) > 1:
+    tag = 100
+    ops.uniaxialMaterial('Parallel', tag, *range(1, len(parts) + 1))
+ops.testUniaxialMaterial(tag)
 out = []
 for u in us:
     ops.setStrain(u)
@@ -142,13 +148,14 @@ fn run_script(py: &Path, script: &str, cfg: &str, data: &Path) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
 
-/// Forces of the OpenSees BoucWen card with `args` under the displacement history `us`.
-fn replay(py: &Path, args: &[f64; 9], us: &[f64], name: &str) -> Vec<f64> {
+/// Forces of the OpenSees card, the BoucWen materials `parts` in Parallel, under the
+/// displacement history `us`.
+fn replay(py: &Path, parts: &[[f64; 9]], us: &[f64], name: &str) -> Vec<f64> {
     let hist = write_series(&format!("opensees-{name}"), us);
     run_script(
         py,
         REPLAY,
-        &serde_json::to_string(&args.to_vec()).unwrap(),
+        &serde_json::to_string(&parts.iter().map(|a| a.to_vec()).collect::<Vec<_>>()).unwrap(),
         &hist,
     )
     .split_whitespace()
@@ -186,7 +193,7 @@ fn stated_card_errors_are_what_a_replay_measures() {
         let row = fit::export::design_row(&law, &c, amplitude, 3);
         let args = fit::export::opensees_args(&law, &c, row.phi_equivalent);
         let case = fit::data::Case::sinusoid("a", c, amplitude, 1.0, 3, 4000);
-        let theirs = replay(&py, &args, &case.u, "stated");
+        let theirs = replay(&py, &[args], &case.u, "stated");
         let ours = law.simulate(&c, &case.u, None);
         let e = fit::metrics::nrmse(&theirs, &ours);
         let et: f64 = fit::metrics::energy_per_cycle(&case, &theirs).iter().sum();
@@ -233,7 +240,7 @@ fn exported_card_replays_in_opensees() {
         let us: Vec<f64> = (0..=n)
             .map(|k| 0.04 * (2.0 * std::f64::consts::PI * k as f64 / 2000.0).sin())
             .collect();
-        let theirs = replay(&py, &args, &us, "exact");
+        let theirs = replay(&py, &[args], &us, "exact");
         let ours = law.simulate(&c, &us, None);
         assert_eq!(theirs.len(), ours.len());
         let e = fit::metrics::nrmse(&theirs, &ours);
@@ -242,6 +249,103 @@ fn exported_card_replays_in_opensees() {
         // the card text carries the same numbers
         let card = fit::export::opensees_py(&file, &c, &[row], 1);
         assert!(card.contains("ops.uniaxialMaterial('BoucWen', 1,"));
+    }
+}
+
+/// Run an exported Python card (`psd-fit export --format opensees-py`) as a user would: exec
+/// the file, define its two-part materials, drive the one for `amplitude_mm` by strain;
+/// prints the stress per strain.
+const EXPORTED_TWO_PART: &str = r#"
+cfg = json.loads(sys.argv[1])
+us = [float(x) for x in open(sys.argv[2]).read().split()]
+ops.wipe()
+card = {}
+exec(open(cfg['card']).read(), card)
+tags = card['define_two_part_materials']()
+ops.testUniaxialMaterial(tags[cfg['amplitude_mm']])
+out = []
+for u in us:
+    ops.setStrain(u)
+    out.append(ops.getStress())
+print(' '.join(repr(f) for f in out))
+"#;
+
+/// The two-part card as exported, run in openseespy from the card's own text: for the default
+/// law at 1 and 3 MPa and each design amplitude (20, 40, 60 mm), the Parallel card on the
+/// design history has the errors against the full law that the card states (NRMSE within
+/// 0.005, first-cycle peak and energy within 1 %), and they are small: the peak within 2 %,
+/// the energy within 3 % and NRMSE at most 0.04, where the single card misses the peak by
+/// 17-41 % (it states that too).
+#[test]
+fn exported_two_part_card_follows_the_law_in_opensees() {
+    let Some(py) = venv() else { return };
+    let (path, law) = default_law();
+    let file =
+        LawFile::from_json(&std::fs::read_to_string(&path).unwrap(), "default.json").unwrap();
+    for p in [1e6, 3e6] {
+        let c = Conditions {
+            pressure: p,
+            radius: 0.03,
+        };
+        let rows: Vec<_> = [0.02, 0.04, 0.06]
+            .iter()
+            .map(|&a| fit::export::design_row(&law, &c, a, 3))
+            .collect();
+        let text = fit::export::opensees_py(&file, &c, &rows, 1);
+        let card = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("two-part-{p}.py"));
+        std::fs::write(&card, &text).unwrap();
+        for r in &rows {
+            let a = r.amplitude_mm * 1e-3;
+            let case = fit::data::Case::sinusoid("a", c, a, 1.0, 3, 4000);
+            let hist = write_series(&format!("two-part-{p}-{a}"), &case.u);
+            let cfg = serde_json::json!({"card": card, "amplitude_mm": r.amplitude_mm});
+            let theirs: Vec<f64> = run_script(&py, EXPORTED_TWO_PART, &cfg.to_string(), &hist)
+                .split_whitespace()
+                .map(|x| x.parse().unwrap())
+                .collect();
+            let ours = law.simulate(&c, &case.u, None);
+            assert_eq!(theirs.len(), ours.len());
+            let e = fit::metrics::nrmse(&theirs, &ours);
+            let first = |f: &[f64]| {
+                f.iter()
+                    .zip(&case.cycle)
+                    .filter(|(_, &k)| k == 1)
+                    .fold(0.0f64, |m, (x, _)| m.max(x.abs()))
+            };
+            let pk = first(&theirs) / first(&ours) - 1.0;
+            let et: f64 = fit::metrics::energy_per_cycle(&case, &theirs).iter().sum();
+            let eo: f64 = fit::metrics::energy_per_cycle(&case, &ours).iter().sum();
+            let en = et / eo - 1.0;
+            println!(
+                "p {} MPa, A {} mm: two-part replay NRMSE {e:.4} (stated {:.4}), peak {pk:+.4} \
+                 (stated {:+.4}), energy {en:+.4} (stated {:+.4}); single card stated NRMSE \
+                 {:.4}, peak {:+.4}",
+                p / 1e6,
+                r.amplitude_mm,
+                r.two_part_nrmse,
+                r.two_part_peak_error,
+                r.two_part_energy_error,
+                r.opensees_nrmse,
+                r.opensees_peak_error
+            );
+            let tag = format!("p {p}, A {a}");
+            assert!(
+                (e - r.two_part_nrmse).abs() < 0.005,
+                "{tag}: NRMSE {e} vs stated"
+            );
+            assert!(
+                (pk - r.two_part_peak_error).abs() < 0.01,
+                "{tag}: peak {pk} vs stated"
+            );
+            assert!(
+                (en - r.two_part_energy_error).abs() < 0.01,
+                "{tag}: energy {en} vs stated"
+            );
+            assert!(
+                e <= 0.04 && pk.abs() <= 0.02 && en.abs() <= 0.03,
+                "{tag}: {e} {pk} {en}"
+            );
+        }
     }
 }
 
@@ -262,8 +366,9 @@ ops.fix(1, 1)
 ops.mass(2, m)
 ops.uniaxialMaterial('Elastic', 100, k)
 if 'card' in cfg:
-    ops.uniaxialMaterial('BoucWen', 1, *cfg['card'])
-    ops.uniaxialMaterial('Parallel', 200, 100, 1)
+    for i, args in enumerate(cfg['card']):
+        ops.uniaxialMaterial('BoucWen', i + 1, *args)
+    ops.uniaxialMaterial('Parallel', 200, 100, *range(1, len(cfg['card']) + 1))
     ops.element('zeroLength', 1, 1, 2, '-mat', 200, '-dir', 1)
     damper = lambda u: ops.eleForce(1)[1] - k * u
 else:
@@ -351,10 +456,11 @@ fn random_phase_record(dt: f64, f_min: f64, duration: f64, peak: f64) -> Vec<f64
     x
 }
 
-/// The damper in the SDOF: a BoucWen card, or the port of a `psd-fit serve-opensees`.
+/// The damper in the SDOF: a card (its BoucWen materials, in Parallel), or the port of a
+/// `psd-fit serve-opensees`.
 #[derive(Clone, Copy)]
 enum Damper<'a> {
-    Card(&'a [f64; 9]),
+    Card(&'a [[f64; 9]]),
     Client(u16),
 }
 
@@ -366,7 +472,9 @@ fn sdof(py: &Path, damper: Damper, ag: &[f64], dt: f64, name: &str) -> (usize, V
     let k = m * (2.0 * std::f64::consts::PI / 0.5f64).powi(2);
     let mut cfg = serde_json::json!({"dt": dt, "m": m, "k": k});
     match damper {
-        Damper::Card(card) => cfg["card"] = serde_json::json!(card.to_vec()),
+        Damper::Card(parts) => {
+            cfg["card"] = serde_json::json!(parts.iter().map(|a| a.to_vec()).collect::<Vec<_>>())
+        }
         Damper::Client(port) => cfg["port"] = serde_json::json!(port),
     }
     let text = run_script(py, SDOF, &cfg.to_string(), &hist);
@@ -390,8 +498,9 @@ fn sdof(py: &Path, damper: Damper, ag: &[f64], dt: f64, name: &str) -> (usize, V
 /// converges; the damper force OpenSees computes is, on the displacement history OpenSees
 /// produced, the law's own (`predict` on that history): for a law the card represents exactly
 /// (constant Phi_u, degradation) within NRMSE 0.02, peak force 5 % and energy 5 %, the issue's
-/// goals. For the default law (stroke-dependent Phi_u, memory) the 60 mm card's errors on the
-/// same histories are printed: the per-amplitude card is an equivalent, not the law.
+/// goals, with either card (the two-part card is then the single card). For the default law
+/// (stroke-dependent Phi_u, memory) the 60 mm cards are equivalents, not the law: the single
+/// card's errors are printed, the two-part card's held within 1.3 times those measured.
 #[test]
 fn sdof_transient_with_the_card_in_parallel() {
     let Some(py) = venv() else { return };
@@ -426,32 +535,42 @@ fn sdof_transient_with_the_card_in_parallel() {
     for dt in [0.005, 0.01] {
         for (name, ag) in ground_motions(dt) {
             for (which, law) in [("exact", &exact), ("default", &default)] {
-                let phi_a = fit::export::design_row(law, &c, 0.06, 3).phi_equivalent;
-                let card = fit::export::opensees_args(law, &c, phi_a);
-                let tag = format!("{which}-{name}-{dt}");
-                let (failed, u, theirs) = sdof(&py, Damper::Card(&card), &ag, dt, &tag);
-                assert_eq!(failed, 0, "{tag}: a failed analysis step");
-                assert_eq!(u.len(), ag.len(), "{tag}");
-                assert!(u.iter().chain(&theirs).all(|x| x.is_finite()), "{tag}");
-                // the law on the same history, from rest at u = 0 (the SDOF starts at rest)
-                let mut hist = vec![0.0];
-                hist.extend(&u);
-                let ours: Vec<f64> = law.simulate(&c, &hist, None)[1..].to_vec();
-                let e = fit::metrics::nrmse(&theirs, &ours);
-                let pk = peak(&theirs) / peak(&ours) - 1.0;
-                let (et, eo) = (energy(&u, &theirs), energy(&u, &ours));
-                let en = et / eo - 1.0;
-                println!(
-                    "{tag}: peak drift {:.1} mm, damper peak {:.1} kN, card vs law NRMSE {e:.4}, \
-                     peak {pk:+.3}, energy {en:+.3}",
-                    peak(&u) * 1e3,
-                    peak(&theirs) / 1e3
-                );
-                assert!(peak(&u) > 0.005, "{tag}: the damper must move (peak drift)");
-                if which == "exact" {
-                    assert!(e <= 0.02, "{tag}: NRMSE {e}");
-                    assert!(pk.abs() <= 0.05, "{tag}: peak error {pk}");
-                    assert!(en.abs() <= 0.05, "{tag}: energy error {en}");
+                let row = fit::export::design_row(law, &c, 0.06, 3);
+                let single = [fit::export::opensees_args(law, &c, row.phi_equivalent)];
+                let (steady, virgin) = fit::export::two_part_args(law, &c, &row.two_part());
+                let two: Vec<[f64; 9]> = std::iter::once(steady).chain(virgin).collect();
+                for (kind, card) in [("card", &single[..]), ("two-part card", &two[..])] {
+                    let tag = format!("{which}-{name}-{dt}-{kind}");
+                    let (failed, u, theirs) = sdof(&py, Damper::Card(card), &ag, dt, &tag);
+                    assert_eq!(failed, 0, "{tag}: a failed analysis step");
+                    assert_eq!(u.len(), ag.len(), "{tag}");
+                    assert!(u.iter().chain(&theirs).all(|x| x.is_finite()), "{tag}");
+                    // the law on the same history, from rest at u = 0 (the SDOF starts at rest)
+                    let mut hist = vec![0.0];
+                    hist.extend(&u);
+                    let ours: Vec<f64> = law.simulate(&c, &hist, None)[1..].to_vec();
+                    let e = fit::metrics::nrmse(&theirs, &ours);
+                    let pk = peak(&theirs) / peak(&ours) - 1.0;
+                    let (et, eo) = (energy(&u, &theirs), energy(&u, &ours));
+                    let en = et / eo - 1.0;
+                    println!(
+                        "{tag}: peak drift {:.1} mm, damper peak {:.1} kN, {kind} vs law NRMSE \
+                     {e:.4}, peak {pk:+.3}, energy {en:+.3}",
+                        peak(&u) * 1e3,
+                        peak(&theirs) / 1e3
+                    );
+                    assert!(peak(&u) > 0.005, "{tag}: the damper must move (peak drift)");
+                    if which == "exact" {
+                        assert!(e <= 0.02, "{tag}: NRMSE {e}");
+                        assert!(pk.abs() <= 0.05, "{tag}: peak error {pk}");
+                        assert!(en.abs() <= 0.05, "{tag}: energy error {en}");
+                    } else if kind == "two-part card" {
+                        // 1.3 times the largest measured (2026-12-17: NRMSE 0.0192, peak
+                        // +5.6 %, energy +1.8 %), where the single card misses the peak by 29-41 %
+                        assert!(e <= 0.025, "{tag}: NRMSE {e}");
+                        assert!(pk.abs() <= 0.075, "{tag}: peak error {pk}");
+                        assert!(en.abs() <= 0.025, "{tag}: energy error {en}");
+                    }
                 }
             }
         }
@@ -582,7 +701,7 @@ print(' '.join(repr(f) for f in out))
 /// by displacement: sines of 20, 40 and 60 mm (3 cycles, 400 steps a cycle) and an
 /// earthquake-like history peaking at 60 mm. The forces are the law's on the same history to
 /// round-off (the element is one increment from its last commit, whatever Newton tries); the
-/// 60 mm BoucWen card's errors on the same histories are printed beside them.
+/// 60 mm cards' errors (single and two-part) on the same histories are printed beside them.
 #[test]
 fn whole_law_through_genericclient_under_displacement_control() {
     let Some(py) = venv() else { return };
@@ -599,8 +718,10 @@ fn whole_law_through_genericclient_under_displacement_control() {
         "earthquake-60mm".into(),
         random_phase_record(0.005, 0.2, 12.0, 0.06),
     ));
-    let phi_a = fit::export::design_row(&law, &c, 0.06, 3).phi_equivalent;
-    let card = fit::export::opensees_args(&law, &c, phi_a);
+    let row = fit::export::design_row(&law, &c, 0.06, 3);
+    let card = fit::export::opensees_args(&law, &c, row.phi_equivalent);
+    let (steady, virgin) = fit::export::two_part_args(&law, &c, &row.two_part());
+    let two: Vec<[f64; 9]> = std::iter::once(steady).chain(virgin).collect();
     for (name, u) in &cases {
         let server = Server::start(&path, 1);
         let hist = write_series(&format!("drive-{name}"), u);
@@ -619,11 +740,14 @@ fn whole_law_through_genericclient_under_displacement_control() {
         let (e, pk, en) = against_the_law(&law, u, &theirs);
         let mut hist0 = vec![0.0];
         hist0.extend(u);
-        let card_f = replay(&py, &card, &hist0, &format!("card-{name}"));
+        let card_f = replay(&py, &[card], &hist0, &format!("card-{name}"));
         let (ce, cpk, cen) = against_the_law(&law, u, &card_f[1..]);
+        let two_f = replay(&py, &two, &hist0, &format!("two-part-{name}"));
+        let (te, tpk, ten) = against_the_law(&law, u, &two_f[1..]);
         println!(
             "{name}: whole law NRMSE {e:.1e}, peak {pk:+.1e}, energy {en:+.1e}; \
-             60 mm card NRMSE {ce:.3}, peak {cpk:+.3}, energy {cen:+.3}"
+             60 mm card NRMSE {ce:.3}, peak {cpk:+.3}, energy {cen:+.3}; \
+             60 mm two-part card NRMSE {te:.3}, peak {tpk:+.3}, energy {ten:+.3}"
         );
         assert!(e <= 1e-9 && pk.abs() <= 1e-9 && en.abs() <= 1e-9, "{name}");
     }

@@ -94,6 +94,25 @@ impl BoucWen {
             // the strength, relaxes within a fraction of u_y to) the saturated value
             return sat.copysign(z);
         }
+        self.integrate(z, du, nu, sat)
+    }
+
+    /// The ODE's own path of z over du, with no plateau shortcut: where degradation has just
+    /// lowered the saturation below |z|, z relaxes down to it over about u_y / n, as in
+    /// OpenSees' BoucWen, where `step_cached` snaps to it. The same within the lag, dnu u_y / R
+    /// of the strength for a law's nu = 1 + dnu eps; what the two-part card's fast-fading
+    /// virgin part needs (dnu about 4: 8 % of its force 10 mm into the first stroke).
+    pub fn step_tracking(&self, z: f64, du: f64, nu: f64) -> f64 {
+        if du == 0.0 {
+            return z;
+        }
+        self.integrate(z, du, nu, nu.powf(-1.0 / self.n).max(z.abs()))
+    }
+
+    /// Sub-steps of the theta rule over du from z (the regimes of `step_cached`); the result
+    /// is clamped to |z| <= `bound`, which the exact solution never passes.
+    #[inline]
+    fn integrate(&self, z: f64, du: f64, nu: f64, bound: f64) -> f64 {
         let h = du.abs() / self.uy;
         let k = self.stiffness(nu);
         let resolved = H_MAX.min(1.0 / k);
@@ -115,8 +134,8 @@ impl BoucWen {
         if rest > 0.0 {
             (y, _) = self.solve_substep(y, f, rest, nu, theta);
         }
-        // the exact solution never passes saturation; the trapezoidal rule can by round-off
-        (sign * y).clamp(-sat, sat)
+        // the exact solution never passes the bound; the trapezoidal rule can by round-off
+        (sign * y).clamp(-bound, bound)
     }
 
     /// Right-hand side f(z) = 1 - nu |z|^n (gamma + beta sgn z) for du > 0, and |z|^(n-1).
@@ -270,6 +289,35 @@ mod tests {
             out.push(z);
         }
         out
+    }
+
+    /// Above a saturation that degradation has lowered (nu = 2, |z|max 1/2), loading at n = 1:
+    /// dz/dx = 1 - nu z, x = u / u_y, so z(x) = 1/nu + (z0 - 1/nu) exp(-nu x). step_tracking
+    /// follows that relaxation; step_cached's plateau shortcut snaps to 1/nu at once.
+    #[test]
+    fn tracking_relaxes_down_to_a_lowered_saturation() {
+        let bw = BoucWen {
+            uy: 0.004,
+            n: 1.0,
+            beta: 26.0,
+        };
+        let (nu, z0) = (2.0f64, 0.9f64);
+        // increments of u_y / 100, as the two-part card's virgin part takes them
+        let mut z = z0;
+        for k in 1..=300 {
+            z = bw.step_tracking(z, 0.01 * bw.uy, nu);
+            let x = 0.01 * k as f64;
+            let exact = 1.0 / nu + (z0 - 1.0 / nu) * (-nu * x).exp();
+            assert!((z - exact).abs() < 1e-5, "x {x}: {z} vs {exact}");
+        }
+        assert_eq!(bw.step(z0, 0.01 * bw.uy, nu), 0.5, "the shortcut snaps");
+        // below the saturation, the two are the same path
+        for x in [0.05, 0.5, 3.0] {
+            assert_eq!(
+                bw.step_tracking(0.1, x * bw.uy, nu),
+                bw.step(0.1, x * bw.uy, nu)
+            );
+        }
     }
 
     fn history(steps_per_cycle: usize, amp: f64) -> Vec<f64> {

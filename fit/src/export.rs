@@ -13,8 +13,17 @@
 //! Q Phi_u(u) M(s) z, so each design amplitude A gets the constant Phi_A that minimizes the
 //! squared force error over the law's own loop at A (Phi_A = sum (F/Q) z / sum z^2), and the
 //! card's errors against the full law (NRMSE, first-cycle peak, energy) are stated; they are
-//! what a replay of the card measures (tests/opensees.rs; the whole law: `psd-fit serve-opensees`). The CSI Wen link is Bouc-Wen with beta = gamma = 0.5 and no
-//! degradation: exact only for such a law; otherwise the same equivalent and its stated error.
+//! what a replay of the card measures (tests/opensees.rs; the whole law: `psd-fit serve-opensees`).
+//!
+//! That single card has one strength, so it misses the first excursion's peak (the memory:
+//! -38 to -41 % at 1 MPa on the default law) and the loop's lean (Phi_u larger moving away
+//! from the centre than towards it). Beside it, each amplitude gets the two-part card
+//! ([`TwoPart`]): `Parallel` of a steady BoucWen with a post-yield stiffness (alpha > 0) and a
+//! virgin BoucWen whose strength fades with its own dissipated energy, fitted to the law's
+//! loop; on the default law its first-cycle peak is within 1 % and its NRMSE 0.012-0.026.
+//!
+//! The CSI Wen link is Bouc-Wen with beta = gamma = 0.5 and no degradation: exact only for
+//! such a law; otherwise the same equivalent and its stated error.
 
 use crate::boucwen::BoucWen;
 use crate::calibrate::LawFile;
@@ -55,6 +64,16 @@ pub struct DesignRow {
     pub opensees_energy_error: f64,
     /// Relative error of the card's largest |F| in the first cycle against the law's.
     pub opensees_peak_error: f64,
+    /// The two-part OpenSees card ([`TwoPart`]): the steady part's stroke factor, the virgin
+    /// part's strength over Q and its degradation.
+    pub two_part_phi_steady: f64,
+    pub two_part_stiffness_kn_per_mm: f64,
+    pub two_part_virgin_gain: f64,
+    pub two_part_virgin_dnu: f64,
+    /// Error of the two-part card against the full law at this amplitude.
+    pub two_part_nrmse: f64,
+    pub two_part_energy_error: f64,
+    pub two_part_peak_error: f64,
     /// Error of the CSI Wen link against the full law at this amplitude.
     pub csi_nrmse: f64,
     pub csi_energy_error: f64,
@@ -93,6 +112,148 @@ fn phi_equivalent(law: &DamperLaw, c: &Conditions, case: &Case) -> f64 {
         num / den
     } else {
         1.0
+    }
+}
+
+/// Bouc-Wen exponent of the two-part card's virgin part: with n = 1 its saturated strength is
+/// g_V Q / nu, nu = 1 + dnu_V eps_V, a fade like 1 / (1 + travel / l) over the first stroke,
+/// where a larger n (z_max = nu^(-1/n)) would leave a tail through every later cycle.
+const VIRGIN_N: f64 = 1.0;
+
+/// Largest growth of the virgin part's nu over one sub-step of its simulation.
+const VIRGIN_NU_STEP: f64 = 0.02;
+
+/// The virgin part's forces under `u` from rest: F = g_V Q z, z by the Bouc-Wen ODE with
+/// nu = 1 + dnu_V eps, eps = (1/R) integral z du, as OpenSees integrates its BoucWen: z
+/// tracks the fading saturation (`BoucWen::step_tracking`; the law's plateau shortcut put
+/// the card's force 5 % under OpenSees' 10 mm into the first stroke), and each increment is
+/// cut into sub-steps over which nu grows by at most `VIRGIN_NU_STEP` (nu is taken at a
+/// sub-step's start, first order in the step: at the design's 400 samples a cycle the
+/// first-cycle peak came out 1.8 % off its value at 40,000).
+fn virgin_forces(v: &DamperLaw, c: &Conditions, u: &[f64]) -> Vec<f64> {
+    let bw = v.boucwen(c);
+    let q = v.strength(c);
+    let (mut z, mut eps) = (0.0f64, 0.0f64);
+    let mut last = u.first().copied().unwrap_or(0.0);
+    u.iter()
+        .map(|&x| {
+            let du = x - last;
+            last = x;
+            let m = (v.dnu * du.abs() / c.radius / VIRGIN_NU_STEP)
+                .ceil()
+                .clamp(1.0, 1000.0);
+            let h = du / m;
+            for _ in 0..m as usize {
+                let z0 = z;
+                z = bw.step_tracking(z, h, 1.0 + v.dnu * eps);
+                eps += 0.5 * (z0 + z) * h / c.radius;
+            }
+            q * z
+        })
+        .collect()
+}
+
+/// The two-part OpenSees card: `Parallel` of two BoucWen materials. The steady part is the
+/// law at a constant stroke factor Phi_S with the law's u_y, n, beta and dnu (the single card's
+/// form) plus a post-yield stiffness k_S (BoucWen's alpha ko u): the law's loop leans, its
+/// force rising with u on both branches where Phi_u is larger moving away from the centre
+/// than towards it (the direction term); the virgin part has the strength g_V Q, the law's u_y and beta, n = 1 and its own
+/// degradation dnu_V, so its force fades with its own dissipated energy, eps_V = (1/R)
+/// integral z_V du, which in the first stroke is the travel over R: the first excursion's
+/// excess over the settled loop (the law's memory M), which one BoucWen strength cannot make.
+/// (Phi_S, k_S, g_V, dnu_V) minimize the squared force error against the full law's loop at
+/// the design amplitude, the first-cycle peak weighted as much as a cycle of samples.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TwoPart {
+    pub phi_steady: f64,
+    /// Post-yield stiffness of the steady part (N/m).
+    pub stiffness: f64,
+    pub virgin_gain: f64,
+    pub virgin_dnu: f64,
+}
+
+impl TwoPart {
+    /// The steady part as a law (maps onto BoucWen through [`opensees_args`] at Phi_S).
+    pub fn steady(&self, law: &DamperLaw) -> DamperLaw {
+        equivalent(law, self.phi_steady, false)
+    }
+
+    /// The virgin part as a law (maps onto BoucWen through [`opensees_args`] at g_V); none
+    /// when the law has no memory.
+    pub fn virgin(&self, law: &DamperLaw) -> Option<DamperLaw> {
+        (self.virgin_gain > 0.0).then(|| DamperLaw {
+            n: VIRGIN_N,
+            dnu: self.virgin_dnu,
+            ..equivalent(law, self.virgin_gain, false)
+        })
+    }
+
+    /// The card's force under a displacement history from rest.
+    pub fn simulate(&self, law: &DamperLaw, c: &Conditions, u: &[f64]) -> Vec<f64> {
+        let mut f = self.steady(law).simulate(c, u, None);
+        for (a, x) in f.iter_mut().zip(u) {
+            *a += self.stiffness * x;
+        }
+        if let Some(v) = self.virgin(law) {
+            for (a, b) in f.iter_mut().zip(virgin_forces(&v, c, u)) {
+                *a += b;
+            }
+        }
+        f
+    }
+
+    /// Fit to the law's forces `f` on `case` from the single card's Phi_A; a law without
+    /// memory gets the single card (g_V = 0).
+    fn fit(law: &DamperLaw, c: &Conditions, case: &Case, f: &[f64], phi_a: f64) -> TwoPart {
+        let single = TwoPart {
+            phi_steady: phi_a,
+            stiffness: 0.0,
+            virgin_gain: 0.0,
+            virgin_dnu: 0.0,
+        };
+        if law.virgin_gain == 0.0 && law.phi_toward.is_none() {
+            return single;
+        }
+        let (lo, hi) = f
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        let scale = (0.5 * (hi - lo)).max(1e-300);
+        let peak = first_cycle_peak(case, f);
+        let peak_weight = (PER_CYCLE as f64).sqrt();
+        // the stiffness in units of Q / R
+        let k_unit = law.strength(c) / c.radius;
+        let card = |w: &[f64]| TwoPart {
+            phi_steady: w[0],
+            stiffness: w[1] * k_unit,
+            virgin_gain: w[2].exp(),
+            virgin_dnu: w[3].exp(),
+        };
+        let residuals = |w: &[f64]| -> Vec<f64> {
+            let g = card(w).simulate(law, c, &case.u);
+            let mut r: Vec<f64> = g.iter().zip(f).map(|(a, b)| (a - b) / scale).collect();
+            r.push(peak_weight * (first_cycle_peak(case, &g) - peak) / scale);
+            r
+        };
+        // start: the single card plus a virgin part carrying the first peak's excess, halved
+        // after a travel of R
+        let excess = rel(
+            peak,
+            first_cycle_peak(case, &single.simulate(law, c, &case.u)),
+        );
+        let w0 = [phi_a, 0.0, excess.clamp(0.01, 5.0).ln(), 0.0];
+        let (w, cost) = crate::levenberg::minimize(residuals, &w0, 40);
+        let fitted = card(&w);
+        let ok = cost.is_finite()
+            && [fitted.phi_steady, fitted.virgin_gain, fitted.virgin_dnu]
+                .iter()
+                .all(|x| x.is_finite() && *x > 0.0);
+        if ok {
+            fitted
+        } else {
+            single
+        }
     }
 }
 
@@ -153,6 +314,9 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
     };
     let (os_n, os_e, os_p) = card_error(false);
     let (csi_n, csi_e, csi_p) = card_error(true);
+    let two = TwoPart::fit(law, c, &case, &f, phi_a);
+    let g = two.simulate(law, c, &case.u);
+    let eg = energy_per_cycle(&case, &g);
     DesignRow {
         pressure_mpa: c.pressure / 1e6,
         radius_mm: c.radius * 1e3,
@@ -170,6 +334,13 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
         opensees_nrmse: os_n,
         opensees_energy_error: os_e,
         opensees_peak_error: os_p,
+        two_part_phi_steady: two.phi_steady,
+        two_part_stiffness_kn_per_mm: two.stiffness / 1e6,
+        two_part_virgin_gain: two.virgin_gain,
+        two_part_virgin_dnu: two.virgin_dnu,
+        two_part_nrmse: nrmse(&g, &f),
+        two_part_energy_error: rel(mean(&eg), e_mean),
+        two_part_peak_error: rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
         csi_nrmse: csi_n,
         csi_energy_error: csi_e,
         csi_peak_error: csi_p,
@@ -204,6 +375,36 @@ pub fn opensees_args(law: &DamperLaw, c: &Conditions, phi_a: f64) -> [f64; 9] {
     ]
 }
 
+/// OpenSees BoucWen arguments of the two-part card's steady part and, if it has one, its
+/// virgin part (the two go into `uniaxialMaterial Parallel`). The steady part's post-yield
+/// stiffness k_S enters as alpha ko u with ko = k_S + Q_S / u_y and alpha = k_S / ko, so
+/// (1 - alpha) ko = Q_S / u_y as in [`opensees_args`]: OpenSees' energy e and deltaNu are
+/// unchanged.
+pub fn two_part_args(
+    law: &DamperLaw,
+    c: &Conditions,
+    two: &TwoPart,
+) -> ([f64; 9], Option<[f64; 9]>) {
+    let mut steady = opensees_args(law, c, two.phi_steady);
+    let ko = steady[1] + two.stiffness;
+    steady[0] = two.stiffness / ko;
+    steady[1] = ko;
+    let virgin = two.virgin(law).map(|v| opensees_args(&v, c, 1.0));
+    (steady, virgin)
+}
+
+impl DesignRow {
+    /// The row's two-part card.
+    pub fn two_part(&self) -> TwoPart {
+        TwoPart {
+            phi_steady: self.two_part_phi_steady,
+            stiffness: self.two_part_stiffness_kn_per_mm * 1e6,
+            virgin_gain: self.two_part_virgin_gain,
+            virgin_dnu: self.two_part_virgin_dnu,
+        }
+    }
+}
+
 fn fmt_args(a: &[f64]) -> Vec<String> {
     a.iter().map(|v| format!("{v:.10e}")).collect()
 }
@@ -218,8 +419,9 @@ fn header(file: &LawFile, c: &Conditions, comment: &str, what: &str) -> String {
          {comment} element: a zeroLength element (or twoNodeLink) between the damper's two end nodes, material\n\
          {comment}   in the DOF along the rod axis (dir 1 for a rod along the element's local x); force positive\n\
          {comment}   in tension of the element = the force the sand resists a positive piston stroke with.\n\
-         {comment} other pressures p2: Q grows as (p2/p)^alpha, alpha = {:.4}: multiply ko by (p2/p)^alpha and\n\
-         {comment}   divide deltaNu by it (exact for these cards: Phi_A does not depend on p).\n\
+         {comment} other pressures p2: Q grows as (p2/p)^alpha, alpha = {:.4}: for the single card multiply ko by\n\
+         {comment}   (p2/p)^alpha and divide deltaNu by it (exact where Phi_A does not depend on p: a law without\n\
+         {comment}   memory); the two-part card's virgin part and stiffness are this p's: export it at p2.\n\
          {comment} OpenSees BoucWen convention: gamma is the constant term, beta multiplies sgn(du z).\n",
         file.law_version,
         if file.family.is_empty() { "makris" } else { &file.family },
@@ -234,18 +436,21 @@ fn header(file: &LawFile, c: &Conditions, comment: &str, what: &str) -> String {
 }
 
 /// What the OpenSees cards are and are not.
-const OPENSEES_EXACTNESS: &str = "one BoucWen card per design amplitude: exact for a constant \
-Phi_u without memory or direction terms; otherwise the equivalent constant Phi_A at that \
-amplitude, with its errors against the full law (NRMSE, first-cycle peak, energy) stated per card. \
-The whole law (Phi_u(|u|), memory, degradation) for any history, exact to round-off: run \
-`psd-fit serve-opensees LAW --p-mpa P` and use element genericClient (README, \"The whole law in \
-OpenSees\").";
+const OPENSEES_EXACTNESS: &str = "two cards per design amplitude. The two-part card (the one to \
+use): Parallel of a steady BoucWen (constant Phi_S and a post-yield stiffness k_S: the law's loop \
+leans) and a virgin BoucWen whose strength fades with its own dissipated energy (the first \
+excursion's excess); the single card: one BoucWen at the equivalent constant Phi_A (exact for a \
+constant Phi_u without memory or direction terms). Each states its errors against the full law \
+(NRMSE, first-cycle peak, energy) on the design amplitude's cycles, valid up to that amplitude (k_S \
+is linear beyond it). The whole law (Phi_u(|u|), memory, degradation) for any history, exact to \
+round-off: run `psd-fit serve-opensees LAW --p-mpa P` and use element genericClient (README, \
+\"The whole law in OpenSees\").";
 
 /// One card's error line.
 fn card_errors(r: &DesignRow) -> String {
     format!(
-        "design amplitude {} mm: Phi_A = {:.5}; against the full law on {} cycles at {} mm: NRMSE \
-         {:.4}, first-cycle peak {:+.1} %, energy {:+.1} %",
+        "design amplitude {} mm, single card: Phi_A = {:.5}; against the full law on {} cycles at \
+         {} mm: NRMSE {:.4}, first-cycle peak {:+.1} %, energy {:+.1} %",
         r.amplitude_mm,
         r.phi_equivalent,
         r.cycles,
@@ -256,16 +461,103 @@ fn card_errors(r: &DesignRow) -> String {
     )
 }
 
+/// The two-part card's error line.
+fn two_part_errors(r: &DesignRow) -> String {
+    format!(
+        "design amplitude {} mm, two-part card: Phi_S = {:.5}, k_S = {:.5} kN/mm, virgin g_V = \
+         {:.5}, dnu_V = {:.5}; against the full law on {} cycles at {} mm: NRMSE {:.4}, first-cycle \
+         peak {:+.1} %, energy {:+.1} %",
+        r.amplitude_mm,
+        r.two_part_phi_steady,
+        r.two_part_stiffness_kn_per_mm,
+        r.two_part_virgin_gain,
+        r.two_part_virgin_dnu,
+        r.cycles,
+        r.amplitude_mm,
+        r.two_part_nrmse,
+        100.0 * r.two_part_peak_error,
+        100.0 * r.two_part_energy_error
+    )
+}
+
+/// One `uniaxialMaterial` of a card.
+struct Material {
+    kind: &'static str,
+    tag: u32,
+    args: Vec<String>,
+}
+
+impl Material {
+    fn tcl(&self) -> String {
+        format!(
+            "uniaxialMaterial {} {} {}\n",
+            self.kind,
+            self.tag,
+            self.args.join(" ")
+        )
+    }
+
+    fn py(&self) -> String {
+        format!(
+            "    ops.uniaxialMaterial('{}', {}, {})\n",
+            self.kind,
+            self.tag,
+            self.args.join(", ")
+        )
+    }
+}
+
+/// Amplitude k's cards, tags from `tag_base` for `n` amplitudes: the single card at
+/// tag_base + k (as before the two-part card), the two-part card's materials at
+/// tag_base + n + 3 k (steady), that + 1 (virgin) and + 2 (their Parallel, the tag to use; the
+/// steady part's own tag when the law has no memory). Returns the single card, the two-part materials and
+/// the two-part card's tag.
+fn cards(
+    law: &DamperLaw,
+    c: &Conditions,
+    r: &DesignRow,
+    k: usize,
+    n: usize,
+    tag_base: u32,
+) -> (Material, Vec<Material>, u32) {
+    let single = Material {
+        kind: "BoucWen",
+        tag: tag_base + k as u32,
+        args: fmt_args(&opensees_args(law, c, r.phi_equivalent)),
+    };
+    let t = tag_base + (n + 3 * k) as u32;
+    let (steady, virgin) = two_part_args(law, c, &r.two_part());
+    let mut two = vec![Material {
+        kind: "BoucWen",
+        tag: t,
+        args: fmt_args(&steady),
+    }];
+    let mut tag = t;
+    if let Some(v) = virgin {
+        two.push(Material {
+            kind: "BoucWen",
+            tag: t + 1,
+            args: fmt_args(&v),
+        });
+        two.push(Material {
+            kind: "Parallel",
+            tag: t + 2,
+            args: vec![t.to_string(), (t + 1).to_string()],
+        });
+        tag = t + 2;
+    }
+    (single, two, tag)
+}
+
 pub fn opensees_tcl(file: &LawFile, c: &Conditions, rows: &[DesignRow], tag_base: u32) -> String {
     let mut s = header(file, c, "#", OPENSEES_EXACTNESS);
     for (k, r) in rows.iter().enumerate() {
-        let a = fmt_args(&opensees_args(&file.law, c, r.phi_equivalent));
-        s += &format!(
-            "# {}\nuniaxialMaterial BoucWen {} {}\n",
-            card_errors(r),
-            tag_base + k as u32,
-            a.join(" ")
-        );
+        let (single, two, tag) = cards(&file.law, c, r, k, rows.len(), tag_base);
+        s += &format!("# {}\n{}", card_errors(r), single.tcl());
+        s += &format!("# {} (use tag {tag})\n", two_part_errors(r));
+        for m in &two {
+            s += &m.tcl();
+        }
     }
     s
 }
@@ -273,20 +565,30 @@ pub fn opensees_tcl(file: &LawFile, c: &Conditions, rows: &[DesignRow], tag_base
 pub fn opensees_py(file: &LawFile, c: &Conditions, rows: &[DesignRow], tag_base: u32) -> String {
     let mut s = header(file, c, "#", OPENSEES_EXACTNESS);
     s += "import openseespy.opensees as ops\n\n";
+    let all: Vec<_> = rows
+        .iter()
+        .enumerate()
+        .map(|(k, r)| (r, cards(&file.law, c, r, k, rows.len(), tag_base)))
+        .collect();
     s += "def define_materials():\n";
-    s +=
-        "    \"\"\"One BoucWen material per design amplitude; returns {amplitude_mm: tag}.\"\"\"\n";
+    s += "    \"\"\"The single card: one BoucWen material per design amplitude; returns \
+          {amplitude_mm: tag}.\"\"\"\n";
     s += "    tags = {}\n";
-    for (k, r) in rows.iter().enumerate() {
-        let a = fmt_args(&opensees_args(&file.law, c, r.phi_equivalent));
-        let tag = tag_base + k as u32;
-        s += &format!(
-            "    # {}\n\
-             \x20   ops.uniaxialMaterial('BoucWen', {tag}, {})\n    tags[{}] = {tag}\n",
-            card_errors(r),
-            a.join(", "),
-            r.amplitude_mm,
-        );
+    for (r, (single, _, _)) in &all {
+        s += &format!("    # {}\n{}", card_errors(r), single.py());
+        s += &format!("    tags[{}] = {}\n", r.amplitude_mm, single.tag);
+    }
+    s += "    return tags\n\n";
+    s += "def define_two_part_materials():\n";
+    s += "    \"\"\"The two-part card: per design amplitude a Parallel of a steady and a virgin \
+          BoucWen; returns {amplitude_mm: tag of the Parallel}.\"\"\"\n";
+    s += "    tags = {}\n";
+    for (r, (_, two, tag)) in &all {
+        s += &format!("    # {}\n", two_part_errors(r));
+        for m in two {
+            s += &m.py();
+        }
+        s += &format!("    tags[{}] = {tag}\n", r.amplitude_mm);
     }
     s += "    return tags\n";
     s
@@ -362,7 +664,7 @@ pub fn design_csv(rows: &[DesignRow]) -> Result<String, String> {
 /// A plain-text design table for the terminal.
 pub fn design_table(rows: &[DesignRow]) -> String {
     let mut s = format!(
-        "{:>8} {:>9} {:>9} {:>8} {:>10} {:>8} {:>7} {:>9} {:>8} {:>9}\n",
+        "{:>8} {:>9} {:>9} {:>8} {:>10} {:>8} {:>7} {:>9} {:>8} {:>9} {:>10}\n",
         "A mm",
         "F+ kN",
         "F- kN",
@@ -372,11 +674,12 @@ pub fn design_table(rows: &[DesignRow]) -> String {
         "zeta",
         "dkeff %",
         "dED %",
-        "card err"
+        "card err",
+        "2-part err"
     );
     for r in rows {
         s += &format!(
-            "{:>8.1} {:>9.2} {:>9.2} {:>8.2} {:>10.3} {:>8.3} {:>7.3} {:>9.1} {:>8.1} {:>9.4}\n",
+            "{:>8.1} {:>9.2} {:>9.2} {:>8.2} {:>10.3} {:>8.3} {:>7.3} {:>9.1} {:>8.1} {:>9.4} {:>10.4}\n",
             r.amplitude_mm,
             r.f_max_pos_kn,
             r.f_max_neg_kn,
@@ -386,8 +689,148 @@ pub fn design_table(rows: &[DesignRow]) -> String {
             r.zeta_eq,
             100.0 * r.k_eff_variation,
             100.0 * r.e_d_variation,
-            r.opensees_nrmse
+            r.opensees_nrmse,
+            r.two_part_nrmse
         );
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const C: Conditions = Conditions {
+        pressure: 1e6,
+        radius: 0.03,
+    };
+
+    /// A law like the default one: Phi_u rising away from the centre and falling towards it,
+    /// degradation, and a travel memory.
+    fn law_with_memory() -> DamperLaw {
+        DamperLaw {
+            pi_sd: 20.0,
+            phi: Phi {
+                x_max: 2.0,
+                coefficients: vec![1.0, 1.1, 1.3, 1.5],
+            },
+            phi_toward: Some(Phi {
+                x_max: 2.0,
+                coefficients: vec![1.0, 0.9, 0.8, 0.7],
+            }),
+            uy_over_r: 0.1,
+            n: 2.0,
+            beta: 20.0,
+            dnu: 0.13,
+            virgin_gain: 0.5,
+            virgin_travel_over_r: 0.6,
+            ..Default::default()
+        }
+    }
+
+    /// Without memory or direction terms there is nothing for the two-part card to add: it is
+    /// the single card (no virgin part, no stiffness) with the single card's errors.
+    #[test]
+    fn two_part_card_of_a_plain_law_is_the_single_card() {
+        let law = DamperLaw {
+            pi_sd: 20.0,
+            phi: Phi {
+                x_max: 2.0,
+                coefficients: vec![1.0, 1.2, 1.6],
+            },
+            uy_over_r: 0.05,
+            n: 2.0,
+            beta: 0.8,
+            dnu: 0.2,
+            ..Default::default()
+        };
+        let r = design_row(&law, &C, 0.04, 3);
+        assert_eq!(r.two_part_virgin_gain, 0.0);
+        assert_eq!(r.two_part_stiffness_kn_per_mm, 0.0);
+        assert_eq!(r.two_part_phi_steady, r.phi_equivalent);
+        assert_eq!(r.two_part_nrmse, r.opensees_nrmse);
+        assert_eq!(r.two_part_peak_error, r.opensees_peak_error);
+        let (steady, virgin) = two_part_args(&law, &C, &r.two_part());
+        assert_eq!(steady, opensees_args(&law, &C, r.phi_equivalent));
+        assert!(virgin.is_none());
+    }
+
+    /// With memory and direction terms the single card misses the first excursion's peak (one
+    /// strength); the two-part card makes it within 2 %, with a lower NRMSE and energy within
+    /// 3 %, at every design amplitude.
+    #[test]
+    fn two_part_card_carries_the_first_peak_of_a_law_with_memory() {
+        let law = law_with_memory();
+        for a in [0.02, 0.04, 0.06] {
+            let r = design_row(&law, &C, a, 3);
+            println!(
+                "A {a}: single NRMSE {:.4} peak {:+.3}; two-part NRMSE {:.4} peak {:+.4} energy \
+                 {:+.4} (Phi_S {:.3}, k_S {:.3} kN/mm, g_V {:.3}, dnu_V {:.3})",
+                r.opensees_nrmse,
+                r.opensees_peak_error,
+                r.two_part_nrmse,
+                r.two_part_peak_error,
+                r.two_part_energy_error,
+                r.two_part_phi_steady,
+                r.two_part_stiffness_kn_per_mm,
+                r.two_part_virgin_gain,
+                r.two_part_virgin_dnu
+            );
+            assert!(
+                r.opensees_peak_error < -0.1,
+                "A {a}: the single card's peak"
+            );
+            assert!(r.two_part_peak_error.abs() <= 0.02, "A {a}");
+            assert!(r.two_part_energy_error.abs() <= 0.03, "A {a}");
+            assert!(r.two_part_nrmse < 0.6 * r.opensees_nrmse, "A {a}");
+            assert!(r.two_part_virgin_gain > 0.0 && r.two_part_stiffness_kn_per_mm > 0.0);
+            // the materials: the steady part's (1 - alpha) ko is Q_S / u_y, as for one card
+            let (steady, virgin) = two_part_args(&law, &C, &r.two_part());
+            let qs = law.strength(&C) * r.two_part_phi_steady;
+            let uy = law.uy_over_r * C.radius;
+            assert!(((1.0 - steady[0]) * steady[1] - qs / uy).abs() < 1e-6 * qs / uy);
+            assert!((steady[0] * steady[1] - r.two_part_stiffness_kn_per_mm * 1e6).abs() < 1e-3);
+            let v = virgin.expect("a virgin part");
+            assert_eq!(v[2], VIRGIN_N);
+        }
+    }
+
+    /// The cards' text: the single card keeps its tags (tag_base + k), the two-part materials
+    /// follow, and the Parallel names its two parts.
+    #[test]
+    fn cards_text_names_both_cards_and_their_tags() {
+        let law = law_with_memory();
+        let rows: Vec<DesignRow> = [0.04, 0.06]
+            .iter()
+            .map(|&a| design_row(&law, &C, a, 3))
+            .collect();
+        let r = |a: f64, b: f64| crate::calibrate::Range { min: a, max: b };
+        let file = LawFile {
+            law_version: crate::calibrate::LAW_VERSION,
+            psd_version: "test".into(),
+            equations: crate::calibrate::EQUATIONS.into(),
+            law,
+            parameters: vec![],
+            correlations: None,
+            validity: crate::calibrate::Validity {
+                pressure_mpa: r(1.0, 1.0),
+                u0_mm: r(40.0, 60.0),
+                radius_mm: r(30.0, 30.0),
+                freq_hz: None,
+                cycles: r(3.0, 3.0),
+            },
+            provenance: vec![],
+            cases: vec![],
+            warnings: vec![],
+            family: "makris+memory+direction".into(),
+            variants: vec![],
+        };
+        let py = opensees_py(&file, &C, &rows, 10);
+        assert!(py.contains("ops.uniaxialMaterial('BoucWen', 10,"));
+        assert!(py.contains("ops.uniaxialMaterial('BoucWen', 11,"));
+        assert!(py.contains("ops.uniaxialMaterial('Parallel', 14, 12, 13)"));
+        assert!(py.contains("ops.uniaxialMaterial('Parallel', 17, 15, 16)"));
+        let tcl = opensees_tcl(&file, &C, &rows, 10);
+        assert!(tcl.contains("uniaxialMaterial Parallel 17 15 16"));
+    }
 }
