@@ -74,6 +74,9 @@ pub struct DesignRow {
     pub two_part_nrmse: f64,
     pub two_part_energy_error: f64,
     pub two_part_peak_error: f64,
+    /// The CSI Wen link's stroke factor and post-yield stiffness ([`csi_fit`]).
+    pub csi_phi_equivalent: f64,
+    pub csi_stiffness_kn_per_mm: f64,
     /// Error of the CSI Wen link against the full law at this amplitude.
     pub csi_nrmse: f64,
     pub csi_energy_error: f64,
@@ -257,6 +260,34 @@ impl TwoPart {
     }
 }
 
+/// The CSI Wen link at one amplitude: F = Q Phi_C z + k_C u, z the link's own (beta = gamma
+/// = 1/2, no degradation: it does not depend on the strength). Phi_C makes the link dissipate
+/// the law's mean energy a cycle at the amplitude (the k_C u part dissipates nothing), what a
+/// damper link is for in a nonlinear analysis; k_C, the link's Ratio, is the least-squares
+/// lean of the rest, f - Q Phi_C z against u (the law's loop leans: Phi_u is larger moving
+/// away from the centre than towards it). The law's constant Phi_A gave the link 26-40 % more
+/// energy a cycle than the law at 40-60 mm (default law, 1 MPa: it has no degradation), a
+/// least-squares fit of both 7-16 % less. A negative k_C is 0; a loop without energy keeps
+/// Phi_A.
+fn csi_fit(law: &DamperLaw, c: &Conditions, case: &Case, f: &[f64], phi_a: f64) -> (f64, f64) {
+    let qz = equivalent(law, 1.0, true).simulate(c, &case.u, None);
+    let (e_link, e_law) = (
+        energy_per_cycle(case, &qz).iter().sum::<f64>(),
+        energy_per_cycle(case, f).iter().sum::<f64>(),
+    );
+    if !(e_link > 0.0 && e_law > 0.0) {
+        return (phi_a, 0.0);
+    }
+    let phi = e_law / e_link;
+    let (mut su, mut suu) = (0.0, 0.0);
+    for ((z, u), y) in qz.iter().zip(&case.u).zip(f) {
+        su += u * (y - phi * z);
+        suu += u * u;
+    }
+    let k = if suu > 0.0 { (su / suu).max(0.0) } else { 0.0 };
+    (phi, k)
+}
+
 fn rel(a: f64, b: f64) -> f64 {
     if b.abs() > 0.0 {
         (a - b) / b.abs()
@@ -313,7 +344,19 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
         )
     };
     let (os_n, os_e, os_p) = card_error(false);
-    let (csi_n, csi_e, csi_p) = card_error(true);
+    let (csi_phi, csi_k) = csi_fit(law, c, &case, &f, phi_a);
+    let (csi_n, csi_e, csi_p) = {
+        let mut g = equivalent(law, csi_phi, true).simulate(c, &case.u, None);
+        for (a, x) in g.iter_mut().zip(&case.u) {
+            *a += csi_k * x;
+        }
+        let eg = energy_per_cycle(&case, &g);
+        (
+            nrmse(&g, &f),
+            rel(mean(&eg), e_mean),
+            rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
+        )
+    };
     let two = TwoPart::fit(law, c, &case, &f, phi_a);
     let g = two.simulate(law, c, &case.u);
     let eg = energy_per_cycle(&case, &g);
@@ -341,6 +384,8 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
         two_part_nrmse: nrmse(&g, &f),
         two_part_energy_error: rel(mean(&eg), e_mean),
         two_part_peak_error: rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
+        csi_phi_equivalent: csi_phi,
+        csi_stiffness_kn_per_mm: csi_k / 1e6,
         csi_nrmse: csi_n,
         csi_energy_error: csi_e,
         csi_peak_error: csi_p,
@@ -612,8 +657,10 @@ pub fn csi_wen(file: &LawFile, c: &Conditions, rows: &[DesignRow], freq: f64) ->
         c,
         ";",
         "CSI SAP2000/ETABS Plastic (Wen) link: Bouc-Wen with beta = gamma = 0.5, no degradation, \
-         no stroke stiffening; one row per design amplitude with the equivalent constant Phi_A and \
-         its errors against the full law.",
+         no stroke stiffening; one row per design amplitude with the link's strength set to \
+         dissipate the law's mean energy a cycle there and its Ratio to the loop's lean, and its \
+         errors against the full law (its first-cycle peak is the steady loop's: size \
+         connections on the design table's F+max and F-max).",
     );
     s += &format!(
         "; CSI Plastic (Wen) link, U1 direction: k (N/m), Yield (N), Ratio, exp; Ke (N/m) and Ce \
@@ -629,19 +676,24 @@ pub fn csi_wen(file: &LawFile, c: &Conditions, rows: &[DesignRow], freq: f64) ->
     if !exact {
         s += &format!(
             "; The law has beta = {:.4}, dnu = {:.4} and a stroke-dependent Phi_u: the Wen link \
-             (beta = gamma = 0.5, no degradation, no stiffening) is an equivalent, errors below.\n",
+             (beta = gamma = 0.5, no degradation, no stiffening, Ratio for the loop's lean) is an \
+             equivalent, errors below.\n",
             law.beta, law.dnu
         );
     }
     s += "amplitude_mm,k_n_per_m,yield_n,ratio,exp,ke_n_per_m,ce_ns_per_m,nrmse_vs_law,peak_error_vs_law,energy_error_vs_law\n";
     for r in rows {
-        let q = law.strength(c) * r.phi_equivalent;
+        // F = ratio k d + (1 - ratio) yield z with k = yield / u_y: (1 - ratio) yield = Q Phi_C
+        // and ratio k = k_C, so yield = Q Phi_C + k_C u_y, ratio = k_C u_y / yield
+        let k_c = r.csi_stiffness_kn_per_mm * 1e6;
+        let y = law.strength(c) * r.csi_phi_equivalent + k_c * bw.uy;
         let (ke, ce) = csi_linear(r, freq);
         s += &format!(
-            "{},{:.6e},{:.6e},0,{:.6},{:.6e},{:.6e},{:.5},{:+.5},{:+.5}\n",
+            "{},{:.6e},{:.6e},{:.6e},{:.6},{:.6e},{:.6e},{:.5},{:+.5},{:+.5}\n",
             r.amplitude_mm,
-            q / bw.uy,
-            q,
+            y / bw.uy,
+            y,
+            k_c * bw.uy / y,
             bw.n,
             ke,
             ce,
@@ -793,6 +845,37 @@ mod tests {
             let v = virgin.expect("a virgin part");
             assert_eq!(v[2], VIRGIN_N);
         }
+    }
+
+    /// The CSI link dissipates the law's mean energy a cycle (what the single strength is set
+    /// by), for a law it cannot follow; for a law it represents (beta = 1/2, constant Phi_u, no
+    /// degradation or memory) it is that law: Phi_C = 1, no Ratio, NRMSE at round-off.
+    #[test]
+    fn csi_link_dissipates_the_laws_energy_and_is_exact_where_it_can_be() {
+        for a in [0.02, 0.04, 0.06] {
+            let r = design_row(&law_with_memory(), &C, a, 3);
+            assert!(
+                r.csi_energy_error.abs() < 1e-9,
+                "A {a}: {}",
+                r.csi_energy_error
+            );
+            assert!(r.csi_stiffness_kn_per_mm >= 0.0 && r.csi_nrmse.is_finite());
+        }
+        let wen = DamperLaw {
+            pi_sd: 20.0,
+            uy_over_r: 0.05,
+            n: 1.5,
+            beta: 0.5,
+            ..Default::default()
+        };
+        let r = design_row(&wen, &C, 0.04, 3);
+        assert!(
+            (r.csi_phi_equivalent - 1.0).abs() < 1e-9,
+            "{}",
+            r.csi_phi_equivalent
+        );
+        assert!(r.csi_stiffness_kn_per_mm.abs() < 1e-9);
+        assert!(r.csi_nrmse < 1e-9 && r.csi_peak_error.abs() < 1e-9);
     }
 
     /// The cards' text: the single card keeps its tags (tag_base + k), the two-part materials
