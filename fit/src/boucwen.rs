@@ -24,7 +24,8 @@ pub const H_MAX: f64 = 0.25;
 /// n 2.4, 200 samples a cycle at 60 mm) the rms error of z against a fine RK4 reference is
 /// 2.0e-3 with 8 sub-steps and 1.9e-3 with 16 (the test below), far under the DEM's force
 /// noise (NRMSE 0.03); with 8, calibrate on the default data takes about 8 s on one core
-/// against 12 s with 16, and its held-out errors are the same to 1e-4 (2026-12-17).
+/// against 12 s with 16, and its held-out errors are the same to 1e-4 (2026-12-17). Only
+/// unloading steps are bounded by that stiffness: a loading step's (z du >= 0) is nu n.
 pub const MAX_SUBSTEPS: f64 = 8.0;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -74,7 +75,8 @@ impl BoucWen {
     /// displacements nanometres apart near a reversal, sees no jump (a switch of the sub-step
     /// count or of the rule is a jump of the discretization error: up to 70 N on the default
     /// law, where Newton then cycled). Two regimes, equal where they meet:
-    /// - resolved: sub-steps of h_r = min(`H_MAX`, 1 / stiffness) u_y, as many as fit, then
+    /// - resolved: sub-steps of h_r = min(`H_MAX`, 1 / k) u_y (k the stiffness bound of the
+    ///   step's branch, below), as many as fit, then
     ///   the remainder, all by the trapezoidal rule (second order), while they number at most
     ///   `MAX_SUBSTEPS`;
     /// - beyond: `MAX_SUBSTEPS` equal sub-steps h_s by the theta rule with
@@ -114,7 +116,17 @@ impl BoucWen {
     #[inline]
     fn integrate(&self, z: f64, du: f64, nu: f64, bound: f64) -> f64 {
         let h = du.abs() / self.uy;
-        let k = self.stiffness(nu);
+        // k bounds |f'| over the step. Loading from z on du's side (or from 0) stays on the
+        // loading branch, whose bracket is beta + gamma = 1: k = nu n. Only an unloading step
+        // meets beta - gamma (`stiffness`). With the unloading bound everywhere (before
+        // 2026-12-17) every loading step of a stiff law (beta 26) took 8 theta sub-steps where
+        // one trapezoidal one resolves it: the default law ran at 2.7-3.0e6 steps/s, now
+        // 5.8-6.0e6, and the rms error of z against RK4 fell (2.04e-3 -> 1.89e-3 on its shape)
+        let k = if z * du >= 0.0 {
+            nu * self.n
+        } else {
+            self.stiffness(nu)
+        };
         let resolved = H_MAX.min(1.0 / k);
         let (hs, count, rest, theta) = if h <= MAX_SUBSTEPS * resolved {
             let full = (h / resolved).floor();
@@ -364,11 +376,17 @@ mod tests {
             beta: 26.0,
         };
         for nu in [1.0, 1.3] {
-            let resolved = H_MAX.min(1.0 / bw.stiffness(nu));
-            let edges: Vec<f64> = (1..=MAX_SUBSTEPS as usize)
-                .map(|j| j as f64 * resolved * bw.uy)
-                .collect();
-            for (z0, sign) in [(0.3, 1.0), (0.97, -1.0), (-0.5, 1.0)] {
+            for (z0, sign) in [(0.3, 1.0), (0.0, -1.0), (0.97, -1.0), (-0.5, 1.0)] {
+                // the switch points of the step's branch: loading (z du >= 0) or unloading
+                let k = if z0 * sign >= 0.0 {
+                    nu * bw.n
+                } else {
+                    bw.stiffness(nu)
+                };
+                let resolved = H_MAX.min(1.0 / k);
+                let edges: Vec<f64> = (1..=MAX_SUBSTEPS as usize)
+                    .map(|j| j as f64 * resolved * bw.uy)
+                    .collect();
                 for &e in &edges {
                     let du = sign * e;
                     let (a, b) = (
