@@ -5,7 +5,7 @@
 //! replay measures. With PSD_REQUIRE_OPENSEES=1 (set by .ci/run) a missing openseespy fails the
 //! test; elsewhere it says so loudly and is skipped, never silently green.
 
-use fit::calibrate::{LawFile, Range, Validity, EQUATIONS, LAW_VERSION};
+use fit::calibrate::LawFile;
 use fit::law::{Conditions, DamperLaw};
 use fit::phi::Phi;
 use std::path::{Path, PathBuf};
@@ -78,18 +78,25 @@ for so in sorted(glob.glob(os.path.join(lib, '*.so*'))):
 import openseespy.opensees as ops
 "#;
 
-/// The replay: define the card (one BoucWen, or several in Parallel: the two-part card), drive
-/// it by strain; prints the stress per strain.
+/// The replay: define the card, drive it by strain; prints the stress per strain. The card is
+/// a list of BoucWen argument lists (one material, or several in Parallel: the two-part
+/// card), or {"card": FILE, "amplitude_mm": A}: an exported Python card (`psd-fit export
+/// --format opensees-py`) run as a user would, exec'd, its two-part material for A.
 const REPLAY: &str = r#"
-parts = json.loads(sys.argv[1])
+cfg = json.loads(sys.argv[1])
 us = [float(x) for x in open(sys.argv[2]).read().split()]
 ops.wipe()
-for i, args in enumerate(parts):
-    ops.uniaxialMaterial('BoucWen', i + 1, *args)
-tag = 1
-if len(parts) > 1:
-    tag = 100
-    ops.uniaxialMaterial('Parallel', tag, *range(1, len(parts) + 1))
+if isinstance(cfg, dict):
+    card = {}
+    exec(open(cfg['card']).read(), card)
+    tag = card['define_two_part_materials']()[cfg['amplitude_mm']]
+else:
+    for i, args in enumerate(cfg):
+        ops.uniaxialMaterial('BoucWen', i + 1, *args)
+    tag = 1
+    if len(cfg) > 1:
+        tag = 100
+        ops.uniaxialMaterial('Parallel', tag, *range(1, len(cfg) + 1))
 ops.testUniaxialMaterial(tag)
 out = []
 for u in us:
@@ -97,30 +104,6 @@ for u in us:
     out.append(ops.getStress())
 print(' '.join(repr(f) for f in out))
 "#;
-
-fn law_file(law: DamperLaw) -> LawFile {
-    let r = |a: f64, b: f64| Range { min: a, max: b };
-    LawFile {
-        law_version: LAW_VERSION,
-        psd_version: "test".into(),
-        equations: EQUATIONS.into(),
-        law,
-        parameters: vec![],
-        correlations: None,
-        validity: Validity {
-            pressure_mpa: r(1.0, 1.0),
-            u0_mm: r(40.0, 40.0),
-            radius_mm: r(30.0, 30.0),
-            freq_hz: None,
-            cycles: r(3.0, 3.0),
-        },
-        provenance: vec![],
-        cases: vec![],
-        warnings: vec![],
-        family: "makris".into(),
-        variants: vec![],
-    }
-}
 
 /// A series, one number a line, in the test's temporary directory (the scripts read it).
 fn write_series(name: &str, values: &[f64]) -> PathBuf {
@@ -171,24 +154,7 @@ fn replay(py: &Path, parts: &[[f64; 9]], us: &[f64], name: &str) -> Vec<f64> {
 fn stated_card_errors_are_what_a_replay_measures() {
     let Some(py) = venv() else { return };
     let c = C;
-    let law = DamperLaw {
-        pi_sd: 20.0,
-        phi: Phi {
-            x_max: 2.0,
-            coefficients: vec![1.0, 1.1, 1.3, 1.8],
-        },
-        phi_toward: Some(Phi {
-            x_max: 2.0,
-            coefficients: vec![1.0, 0.9, 0.8, 0.7],
-        }),
-        uy_over_r: 0.05,
-        n: 1.5,
-        beta: 2.0,
-        dnu: 0.3,
-        virgin_gain: 0.4,
-        virgin_travel_over_r: 2.0,
-        ..Default::default()
-    };
+    let law = fit::synth::stroke_dependent_law();
     for amplitude in [0.02, 0.04, 0.06] {
         let row = fit::export::design_row(&law, &c, amplitude, 3);
         let args = fit::export::opensees_args(&law, &c, row.phi_equivalent);
@@ -231,7 +197,7 @@ fn exported_card_replays_in_opensees() {
             viscous_c_ns_per_m: 0.0,
             ..Default::default()
         };
-        let file = law_file(law.clone());
+        let file = fit::synth::law_file(law.clone());
         let row = fit::export::design_row(&law, &c, 0.04, 3);
         assert!((row.phi_equivalent - 1.0).abs() < 1e-12);
         let args = fit::export::opensees_args(&law, &c, row.phi_equivalent);
@@ -251,24 +217,6 @@ fn exported_card_replays_in_opensees() {
         assert!(card.contains("ops.uniaxialMaterial('BoucWen', 1,"));
     }
 }
-
-/// Run an exported Python card (`psd-fit export --format opensees-py`) as a user would: exec
-/// the file, define its two-part materials, drive the one for `amplitude_mm` by strain;
-/// prints the stress per strain.
-const EXPORTED_TWO_PART: &str = r#"
-cfg = json.loads(sys.argv[1])
-us = [float(x) for x in open(sys.argv[2]).read().split()]
-ops.wipe()
-card = {}
-exec(open(cfg['card']).read(), card)
-tags = card['define_two_part_materials']()
-ops.testUniaxialMaterial(tags[cfg['amplitude_mm']])
-out = []
-for u in us:
-    ops.setStrain(u)
-    out.append(ops.getStress())
-print(' '.join(repr(f) for f in out))
-"#;
 
 /// The two-part card as exported, run in openseespy from the card's own text: for the default
 /// law at 1 and 3 MPa and each design amplitude (20, 40, 60 mm), the Parallel card on the
@@ -299,7 +247,7 @@ fn exported_two_part_card_follows_the_law_in_opensees() {
             let case = fit::data::Case::sinusoid("a", c, a, 1.0, 3, 4000);
             let hist = write_series(&format!("two-part-{p}-{a}"), &case.u);
             let cfg = serde_json::json!({"card": card, "amplitude_mm": r.amplitude_mm});
-            let theirs: Vec<f64> = run_script(&py, EXPORTED_TWO_PART, &cfg.to_string(), &hist)
+            let theirs: Vec<f64> = run_script(&py, REPLAY, &cfg.to_string(), &hist)
                 .split_whitespace()
                 .map(|x| x.parse().unwrap())
                 .collect();

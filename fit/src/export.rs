@@ -757,26 +757,22 @@ mod tests {
         radius: 0.03,
     };
 
-    /// A law like the default one: Phi_u rising away from the centre and falling towards it,
-    /// degradation, and a travel memory.
+    /// The card tests' stroke-dependent law with the default law's stiff shape (u_y 0.1 R,
+    /// beta 20, dnu 0.13), its milder stiffening (Phi_u 1.5 at the stroke end) and a memory
+    /// that fades within the first stroke (0.6 R).
     fn law_with_memory() -> DamperLaw {
         DamperLaw {
-            pi_sd: 20.0,
             phi: Phi {
                 x_max: 2.0,
                 coefficients: vec![1.0, 1.1, 1.3, 1.5],
             },
-            phi_toward: Some(Phi {
-                x_max: 2.0,
-                coefficients: vec![1.0, 0.9, 0.8, 0.7],
-            }),
             uy_over_r: 0.1,
             n: 2.0,
             beta: 20.0,
             dnu: 0.13,
             virgin_gain: 0.5,
             virgin_travel_over_r: 0.6,
-            ..Default::default()
+            ..crate::synth::stroke_dependent_law()
         }
     }
 
@@ -887,27 +883,7 @@ mod tests {
             .iter()
             .map(|&a| design_row(&law, &C, a, 3))
             .collect();
-        let r = |a: f64, b: f64| crate::calibrate::Range { min: a, max: b };
-        let file = LawFile {
-            law_version: crate::calibrate::LAW_VERSION,
-            psd_version: "test".into(),
-            equations: crate::calibrate::EQUATIONS.into(),
-            law,
-            parameters: vec![],
-            correlations: None,
-            validity: crate::calibrate::Validity {
-                pressure_mpa: r(1.0, 1.0),
-                u0_mm: r(40.0, 60.0),
-                radius_mm: r(30.0, 30.0),
-                freq_hz: None,
-                cycles: r(3.0, 3.0),
-            },
-            provenance: vec![],
-            cases: vec![],
-            warnings: vec![],
-            family: "makris+memory+direction".into(),
-            variants: vec![],
-        };
+        let file = crate::synth::law_file(law);
         let py = opensees_py(&file, &C, &rows, 10);
         assert!(py.contains("ops.uniaxialMaterial('BoucWen', 10,"));
         assert!(py.contains("ops.uniaxialMaterial('BoucWen', 11,"));

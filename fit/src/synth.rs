@@ -59,3 +59,54 @@ pub fn loops(
     }
     out
 }
+
+/// A law no single BoucWen card follows: Phi_u rising away from the centre and falling towards
+/// it, degradation, and a travel memory (the card tests' law, in fit and in the openseespy
+/// replays).
+pub fn stroke_dependent_law() -> DamperLaw {
+    DamperLaw {
+        pi_sd: 20.0,
+        phi: crate::phi::Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 1.1, 1.3, 1.8],
+        },
+        phi_toward: Some(crate::phi::Phi {
+            x_max: 2.0,
+            coefficients: vec![1.0, 0.9, 0.8, 0.7],
+        }),
+        uy_over_r: 0.05,
+        n: 1.5,
+        beta: 2.0,
+        dnu: 0.3,
+        virgin_gain: 0.4,
+        virgin_travel_over_r: 2.0,
+        ..Default::default()
+    }
+}
+
+/// A law file around a law, as the exports take one (tests and examples): valid at 1 MPa,
+/// 40-60 mm, R = 30 mm, 3 cycles; no parameters, cases or variants.
+pub fn law_file(law: DamperLaw) -> crate::calibrate::LawFile {
+    use crate::calibrate::{LawFile, Range, Validity, EQUATIONS, LAW_VERSION};
+    let r = |a: f64, b: f64| Range { min: a, max: b };
+    LawFile {
+        law_version: LAW_VERSION,
+        psd_version: "test".into(),
+        equations: EQUATIONS.into(),
+        law,
+        parameters: vec![],
+        correlations: None,
+        validity: Validity {
+            pressure_mpa: r(1.0, 1.0),
+            u0_mm: r(40.0, 60.0),
+            radius_mm: r(30.0, 30.0),
+            freq_hz: None,
+            cycles: r(3.0, 3.0),
+        },
+        provenance: vec![],
+        cases: vec![],
+        warnings: vec![],
+        family: "makris".into(),
+        variants: vec![],
+    }
+}
