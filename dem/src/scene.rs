@@ -490,6 +490,12 @@ impl Scene {
             if sphere != "base" {
                 let mut s = Scene::preset(sphere)?;
                 s.grains.shape = Shape::Polyhedron;
+                // The isotropic state at the spheres' porosity is out of reach for these
+                // polyhedra: coarse-4-poly's sample jams at 0.457 against 0.41 and the
+                // preparation stops (measured 2026-12-17). So, as ci-poly, the frictional
+                // preparation these presets had before the isotropic default (2026-12-16),
+                // which their timings were measured with.
+                s.preparation.consolidation = Consolidation::Frictional;
                 return Ok(s);
             }
         }
