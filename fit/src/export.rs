@@ -64,8 +64,8 @@ pub struct DesignRow {
     pub opensees_energy_error: f64,
     /// Relative error of the card's largest |F| in the first cycle against the law's.
     pub opensees_peak_error: f64,
-    /// The two-part OpenSees card ([`TwoPart`]): the steady part's stroke factor, the virgin
-    /// part's strength over Q and its degradation.
+    /// The two-part OpenSees card ([`TwoPart`]): the steady part's stroke factor and
+    /// post-yield stiffness, the virgin part's strength over Q and its degradation.
     pub two_part_phi_steady: f64,
     pub two_part_stiffness_kn_per_mm: f64,
     pub two_part_virgin_gain: f64,
@@ -160,8 +160,9 @@ fn virgin_forces(v: &DamperLaw, c: &Conditions, u: &[f64]) -> Vec<f64> {
 /// law at a constant stroke factor Phi_S with the law's u_y, n, beta and dnu (the single card's
 /// form) plus a post-yield stiffness k_S (BoucWen's alpha ko u): the law's loop leans, its
 /// force rising with u on both branches where Phi_u is larger moving away from the centre
-/// than towards it (the direction term); the virgin part has the strength g_V Q, the law's u_y and beta, n = 1 and its own
-/// degradation dnu_V, so its force fades with its own dissipated energy, eps_V = (1/R)
+/// than towards it (the direction term); the virgin part has the strength g_V Q, the law's
+/// u_y and beta, n = 1 and its own degradation dnu_V, so its force fades with its own
+/// dissipated energy, eps_V = (1/R)
 /// integral z_V du, which in the first stroke is the travel over R: the first excursion's
 /// excess over the settled loop (the law's memory M), which one BoucWen strength cannot make.
 /// (Phi_S, k_S, g_V, dnu_V) minimize the squared force error against the full law's loop at
@@ -333,33 +334,23 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
     let k_mean = mean(&keff);
     let e_mean = mean(&e);
     let phi_a = phi_equivalent(law, c, &case);
-    let card_error = |csi: bool| {
-        let l = equivalent(law, phi_a, csi);
-        let g = l.simulate(c, &case.u, None);
-        let eg = energy_per_cycle(&case, &g);
+    // a card's errors against the law on the design history: NRMSE, mean energy, first peak
+    let errors = |g: &[f64]| {
         (
-            nrmse(&g, &f),
-            rel(mean(&eg), e_mean),
-            rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
+            nrmse(g, &f),
+            rel(mean(&energy_per_cycle(&case, g)), e_mean),
+            rel(first_cycle_peak(&case, g), first_cycle_peak(&case, &f)),
         )
     };
-    let (os_n, os_e, os_p) = card_error(false);
+    let (os_n, os_e, os_p) = errors(&equivalent(law, phi_a, false).simulate(c, &case.u, None));
     let (csi_phi, csi_k) = csi_fit(law, c, &case, &f, phi_a);
-    let (csi_n, csi_e, csi_p) = {
-        let mut g = equivalent(law, csi_phi, true).simulate(c, &case.u, None);
-        for (a, x) in g.iter_mut().zip(&case.u) {
-            *a += csi_k * x;
-        }
-        let eg = energy_per_cycle(&case, &g);
-        (
-            nrmse(&g, &f),
-            rel(mean(&eg), e_mean),
-            rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
-        )
-    };
+    let mut csi = equivalent(law, csi_phi, true).simulate(c, &case.u, None);
+    for (a, x) in csi.iter_mut().zip(&case.u) {
+        *a += csi_k * x;
+    }
+    let (csi_n, csi_e, csi_p) = errors(&csi);
     let two = TwoPart::fit(law, c, &case, &f, phi_a);
-    let g = two.simulate(law, c, &case.u);
-    let eg = energy_per_cycle(&case, &g);
+    let (two_n, two_e, two_p) = errors(&two.simulate(law, c, &case.u));
     DesignRow {
         pressure_mpa: c.pressure / 1e6,
         radius_mm: c.radius * 1e3,
@@ -381,9 +372,9 @@ pub fn design_row(law: &DamperLaw, c: &Conditions, amplitude: f64, cycles: u32) 
         two_part_stiffness_kn_per_mm: two.stiffness / 1e6,
         two_part_virgin_gain: two.virgin_gain,
         two_part_virgin_dnu: two.virgin_dnu,
-        two_part_nrmse: nrmse(&g, &f),
-        two_part_energy_error: rel(mean(&eg), e_mean),
-        two_part_peak_error: rel(first_cycle_peak(&case, &g), first_cycle_peak(&case, &f)),
+        two_part_nrmse: two_n,
+        two_part_energy_error: two_e,
+        two_part_peak_error: two_p,
         csi_phi_equivalent: csi_phi,
         csi_stiffness_kn_per_mm: csi_k / 1e6,
         csi_nrmse: csi_n,
@@ -555,8 +546,8 @@ impl Material {
 /// Amplitude k's cards, tags from `tag_base` for `n` amplitudes: the single card at
 /// tag_base + k (as before the two-part card), the two-part card's materials at
 /// tag_base + n + 3 k (steady), that + 1 (virgin) and + 2 (their Parallel, the tag to use; the
-/// steady part's own tag when the law has no memory). Returns the single card, the two-part materials and
-/// the two-part card's tag.
+/// steady part's own tag when the law has no memory). Returns the single card, the two-part
+/// materials and the two-part card's tag.
 fn cards(
     law: &DamperLaw,
     c: &Conditions,
