@@ -403,12 +403,16 @@ fn finish(
 #[derive(clap::Args)]
 pub struct BenchArgs {
     /// Scene file (TOML).
-    #[arg(required_unless_present = "preset", conflicts_with = "preset")]
+    #[arg(required_unless_present_any = ["preset", "from"], conflicts_with_all = ["preset", "from"])]
     scene: Option<PathBuf>,
     /// Built-in preset.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "from")]
     preset: Option<String>,
-    /// Loading steps to time after the preparation.
+    /// Time the loading from a run directory's checkpoint.bin instead of preparing a sample
+    /// (a polyhedron preparation takes half an hour); nothing in DIR is written.
+    #[arg(long, value_name = "DIR", conflicts_with = "vs_liggghts")]
+    from: Option<PathBuf>,
+    /// Loading steps to time after the preparation (or from the checkpoint).
     #[arg(long, default_value_t = 500)]
     steps: u64,
     /// Thread counts to time, comma separated (the sample is prepared once per count).
@@ -422,22 +426,15 @@ pub struct BenchArgs {
 
 /// `psd-fit bench`: prepare the scene, time a number of loading steps, print grain-steps/s.
 pub fn bench(a: BenchArgs) -> Result<(), String> {
-    let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
-    dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     if a.steps == 0 {
         return Err("--steps 0: give at least 1 step".into());
     }
-    let counts = a
-        .threads
-        .split(',')
-        .map(|t| {
-            t.trim()
-                .parse()
-                .ok()
-                .filter(|&n: &usize| n > 0)
-                .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))
-        })
-        .collect::<Result<Vec<usize>, String>>()?;
+    let counts = thread_counts(&a.threads)?;
+    if let Some(dir) = &a.from {
+        return bench_from(dir, a.steps, &counts);
+    }
+    let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
+    dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     let mut psd = Vec::new();
     for &threads in &counts {
         let (_, pool) = thread_pool(Some(threads))?;
@@ -449,23 +446,19 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         let r = pool
             .install(|| dem::protocol::run(&scene, limits, &mut bar))
             .map_err(|e| e.to_string())?;
-        let line = serde_json::json!({
-            "threads": threads,
-            "grains": r.preparation.grains,
-            "prep_steps": r.prep_steps,
-            "loading_steps": r.loading_steps,
-            "prep_wall_s": r.wall_s - r.loading_wall_s,
-            "loading_wall_s": r.loading_wall_s,
-            "grain_steps_per_s": r.loading_grain_steps / r.loading_wall_s.max(1e-9),
-            "prep_grain_steps_per_s": (r.grain_steps - r.loading_grain_steps) / (r.wall_s - r.loading_wall_s).max(1e-9),
-            "pairs_per_grain": r.pairs_per_grain,
-            "contacts_per_grain": r.contacts_per_grain,
-            "memory": dem::output::Memory::new(&r),
-            "rebuilds": r.diagnostics.rebuilds,
-            "preparation": r.preparation,
-        });
-        println!("{line}");
-        psd.push(r.loading_grain_steps / r.loading_wall_s.max(1e-9));
+        let speed = r.loading_grain_steps / r.loading_wall_s.max(1e-9);
+        let mut line = loading_line(threads, &r, r.loading_steps, r.loading_wall_s, speed);
+        line.extend([
+            ("prep_steps".into(), r.prep_steps.into()),
+            ("prep_wall_s".into(), (r.wall_s - r.loading_wall_s).into()),
+            (
+                "prep_grain_steps_per_s".into(),
+                ((r.grain_steps - r.loading_grain_steps) / (r.wall_s - r.loading_wall_s).max(1e-9))
+                    .into(),
+            ),
+        ]);
+        println!("{}", serde_json::Value::Object(line));
+        psd.push(speed);
     }
     if a.vs_liggghts {
         match crate::liggghts::bench(&scene, a.steps, &counts) {
@@ -482,6 +475,85 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
             }
             Err(e) => println!("{}", serde_json::json!({ "liggghts": e })),
         }
+    }
+    Ok(())
+}
+
+/// `--threads 1,2` as thread counts.
+fn thread_counts(list: &str) -> Result<Vec<usize>, String> {
+    list.split(',')
+        .map(|t| {
+            t.trim()
+                .parse()
+                .ok()
+                .filter(|&n: &usize| n > 0)
+                .ok_or_else(|| format!("--threads {t}: give positive integers, e.g. 1,2"))
+        })
+        .collect()
+}
+
+/// What a bench line says of the loading it timed: `steps` steps in `wall_s` seconds at
+/// `speed` grain-steps/s, the neighbour pairs and contacts a grain, the memory.
+fn loading_line(
+    threads: usize,
+    r: &dem::protocol::RunResult,
+    steps: u64,
+    wall_s: f64,
+    speed: f64,
+) -> serde_json::Map<String, serde_json::Value> {
+    let fields = [
+        ("threads", threads.into()),
+        ("grains", r.preparation.grains.into()),
+        ("loading_steps", steps.into()),
+        ("loading_wall_s", wall_s.into()),
+        ("grain_steps_per_s", speed.into()),
+        ("pairs_per_grain", r.pairs_per_grain.into()),
+        ("contacts_per_grain", r.contacts_per_grain.into()),
+        ("memory", serde_json::json!(dem::output::Memory::new(r))),
+        ("rebuilds", r.diagnostics.rebuilds.into()),
+        ("preparation", serde_json::json!(r.preparation)),
+    ];
+    fields
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+}
+
+/// `psd-fit bench --from DIR`: the loading resumed from DIR's checkpoint, `steps` steps per
+/// thread count, timed without the restore (the loading's own clock, less what the
+/// checkpoint had already spent).
+fn bench_from(dir: &Path, steps: u64, counts: &[usize]) -> Result<(), String> {
+    let path = dir.join("checkpoint.bin");
+    let bytes = std::fs::read(&path).map_err(|e| {
+        format!(
+            "--from {}: cannot read {} ({e}); give a run directory that holds a checkpoint \
+             (an interrupted `psd-fit simulate`)",
+            dir.display(),
+            path.display()
+        )
+    })?;
+    let (_, k0, spent0) = dem::protocol::checkpoint_progress(&bytes)
+        .map_err(|e| format!("--from {}: {e}", dir.display()))?;
+    for &threads in counts {
+        let (_, pool) = thread_pool(Some(threads))?;
+        let mut bar = Bar::new(true);
+        let r = pool
+            .install(|| dem::protocol::resume_for(&bytes, Some(steps), &mut bar))
+            .map_err(|e| format!("--from {}: {e}", dir.display()))?;
+        let ran = r.loading_steps.saturating_sub(k0);
+        if ran == 0 {
+            return Err(format!(
+                "--from {}: the checkpoint is at the run's last loading step ({k0}); give one \
+                 of an unfinished run",
+                dir.display()
+            ));
+        }
+        let wall = (r.loading_wall_s - spent0).max(1e-9);
+        let speed = r.loading_grain_steps / r.loading_steps as f64 * ran as f64 / wall;
+        let mut line = loading_line(threads, &r, ran, wall, speed);
+        line.insert("from".into(), dir.display().to_string().into());
+        line.insert("from_step".into(), k0.into());
+        println!("{}", serde_json::Value::Object(line));
     }
     Ok(())
 }

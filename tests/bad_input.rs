@@ -418,6 +418,11 @@ fn bad_command_lines() {
             "checkpoint.bin",
         ),
         (
+            "bench-from-nothing",
+            vec!["bench", "--from", o, "--steps", "10"],
+            "--from",
+        ),
+        (
             "negative-pressure",
             vec![
                 "predict",

@@ -116,6 +116,7 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str], a: &Path) -> serde_json::Va
         !b.join("run.json").exists(),
         "an interrupted run must not look complete"
     );
+    bench_from_checkpoint(&b);
 
     // resume on one thread, and SIGKILL it after its next checkpoint
     let first = std::fs::metadata(b.join("checkpoint.bin"))
@@ -181,6 +182,26 @@ fn resumes_bit_for_bit(preset: &str, extra: &[&str], a: &Path) -> serde_json::Va
     );
     let _ = std::fs::remove_dir_all(b);
     jb
+}
+
+/// `bench --from DIR` times 40 loading steps from the checkpoint in DIR and leaves DIR as
+/// it was (the checkpoint byte for byte, no run.json): the steps it reports are the ones it
+/// ran, from the checkpoint's step.
+fn bench_from_checkpoint(dir: &Path) {
+    let before = std::fs::read(dir.join("checkpoint.bin")).unwrap();
+    let out = bin()
+        .args(["bench", "--from", dir.to_str().unwrap(), "--steps", "40"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let line: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(line["loading_steps"], 40, "{line}");
+    assert!(line["from_step"].as_u64().unwrap() > 0, "{line}");
+    let speed = line["grain_steps_per_s"].as_f64().unwrap();
+    assert!(speed.is_finite() && speed > 0.0, "{line}");
+    assert_eq!(std::fs::read(dir.join("checkpoint.bin")).unwrap(), before);
+    assert!(!dir.join("run.json").exists());
 }
 
 /// SIGINT in preparation, which keeps no checkpoint, stops the run at once with exit code 130

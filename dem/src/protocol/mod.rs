@@ -307,6 +307,8 @@ struct Resume<'a, 'o> {
     state: LoadingState,
     reader: Reader<'a>,
     obs: &'o mut dyn Observer,
+    /// Loading step to stop at (None: the scene's end).
+    stop: Option<u64>,
 }
 
 impl Job for Resume<'_, '_> {
@@ -319,11 +321,10 @@ impl Job for Resume<'_, '_> {
         let bad = |e: String| SceneError(format!("checkpoint: {e}"));
         Protocol::<S, R>::restore(self.scene, res, shape, &mut self.reader)
             .map_err(bad)?
-            .load(self.state, 0.0, self.obs, None)
+            .load(self.state, 0.0, self.obs, self.stop)
     }
 }
 
-/// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]).
 /// The scene a checkpoint holds (its format version and checksum checked), without resuming.
 pub fn checkpoint_scene(bytes: &[u8]) -> Result<Scene, SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
@@ -331,20 +332,46 @@ pub fn checkpoint_scene(bytes: &[u8]) -> Result<Scene, SceneError> {
     Scene::from_toml(&r.str().map_err(bad)?)
 }
 
-pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+/// Where a checkpoint stands: its scene, the loading steps done and the loading wall time
+/// spent (s), so that a benchmark resumed from it can time only the steps it runs.
+pub fn checkpoint_progress(bytes: &[u8]) -> Result<(Scene, u64, f64), SceneError> {
+    let (scene, state, _) = read_checkpoint(bytes)?;
+    Ok((scene, state.k, state.loading_elapsed_s))
+}
+
+fn read_checkpoint(bytes: &[u8]) -> Result<(Scene, LoadingState, Reader<'_>), SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
     let mut r = Reader::new(bytes).map_err(bad)?;
     let scene = Scene::from_toml(&r.str().map_err(bad)?)?;
     let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
         .map_err(|e| bad(format!("loading state: {e}")))?;
+    Ok((scene, state, r))
+}
+
+/// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]) to the
+/// scene's end.
+pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+    resume_for(bytes, None, obs)
+}
+
+/// Continue a run from checkpoint bytes for at most `steps` more loading steps (None: to the
+/// scene's end).
+pub fn resume_for(
+    bytes: &[u8],
+    steps: Option<u64>,
+    obs: &mut dyn Observer,
+) -> Result<RunResult, SceneError> {
+    let (scene, state, reader) = read_checkpoint(bytes)?;
     let res = Resolved::new(&scene)?;
+    let stop = steps.map(|s| state.k.saturating_add(s));
     dispatch(
         res,
         Resume {
             scene: &scene,
             state,
-            reader: r,
+            reader,
             obs,
+            stop,
         },
     )
 }
