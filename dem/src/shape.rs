@@ -59,13 +59,27 @@ pub trait Shape: Send + Sync + 'static {
     type PairCache: Copy + Default + Send + Sync;
     /// Contacts carry a couple ([`Geom::couple`]).
     const COUPLED: bool;
+    /// What the shape derives from the grains' poses once a step for the step's contacts, so
+    /// that a grain in several contacts does not derive it again in each (polyhedra: every
+    /// grain's world vertices; spheres: nothing, `()`).
+    type Frame: Default + Send + Sync;
+    /// Fill `frame` from the poses and sizes in `g` (the step loop calls it at the start of
+    /// every step, before any contact of the step).
+    #[inline(always)]
+    fn frame(&self, _g: &Grains, _frame: &mut Self::Frame) {}
+    /// Heap bytes the frame holds.
+    fn frame_bytes(_frame: &Self::Frame) -> usize {
+        0
+    }
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
-    /// [`Shape::pair`] for a pair of the neighbour list, with its cache.
+    /// [`Shape::pair`] for a pair of the neighbour list within a step, with its cache and the
+    /// step's frame (filled from `g`). It returns exactly what `pair` returns.
     #[inline(always)]
     fn pair_cached(
         &self,
         g: &Grains,
+        _frame: &Self::Frame,
         i: usize,
         j: usize,
         _cache: &mut Self::PairCache,
@@ -78,6 +92,12 @@ pub trait Shape: Send + Sync + 'static {
     }
     /// Contact of wall (A) and grain i (B), or None.
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
+    /// [`Shape::wall`] within a step, with the step's frame (filled from `g`). It returns
+    /// exactly what `wall` returns.
+    #[inline(always)]
+    fn wall_framed(&self, g: &Grains, _frame: &Self::Frame, i: usize, wall: &Wall) -> Option<Geom> {
+        self.wall(g, i, wall)
+    }
     /// Radius of the sphere with grain i's current volume.
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
         g.r[i]
@@ -117,6 +137,7 @@ impl Shape for Spheres {
     const ORIENTED: bool = false;
     type PairCache = ();
     const COUPLED: bool = false;
+    type Frame = ();
 
     #[inline(always)]
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {

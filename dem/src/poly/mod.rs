@@ -102,6 +102,150 @@ impl Polyhedra {
         );
         (t, Quat::from_quaternion(q))
     }
+
+    /// Contact of grains i and j with the pair's cached axis, their world vertices from
+    /// `world` (the step's table, or computed for a query outside a step). The cached axis
+    /// is tried first (a separating axis proves the pair apart: two support points), then
+    /// the line of centres; a touching pair's features are culled along the cached contact
+    /// normal, or GJK's axis for a new contact. The cache changes no contact, only how fast
+    /// it is found.
+    #[inline(always)]
+    fn pair_with<'w>(
+        &self,
+        g: &Grains,
+        i: usize,
+        j: usize,
+        axis: &mut V3,
+        world: impl Fn(usize) -> Vertices<'w>,
+    ) -> Option<Geom> {
+        let d = g.x[j] - g.x[i];
+        let reach = g.r[i] + g.r[j];
+        if d.norm_squared() >= reach * reach {
+            return None;
+        }
+        let ((ci, ri), (cj, rj)) = (self.core(g, i), self.core(g, j));
+        let round = ri + rj;
+        let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
+        if *axis != V3::zeros() && gap(&pi, &ci, &pj, &cj, axis) >= round {
+            return None;
+        }
+        let centres = d / d.norm();
+        if gap(&pi, &ci, &pj, &cj, &centres) >= round {
+            *axis = centres;
+            return None;
+        }
+        if *axis == V3::zeros() {
+            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
+            if gap(&pi, &ci, &pj, &cj, axis) >= round {
+                return None;
+            }
+        }
+        let (wi, wj) = (world(i), world(j));
+        let a = Posed {
+            topo: &ci.t.topo,
+            v: wi.as_slice(),
+            q: &g.q[i],
+            round: ri,
+        };
+        let b = Posed {
+            topo: &cj.t.topo,
+            v: wj.as_slice(),
+            q: &g.q[j],
+            round: rj,
+        };
+        match sphero::contact(&a, &b, axis, &g.x[i], &g.x[j]) {
+            Some(c) => {
+                *axis = c.n;
+                Some(c)
+            }
+            None => {
+                // close but apart: an axis that proves it next time
+                *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
+                None
+            }
+        }
+    }
+
+    /// Contact of wall and grain i, the grain's world vertices from `world`.
+    #[inline(always)]
+    fn wall_with<'w>(
+        &self,
+        g: &Grains,
+        i: usize,
+        wall: &Wall,
+        world: impl FnOnce() -> Vertices<'w>,
+    ) -> Option<Geom> {
+        let x = &g.x[i];
+        let (d, hint) = wall.surface(x);
+        if d >= g.r[i] {
+            return None;
+        }
+        let (core, round) = self.core(g, i);
+        let world = world();
+        let grain = Posed {
+            topo: &core.t.topo,
+            v: world.as_slice(),
+            q: &g.q[i],
+            round,
+        };
+        let at = V3::new(0.0, 0.0, wall.z);
+        let one = Quat::identity();
+        // the wall is body A, posed by its world vertices
+        let obstacle = |topo: &Topology, v: &[V3], r: f64, centre: V3| {
+            let a = Posed {
+                topo,
+                v,
+                q: &one,
+                round: r,
+            };
+            sphero::contact(&a, &grain, &hint, &centre, x)
+        };
+        match &wall.shape {
+            WallShape::Housing(_) | WallShape::Plate(_) => {
+                vertex_contact(world.as_slice(), x, |p| {
+                    let (d, n) = wall.surface(p);
+                    (d - round, n)
+                })
+            }
+            WallShape::Rod(r) => {
+                // the axis over the grain's reach
+                let h = 2.0 * g.r[i];
+                let axis = [V3::new(0.0, 0.0, x.z - h), V3::new(0.0, 0.0, x.z + h)];
+                obstacle(&self.segment, &axis, r.radius, V3::new(0.0, 0.0, x.z))
+            }
+            WallShape::Sphere(s) => {
+                let centre = at + V3::new(0.0, 0.0, s.offset);
+                obstacle(&self.point, &[centre], s.radius, centre)
+            }
+            WallShape::Cube(b) => {
+                let centre = at + V3::new(0.0, 0.0, b.offset);
+                let mut corners = [V3::zeros(); 8];
+                for (c, v) in corners.iter_mut().zip(&self.cube.vertices) {
+                    *c = centre + v * b.half;
+                }
+                obstacle(&self.cube.topo, &corners, 0.0, centre)
+            }
+        }
+    }
+}
+
+/// A grain's world vertices for one contact: a slice of the step's table, or computed for a
+/// query outside a step. The computed ones stay on the stack (1.5 kB at most) for the one
+/// contact: boxing them would allocate at every query.
+#[allow(clippy::large_enum_variant)]
+enum Vertices<'a> {
+    Table(&'a [V3]),
+    Own(WorldVertices),
+}
+
+impl Vertices<'_> {
+    #[inline(always)]
+    fn as_slice(&self) -> &[V3] {
+        match self {
+            Vertices::Table(v) => v,
+            Vertices::Own(w) => w.as_slice(),
+        }
+    }
 }
 
 #[inline]
@@ -112,7 +256,15 @@ fn iso(x: &V3, q: &Quat) -> Isometry<f64> {
 /// Most hull vertices (the template generator's limit).
 pub const MAX_VERTICES: usize = 64;
 
-/// World positions of a hull's vertices, on the stack.
+/// World position of core vertex `v` (body frame, unit template) of a core scaled by `s`
+/// at centre `x` and orientation `q`: x + q (s v). The one formula for the step's table and
+/// for a query outside a step, so both give the same bits.
+#[inline(always)]
+fn world_vertex(v: &V3, s: f64, x: &V3, q: &Quat) -> V3 {
+    x + q.transform_vector(&(v * s))
+}
+
+/// World positions of a hull's vertices, on the stack (a query outside a step).
 struct WorldVertices(ArrayVec<V3, MAX_VERTICES>);
 
 impl WorldVertices {
@@ -121,13 +273,36 @@ impl WorldVertices {
         WorldVertices(
             h.t.vertices
                 .iter()
-                .map(|v| x + q.transform_vector(&(v * h.s)))
+                .map(|v| world_vertex(v, h.s, x, q))
                 .collect(),
         )
     }
 
     fn as_slice(&self) -> &[V3] {
         &self.0
+    }
+}
+
+/// Grains per piece of the table's parallel fill.
+const TABLE_CHUNK: usize = 256;
+
+/// Every grain's core vertices in the world frame, filled once a step ([`Shape::frame`]).
+/// A grain sits in about six listed pairs and near a wall or two, and each of them
+/// transformed its vertices again and copied them by value: 13.5 % of a polyhedron run
+/// (`memmove` and `ArrayVec::from_iter`, reports/performance.md).
+#[derive(Default)]
+pub struct WorldTable {
+    /// Grain i's vertices are `v[start[i]..start[i + 1]]`.
+    start: Vec<u32>,
+    v: Vec<V3>,
+    /// `start` at every TABLE_CHUNK-th grain: the pieces of the parallel fill.
+    bounds: Vec<u32>,
+}
+
+impl WorldTable {
+    #[inline(always)]
+    fn of(&self, i: usize) -> &[V3] {
+        &self.v[self.start[i] as usize..self.start[i + 1] as usize]
     }
 }
 
@@ -176,124 +351,80 @@ impl Shape for Polyhedra {
     /// The pair's last separating axis or contact normal, A to B.
     type PairCache = V3;
     const COUPLED: bool = true;
+    type Frame = WorldTable;
+
+    /// The world vertices of every grain, in parallel over fixed pieces of grains (the same
+    /// bits whatever the thread count: each vertex is one formula of its own grain's pose).
+    fn frame(&self, g: &Grains, t: &mut WorldTable) {
+        let n = g.len();
+        t.start.clear();
+        t.start.push(0);
+        let mut total = 0u32;
+        for &k in &g.tmpl {
+            total += self.templates[k as usize].vertices.len() as u32;
+            t.start.push(total);
+        }
+        t.bounds.clear();
+        t.bounds
+            .extend((0..=n.div_ceil(TABLE_CHUNK)).map(|c| t.start[(c * TABLE_CHUNK).min(n)]));
+        t.v.resize(total as usize, V3::zeros());
+        let start = &t.start;
+        crate::system::pieces::pieces_mut(&mut t.v, &t.bounds)
+            .enumerate()
+            .for_each(|(c, piece)| {
+                let first = c * TABLE_CHUNK;
+                for i in first..(first + TABLE_CHUNK).min(n) {
+                    let core = self.core(g, i).0;
+                    let at = (start[i] - start[first]) as usize;
+                    let out = &mut piece[at..at + core.t.vertices.len()];
+                    for (w, v) in out.iter_mut().zip(&core.t.vertices) {
+                        *w = world_vertex(v, core.s, &g.x[i], &g.q[i]);
+                    }
+                }
+            });
+    }
+
+    fn frame_bytes(t: &WorldTable) -> usize {
+        crate::buffers::heap_bytes(&t.start)
+            + crate::buffers::heap_bytes(&t.v)
+            + crate::buffers::heap_bytes(&t.bounds)
+    }
 
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
-        self.pair_cached(g, i, j, &mut V3::zeros())
+        let fresh = |k: usize| {
+            let core = self.core(g, k).0;
+            Vertices::Own(WorldVertices::of(&core, &g.x[k], &g.q[k]))
+        };
+        self.pair_with(g, i, j, &mut V3::zeros(), fresh)
     }
 
     fn flip_cache(axis: V3) -> V3 {
         -axis
     }
 
-    /// The cached axis is tried first (a separating axis proves the pair apart: two support
-    /// points), then the line of centres; a touching pair's features are culled along the
-    /// cached contact normal, or GJK's axis for a new contact. The cache changes no contact,
-    /// only how fast it is found.
     #[inline]
-    fn pair_cached(&self, g: &Grains, i: usize, j: usize, axis: &mut V3) -> Option<Geom> {
-        let d = g.x[j] - g.x[i];
-        let reach = g.r[i] + g.r[j];
-        if d.norm_squared() >= reach * reach {
-            return None;
-        }
-        let ((ci, ri), (cj, rj)) = (self.core(g, i), self.core(g, j));
-        let round = ri + rj;
-        let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
-        if *axis != V3::zeros() && gap(&pi, &ci, &pj, &cj, axis) >= round {
-            return None;
-        }
-        let centres = d / d.norm();
-        if gap(&pi, &ci, &pj, &cj, &centres) >= round {
-            *axis = centres;
-            return None;
-        }
-        if *axis == V3::zeros() {
-            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
-            if gap(&pi, &ci, &pj, &cj, axis) >= round {
-                return None;
-            }
-        }
-        let (wi, wj) = (
-            WorldVertices::of(&ci, &g.x[i], &g.q[i]),
-            WorldVertices::of(&cj, &g.x[j], &g.q[j]),
-        );
-        let a = Posed {
-            topo: &ci.t.topo,
-            v: wi.as_slice(),
-            q: &g.q[i],
-            round: ri,
-        };
-        let b = Posed {
-            topo: &cj.t.topo,
-            v: wj.as_slice(),
-            q: &g.q[j],
-            round: rj,
-        };
-        match sphero::contact(&a, &b, axis, &g.x[i], &g.x[j]) {
-            Some(c) => {
-                *axis = c.n;
-                Some(c)
-            }
-            None => {
-                // close but apart: an axis that proves it next time
-                *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
-                None
-            }
-        }
+    fn pair_cached(
+        &self,
+        g: &Grains,
+        frame: &WorldTable,
+        i: usize,
+        j: usize,
+        axis: &mut V3,
+    ) -> Option<Geom> {
+        self.pair_with(g, i, j, axis, |k| Vertices::Table(frame.of(k)))
     }
 
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom> {
-        let x = &g.x[i];
-        let (d, hint) = wall.surface(x);
-        if d >= g.r[i] {
-            return None;
-        }
-        let (core, round) = self.core(g, i);
-        let world = WorldVertices::of(&core, x, &g.q[i]);
-        let grain = Posed {
-            topo: &core.t.topo,
-            v: world.as_slice(),
-            q: &g.q[i],
-            round,
+        let fresh = || {
+            let core = self.core(g, i).0;
+            Vertices::Own(WorldVertices::of(&core, &g.x[i], &g.q[i]))
         };
-        let at = V3::new(0.0, 0.0, wall.z);
-        let one = Quat::identity();
-        // the wall is body A, posed by its world vertices
-        let obstacle = |topo: &Topology, v: &[V3], r: f64, centre: V3| {
-            let a = Posed {
-                topo,
-                v,
-                q: &one,
-                round: r,
-            };
-            sphero::contact(&a, &grain, &hint, &centre, x)
-        };
-        match &wall.shape {
-            WallShape::Housing(_) | WallShape::Plate(_) => {
-                vertex_contact(world.as_slice(), x, |p| {
-                    let (d, n) = wall.surface(p);
-                    (d - round, n)
-                })
-            }
-            WallShape::Rod(r) => {
-                // the axis over the grain's reach
-                let h = 2.0 * g.r[i];
-                let axis = [V3::new(0.0, 0.0, x.z - h), V3::new(0.0, 0.0, x.z + h)];
-                obstacle(&self.segment, &axis, r.radius, V3::new(0.0, 0.0, x.z))
-            }
-            WallShape::Sphere(s) => {
-                let centre = at + V3::new(0.0, 0.0, s.offset);
-                obstacle(&self.point, &[centre], s.radius, centre)
-            }
-            WallShape::Cube(b) => {
-                let centre = at + V3::new(0.0, 0.0, b.offset);
-                let mut corners = [V3::zeros(); 8];
-                for (c, v) in corners.iter_mut().zip(&self.cube.vertices) {
-                    *c = centre + v * b.half;
-                }
-                obstacle(&self.cube.topo, &corners, 0.0, centre)
-            }
-        }
+        self.wall_with(g, i, wall, fresh)
+    }
+
+    #[inline]
+    fn wall_framed(&self, g: &Grains, frame: &WorldTable, i: usize, wall: &Wall) -> Option<Geom> {
+        self.wall_with(g, i, wall, || Vertices::Table(frame.of(i)))
     }
 
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {

@@ -24,7 +24,7 @@ use crate::walls::{Group, Wall};
 use passes::{GrainAcc, PairAcc};
 
 mod passes;
-mod pieces;
+pub(crate) mod pieces;
 mod rebuild;
 mod state_io;
 
@@ -188,6 +188,9 @@ pub struct System<S: Shape, R: Rolling> {
     /// Each pair's shape cache (empty-sized for spheres); not checkpointed, since it only
     /// speeds up the contact search.
     cache: Vec<S::PairCache>,
+    /// The shape's per-step frame ([`Shape::frame`]), filled at the start of every step; not
+    /// checkpointed, since it is derived from the poses.
+    frame: S::Frame,
     out: Vec<PairOut>,
     /// The walls within reach of each grain at the last rebuild (bit k: wall k).
     wall_mask: Vec<u16>,
@@ -288,6 +291,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             cn: Vec::new(),
             hist: Vec::new(),
             cache: Vec::new(),
+            frame: S::Frame::default(),
             out: Vec::new(),
             scale_ref: 1.0,
             max_disp: 0.0,
@@ -589,7 +593,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 + b(&self.x_ref)
                 + b(&self.row_start)
                 + b(&self.rev_start)
-                + b(&self.grain_acc),
+                + b(&self.grain_acc)
+                + S::frame_bytes(&self.frame),
             pair_bytes: b(&self.pairs)
                 + b(&self.hist)
                 + b(&self.cache)
@@ -651,6 +656,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             self.rebuild();
         }
         self.max_overlap = None;
+        self.shape.frame(&self.grains, &mut self.frame);
         self.pair_pass(record);
         if let Some(p) = probe {
             self.contacts_valid = record.contacts;

@@ -57,6 +57,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             zones: self.zones,
             g: &self.grains,
             shape: &self.shape,
+            frame: &self.frame,
             roll_on: R::ENABLED && self.gg.rolling_friction > 0.0,
             shear_ratio: self.gg.shear_dashpot_ratio(),
             dt: self.dt,
@@ -90,7 +91,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         let dt = self.dt;
         let zones = self.zones;
         let walls = &self.walls;
-        let shape = &self.shape;
+        let (shape, frame) = (&self.shape, &self.frame);
         let g = &self.grains;
         let (out, row_start, rev_start, rev_idx) =
             (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
@@ -118,7 +119,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                     }
                     let first = (wall_start[gi] - chunk_walls[ci]) as usize;
                     for (h, wi) in hist[first..].iter_mut().zip(mask_bits(mask[gi])) {
-                        let geom = shape.wall(g, gi, &walls[wi]);
+                        let geom = shape.wall_framed(g, frame, gi, &walls[wi]);
                         if S::COUPLED {
                             if let Some(c) = &geom {
                                 t += c.couple * walls[wi].params.kn;
@@ -324,11 +325,12 @@ fn wall_contact<R: Rolling>(
 }
 
 /// What every pair of the pair pass shares.
-struct PairCtx<'a, S> {
+struct PairCtx<'a, S: Shape> {
     p: ContactParams,
     zones: Zones,
     g: &'a Grains,
     shape: &'a S,
+    frame: &'a S::Frame,
     roll_on: bool,
     shear_ratio: f64,
     dt: f64,
@@ -375,7 +377,7 @@ impl<S: Shape> PairCtx<'_, S> {
         contact: Option<&mut PairContact>,
     ) -> (V3, V3, V3) {
         let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
-        let Some(geom) = self.shape.pair_cached(g, i, j, cache) else {
+        let Some(geom) = self.shape.pair_cached(g, self.frame, i, j, cache) else {
             if h.touching {
                 let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                 let e = ContactEnergy {

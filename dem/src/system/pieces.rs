@@ -8,7 +8,7 @@ use rayon::prelude::*;
 
 /// The pieces `slice[bounds[k] - bounds[0] .. bounds[k + 1] - bounds[0]]`, k = 0 ..
 /// bounds.len() - 1. The bounds ascend from `bounds[0]` and span the slice exactly.
-pub(super) fn pieces_mut<'a, T: Send>(slice: &'a mut [T], bounds: &'a [u32]) -> Pieces<'a, T> {
+pub(crate) fn pieces_mut<'a, T: Send>(slice: &'a mut [T], bounds: &'a [u32]) -> Pieces<'a, T> {
     assert!(!bounds.is_empty(), "pieces need at least one bound");
     assert_eq!(
         (bounds[bounds.len() - 1] - bounds[0]) as usize,
@@ -18,7 +18,7 @@ pub(super) fn pieces_mut<'a, T: Send>(slice: &'a mut [T], bounds: &'a [u32]) -> 
     Pieces { slice, bounds }
 }
 
-pub(super) struct Pieces<'a, T> {
+pub(crate) struct Pieces<'a, T> {
     slice: &'a mut [T],
     bounds: &'a [u32],
 }
@@ -78,7 +78,7 @@ impl<'a, T: Send> Producer for Pieces<'a, T> {
 }
 
 /// The sequential end of a split: the pieces one after the other, from either end.
-pub(super) struct PiecesIter<'a, T> {
+pub(crate) struct PiecesIter<'a, T> {
     slice: &'a mut [T],
     bounds: &'a [u32],
 }
