@@ -109,13 +109,19 @@ impl Polyhedra {
     /// the line of centres; a touching pair's features are culled along the cached contact
     /// normal, or GJK's axis for a new contact. The cache changes no contact, only how fast
     /// it is found.
+    ///
+    /// A contact keeps its feature pairs within the two roundings plus a skin
+    /// ([`sphero::Candidates`]); while neither grain has moved a point by more than the skin
+    /// (relative to the other) since, the contact is summed from them alone, bit for bit the
+    /// search's. The feature pairs are recorded only where the radii did not change since
+    /// the pair's last search (a growing sample would search again at every step).
     #[inline(always)]
     fn pair_with<'w>(
         &self,
         g: &Grains,
         i: usize,
         j: usize,
-        axis: &mut V3,
+        cache: &mut PairCache,
         world: impl Fn(usize) -> Vertices<'w>,
     ) -> Option<Geom> {
         let d = g.x[j] - g.x[i];
@@ -125,35 +131,87 @@ impl Polyhedra {
         }
         let ((ci, ri), (cj, rj)) = (self.core(g, i), self.core(g, j));
         let round = ri + rj;
+        let posed = |k: usize, topo, v, round| Posed {
+            topo,
+            v,
+            q: &g.q[k],
+            round,
+        };
+        let radii = [g.r[i], g.r[j]];
+        if let Some(kept) = &cache.kept {
+            if cache.radii == radii && kept.holds(g, i, j) {
+                if kept.features.is_empty() {
+                    return None;
+                }
+                let (wi, wj) = (world(i), world(j));
+                let (a, b) = (
+                    posed(i, &ci.t.topo, wi.as_slice(), ri),
+                    posed(j, &cj.t.topo, wj.as_slice(), rj),
+                );
+                let c = sphero::contact_of(&a, &b, &g.x[i], &g.x[j], &kept.features);
+                if let Some(c) = &c {
+                    cache.axis = c.n;
+                }
+                return c;
+            }
+        }
+        cache.kept = None;
+        let settled = cache.radii == radii;
+        cache.radii = radii;
         let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
-        if *axis != V3::zeros() && gap(&pi, &ci, &pj, &cj, axis) >= round {
+        // a separating axis n proves the pair apart by its margin: the pair is kept apart
+        // until a grain has moved a point by that much
+        let proves_apart = |cache: &mut PairCache, n: V3| {
+            let gap = gap(&pi, &ci, &pj, &cj, &n);
+            if gap < round {
+                return false;
+            }
+            cache.axis = n;
+            let none = sphero::Candidates::default();
+            cache.kept = Some(Kept::at(g, i, j, none, gap - round));
+            true
+        };
+        let cached = cache.axis;
+        if cached != V3::zeros() && proves_apart(cache, cached) {
             return None;
         }
         let centres = d / d.norm();
-        if gap(&pi, &ci, &pj, &cj, &centres) >= round {
-            *axis = centres;
+        if proves_apart(cache, centres) {
             return None;
         }
-        if *axis == V3::zeros() {
-            *axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
-            if gap(&pi, &ci, &pj, &cj, axis) >= round {
+        if cached == V3::zeros() {
+            cache.axis = gjk_axis(&pi, &ci, &pj, &cj, centres);
+            if proves_apart(cache, cache.axis) {
                 return None;
             }
         }
+        let axis = &cache.axis;
         let (wi, wj) = (world(i), world(j));
-        let a = Posed {
-            topo: &ci.t.topo,
-            v: wi.as_slice(),
-            q: &g.q[i],
-            round: ri,
+        let (a, b) = (
+            posed(i, &ci.t.topo, wi.as_slice(), ri),
+            posed(j, &cj.t.topo, wj.as_slice(), rj),
+        );
+        let mut features = sphero::Candidates::default();
+        let found = if settled {
+            let reach = (1.0 + FEATURE_SKIN) * round;
+            let c = sphero::contact_recorded(
+                &a,
+                &b,
+                axis,
+                &g.x[i],
+                &g.x[j],
+                reach,
+                Some(&mut features),
+            );
+            if features.complete() {
+                cache.kept = Some(Kept::at(g, i, j, features, FEATURE_SKIN * round));
+            }
+            c
+        } else {
+            sphero::contact(&a, &b, axis, &g.x[i], &g.x[j])
         };
-        let b = Posed {
-            topo: &cj.t.topo,
-            v: wj.as_slice(),
-            q: &g.q[j],
-            round: rj,
-        };
-        match sphero::contact(&a, &b, axis, &g.x[i], &g.x[j]) {
+        let axis = &mut cache.axis;
+        match found {
             Some(c) => {
                 *axis = c.n;
                 Some(c)
@@ -226,6 +284,56 @@ impl Polyhedra {
                 obstacle(&self.cube.topo, &corners, 0.0, centre)
             }
         }
+    }
+}
+
+/// Skin of a contact's kept feature pairs, over the two roundings.
+const FEATURE_SKIN: f64 = 0.02;
+
+/// What a grain pair keeps from one step to the next to find its contact faster. It changes
+/// no contact, only how fast one is found.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PairCache {
+    /// The last separating axis or contact normal, A to B.
+    axis: V3,
+    /// The radii at the last search.
+    radii: [f64; 2],
+    /// The feature pairs of the last search, if it recorded them.
+    kept: Option<Kept>,
+}
+
+/// A pair's feature pairs within a skin (none: the pair is apart by more than the skin), and
+/// the poses they were found at.
+#[derive(Clone, Copy, Debug)]
+struct Kept {
+    x: [V3; 2],
+    q: [nalgebra::Quaternion<f64>; 2],
+    /// m: the features hold while the grains' points have moved by less than this.
+    skin: f64,
+    features: sphero::Candidates,
+}
+
+impl Kept {
+    fn at(g: &Grains, i: usize, j: usize, features: sphero::Candidates, skin: f64) -> Kept {
+        Kept {
+            x: [g.x[i], g.x[j]],
+            q: [*g.q[i].quaternion(), *g.q[j].quaternion()],
+            skin,
+            features,
+        }
+    }
+
+    /// Whether no point of grain i or j has moved by the skin or more relative to the other
+    /// since: a point at arm b from the centre moves by at most |dx| + 2 sin(phi / 2) |b|
+    /// (phi the angle turned, sin(phi / 2) the vector part of q q0^-1), |b| <= the bounding
+    /// radius; so feature distances changed by less than the skin.
+    #[inline(always)]
+    fn holds(&self, g: &Grains, i: usize, j: usize) -> bool {
+        let moved = |k: usize, s: usize| {
+            let turn = g.q[k].quaternion() * self.q[s].conjugate();
+            (g.x[k] - self.x[s]).norm() + 2.0 * turn.imag().norm() * g.r[k]
+        };
+        moved(i, 0) + moved(j, 1) < self.skin
     }
 }
 
@@ -348,8 +456,7 @@ fn gjk_direction(
 
 impl Shape for Polyhedra {
     const ORIENTED: bool = true;
-    /// The pair's last separating axis or contact normal, A to B.
-    type PairCache = V3;
+    type PairCache = PairCache;
     const COUPLED: bool = true;
     type Frame = WorldTable;
 
@@ -395,11 +502,15 @@ impl Shape for Polyhedra {
             let core = self.core(g, k).0;
             Vertices::Own(WorldVertices::of(&core, &g.x[k], &g.q[k]))
         };
-        self.pair_with(g, i, j, &mut V3::zeros(), fresh)
+        self.pair_with(g, i, j, &mut PairCache::default(), fresh)
     }
 
-    fn flip_cache(axis: V3) -> V3 {
-        -axis
+    /// The axis turns round; the feature pairs are A's and B's, so they go.
+    fn flip_cache(c: PairCache) -> PairCache {
+        PairCache {
+            axis: -c.axis,
+            ..PairCache::default()
+        }
     }
 
     #[inline]
@@ -409,9 +520,9 @@ impl Shape for Polyhedra {
         frame: &WorldTable,
         i: usize,
         j: usize,
-        axis: &mut V3,
+        cache: &mut PairCache,
     ) -> Option<Geom> {
-        self.pair_with(g, i, j, axis, |k| Vertices::Table(frame.of(k)))
+        self.pair_with(g, i, j, cache, |k| Vertices::Table(frame.of(k)))
     }
 
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom> {

@@ -50,9 +50,73 @@ pub struct Posed<'a> {
     pub round: f64,
 }
 
+/// Most feature pairs a contact keeps for the next steps ([`Candidates`]).
+pub const CANDIDATES: usize = 48;
+
+/// The feature pairs of a contact nearer than a reach (r plus a skin) when they were found,
+/// in the order the search visits them: vertex of B on face of A, vertex of A on face of B,
+/// edge of A on edge of B. While no point of either body has moved by more than the skin
+/// (relative to the other), every feature pair within r is among them, and summing them in
+/// this order gives the search's sums bit for bit ([`contact_of`]).
+#[derive(Clone, Copy, Debug)]
+pub struct Candidates {
+    n: u8,
+    overflow: bool,
+    ids: [u32; CANDIDATES],
+}
+
+impl Default for Candidates {
+    fn default() -> Self {
+        Candidates {
+            n: 0,
+            overflow: false,
+            ids: [0; CANDIDATES],
+        }
+    }
+}
+
+impl Candidates {
+    /// Whether every feature pair within the reach fitted.
+    pub fn complete(&self) -> bool {
+        !self.overflow
+    }
+
+    #[inline(always)]
+    fn push(&mut self, id: u32) {
+        if (self.n as usize) < CANDIDATES {
+            self.ids[self.n as usize] = id;
+            self.n += 1;
+        } else {
+            self.overflow = true;
+        }
+    }
+
+    /// No feature pair within the reach.
+    pub fn is_empty(&self) -> bool {
+        self.n == 0
+    }
+
+    fn ids(&self) -> &[u32] {
+        &self.ids[..self.n as usize]
+    }
+}
+
+/// Candidate kinds (bits 16 and up of an id; bits 8-15 the first feature, 0-7 the second).
+const VERTEX_B_ON_FACE_A: u32 = 0;
+const VERTEX_A_ON_FACE_B: u32 = 1;
+const EDGE_ON_EDGE: u32 = 2;
+
+#[inline(always)]
+fn candidate(kind: u32, first: usize, second: usize) -> u32 {
+    kind << 16 | (first as u32) << 8 | second as u32
+}
+
 /// Sums of the sub-contacts (overlaps relative to r, so that nothing underflows).
-struct Sums {
+struct Sums<'c> {
     r: f64,
+    /// Distance within which feature pairs are searched for and recorded (>= r).
+    reach: f64,
+    rec: Option<&'c mut Candidates>,
     origin: V3,
     /// sum of e^8
     s8: f64,
@@ -67,7 +131,123 @@ struct Sums {
     twist: V3,
 }
 
-impl Sums {
+impl<'c> Sums<'c> {
+    fn new(r: f64, reach: f64, rec: Option<&'c mut Candidates>, origin: V3) -> Self {
+        Sums {
+            r,
+            reach,
+            rec,
+            origin,
+            s8: 0.0,
+            wn: V3::zeros(),
+            moment: V3::zeros(),
+            wp: V3::zeros(),
+            w: 0.0,
+            twist: V3::zeros(),
+        }
+    }
+
+    /// Keep feature pair `id` at squared distance d2 if it is within the reach.
+    #[inline(always)]
+    fn record(&mut self, id: u32, d2: f64) {
+        if let Some(rec) = self.rec.as_deref_mut() {
+            if d2 < self.reach * self.reach {
+                rec.push(id);
+            }
+        }
+    }
+
+    /// Vertex p against the face polygon `poly` (world vertices, outward normal n): a
+    /// sub-contact if nearer than r, a candidate if nearer than the reach. A point at least
+    /// the distance above the face's plane is at least that far from the face.
+    #[inline(always)]
+    fn vertex_on_face(&mut self, p: &V3, poly: &[V3], n: &V3, pts_is_b: bool, id: u32) {
+        let plane = if poly.len() > 2 {
+            n.dot(&(p - poly[0]))
+        } else {
+            f64::NEG_INFINITY
+        };
+        if plane >= self.reach {
+            return;
+        }
+        let c = on_polygon(p, poly, n);
+        let d2 = (p - c).norm_squared();
+        self.record(id, d2);
+        if plane < self.r && d2 < self.r * self.r && d2 > 0.0 {
+            let d = d2.sqrt();
+            if pts_is_b {
+                self.add(&c, p, d, 1.0, V3::zeros());
+            } else {
+                self.add(p, &c, d, 1.0, V3::zeros());
+            }
+        }
+    }
+
+    /// Edge p0-p1 of A (along la, unit da) against edge q0-q1 of B: a sub-contact weighted by
+    /// the angle if nearer than r, a candidate if nearer than the reach (and always when
+    /// they are parallel now: they may not be at the next step).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn edge_on_edge(&mut self, p0: &V3, p1: &V3, la: &V3, da: &V3, q0: &V3, q1: &V3, id: u32) {
+        // the segments are no nearer than their lines: |(p0 - q0).(a x b)| / |a x b|
+        let c = la.cross(&(q1 - q0));
+        let w = (p0 - q0).dot(&c);
+        let (w2, c2) = (w * w, c.norm_squared());
+        if w2 >= self.reach * self.reach * c2 {
+            return;
+        }
+        let db = (q1 - q0).normalize();
+        let cross = da.cross(&db);
+        let s2 = cross.norm_squared();
+        if s2 < 1e-24 {
+            self.record(id, 0.0);
+            return;
+        }
+        let (pa, pb) = segments(p0, p1, q0, q1);
+        let d2 = (pb - pa).norm_squared();
+        self.record(id, d2);
+        let r2 = self.r * self.r;
+        if w2 >= r2 * c2 || d2 >= r2 || d2 == 0.0 {
+            return;
+        }
+        // sigma = s2 / (s2 + S0^2); d(s2)/d(theta_B) = 2 (da.db) (da x db)
+        let k = S0 * S0;
+        let sigma = s2 / (s2 + k);
+        let dsigma = cross * (2.0 * da.dot(&db) * k / ((s2 + k) * (s2 + k)));
+        self.add(&pa, &pb, d2.sqrt(), sigma, dsigma);
+    }
+
+    /// The contact of the sums: None when no sub-contact overlaps. The returned arms are
+    /// from `xa` and `xb`, the bodies' centres; `Geom::couple` is per unit normal stiffness.
+    fn finish(self, xa: &V3, xb: &V3) -> Option<Geom> {
+        let (s, r, origin) = (&self, self.r, self.origin);
+        if s.s8 <= 0.0 || s.w <= 0.0 {
+            return None;
+        }
+        // delta_e = r s8^(1/8); force over k = delta_e sum (e_i / delta_e)^7 sigma_i n_i
+        let norm = s.s8.powf(1.0 / VERTEX_NORM as f64);
+        let delta = r * norm;
+        let scale = r / norm.powi(VERTEX_NORM - 2);
+        let f = s.wn * scale;
+        let f_norm = f.norm();
+        if f_norm <= 0.0 {
+            return None;
+        }
+        let c = s.wp / s.w;
+        // torque on B over k: scale (moment - twist) about the origin; the force through c
+        // carries c x f of it
+        let couple = (s.moment - s.twist) * scale - c.cross(&f);
+        let c = c + origin;
+        Some(Geom {
+            n: f / f_norm,
+            delta,
+            gain: f_norm / delta,
+            arm_a: c - xa,
+            arm_b: c - xb,
+            couple,
+        })
+    }
+
     /// A sub-contact at distance d between A's point `pa` and B's point `pb` (n from A to B),
     /// weighted by sigma, whose derivative with respect to B's rotation is `dsigma`.
     #[inline]
@@ -216,19 +396,29 @@ impl Near {
         }
     }
 
-    /// Fill with the vertices of `body` within `band` of the extreme `at` along `n` (`sign` +1:
-    /// at the top, -1: at the bottom). In place: the table holds up to 8 kB, and returning it
-    /// by value copied it twice a contact (`memmove`, 6.5 % of a polyhedron run).
+    /// Project the vertices of `body` on `n` (kept in `depth` until [`Near::fill`] makes them
+    /// depths), and return their extreme by `pick` (`f64::max`: the top, `f64::min`: the
+    /// bottom): the projections are made once a contact, for its band and its depths.
     #[inline]
-    fn fill(&mut self, body: &Posed, n: &V3, at: f64, band: f64, sign: f64) {
+    fn project(&mut self, body: &Posed, n: &V3, pick: fn(f64, f64) -> f64, from: f64) -> f64 {
+        self.depth.clear();
+        self.depth.extend(body.v.iter().map(|p| p.dot(n)));
+        self.depth.iter().copied().fold(from, pick)
+    }
+
+    /// Fill with the vertices of `body` within `band` of the extreme `at` along the normal
+    /// the vertices were projected on ([`Near::project`]; `sign` +1: at the top, -1: at the
+    /// bottom). In place: the table holds up to 8 kB, and returning it by value copied it
+    /// twice a contact (`memmove`, 6.5 % of a polyhedron run).
+    #[inline]
+    fn fill(&mut self, body: &Posed, at: f64, band: f64, sign: f64) {
         let o = self;
-        o.depth.clear();
         o.verts.clear();
         o.faces = 0;
         o.edges.clear();
-        for (k, p) in body.v.iter().enumerate() {
-            let depth = sign * (at - p.dot(n));
-            o.depth.push(depth);
+        for (k, d) in o.depth.iter_mut().enumerate() {
+            let depth = sign * (at - *d);
+            *d = depth;
             if depth <= band {
                 o.verts.push(k as u8);
                 o.faces |= body.topo.vertex_faces[k];
@@ -287,7 +477,11 @@ fn vertex_face(
     fnear: &Near,
     pts_is_b: bool,
 ) {
-    let r2 = s.r * s.r;
+    let kind = if pts_is_b {
+        VERTEX_B_ON_FACE_A
+    } else {
+        VERTEX_A_ON_FACE_B
+    };
     let mut poly: ArrayVec<V3, MAX_VERTICES> = ArrayVec::new();
     let mut todo = fnear.faces;
     while todo != 0 {
@@ -299,27 +493,14 @@ fn vertex_face(
         let mut n = V3::zeros();
         for &k in pn.verts() {
             let p = &pts.v[k as usize];
-            if apart(&Ball { c: *p, r: 0.0 }, &ball, s.r) {
+            if apart(&Ball { c: *p, r: 0.0 }, &ball, s.reach) {
                 continue;
             }
             if poly.is_empty() {
                 poly.extend(ids.iter().map(|&k| faces.v[k as usize]));
                 n = faces.q.transform_vector(&faces.topo.normals[f]);
             }
-            // a point at least r above the face's plane is at least r from the face
-            if ids.len() > 2 && n.dot(&(p - poly[0])) >= s.r {
-                continue;
-            }
-            let c = on_polygon(p, &poly, &n);
-            let d2 = (p - c).norm_squared();
-            if d2 < r2 && d2 > 0.0 {
-                let d = d2.sqrt();
-                if pts_is_b {
-                    s.add(&c, p, d, 1.0, V3::zeros());
-                } else {
-                    s.add(p, &c, d, 1.0, V3::zeros());
-                }
-            }
+            s.vertex_on_face(p, &poly, &n, pts_is_b, candidate(kind, f, k as usize));
         }
     }
 }
@@ -327,116 +508,102 @@ fn vertex_face(
 /// Edge-edge sub-contacts of the near edges of A and B.
 #[inline]
 fn edge_edge(s: &mut Sums, a: &Posed, na: &Near, b: &Posed, nb: &Near) {
-    let r2 = s.r * s.r;
-    for (ea, ball_a) in &na.edges {
-        let ea = a.topo.edges[*ea as usize];
+    for (ka, ball_a) in &na.edges {
+        let ea = a.topo.edges[*ka as usize];
         let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
         let (la, da) = (p1 - p0, (p1 - p0).normalize());
-        for (eb, ball_b) in &nb.edges {
-            if apart(ball_a, ball_b, s.r) {
+        for (kb, ball_b) in &nb.edges {
+            if apart(ball_a, ball_b, s.reach) {
                 continue;
             }
-            let eb = b.topo.edges[*eb as usize];
+            let eb = b.topo.edges[*kb as usize];
             let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
-            // the segments are no nearer than their lines: |(p0 - q0).(a x b)| / |a x b|
-            let c = la.cross(&(q1 - q0));
-            let w = (p0 - q0).dot(&c);
-            if w * w >= r2 * c.norm_squared() {
-                continue;
-            }
-            let db = (q1 - q0).normalize();
-            let cross = da.cross(&db);
-            let s2 = cross.norm_squared();
-            if s2 < 1e-24 {
-                continue;
-            }
-            let (pa, pb) = segments(p0, p1, q0, q1);
-            let d2 = (pb - pa).norm_squared();
-            if d2 >= r2 || d2 == 0.0 {
-                continue;
-            }
-            // sigma = s2 / (s2 + S0^2); d(s2)/d(theta_B) = 2 (da.db) (da x db)
-            let k = S0 * S0;
-            let sigma = s2 / (s2 + k);
-            let dsigma = cross * (2.0 * da.dot(&db) * k / ((s2 + k) * (s2 + k)));
-            s.add(&pa, &pb, d2.sqrt(), sigma, dsigma);
+            let id = candidate(EDGE_ON_EDGE, *ka as usize, *kb as usize);
+            s.edge_on_edge(p0, p1, &la, &da, q0, q1, id);
         }
     }
 }
 
-/// The contact of A and B, tried along the unit normal `n` (A to B), with `origin` a point
-/// near both (the moments are taken about it); None when no sub-contact overlaps. The
-/// returned arms are from `xa` and `xb`, the bodies' centres; `Geom::couple` is per unit
+/// The contact of A and B, tried along the unit normal `n` (A to B), with the bodies'
+/// centres `xa` and `xb` (the moments are taken about their midpoint); None when no
+/// sub-contact overlaps. The returned arms are from `xa` and `xb`; `Geom::couple` is per unit
 /// normal stiffness.
 pub fn contact(a: &Posed, b: &Posed, n: &V3, xa: &V3, xb: &V3) -> Option<Geom> {
-    let r = a.round + b.round;
-    let top =
-        a.v.iter()
-            .map(|p| p.dot(n))
-            .fold(f64::NEG_INFINITY, f64::max);
-    let bottom = b.v.iter().map(|p| p.dot(n)).fold(f64::INFINITY, f64::min);
-    let band = r - (bottom - top);
-    if band <= 0.0 {
-        return None;
-    }
-    in_band(a, b, n, top, bottom, band, xa, xb)
+    contact_recorded(a, b, n, xa, xb, a.round + b.round, None)
 }
 
-/// The contact of A and B from the features within `band` of A's top and B's bottom along n.
-#[allow(clippy::too_many_arguments)]
-fn in_band(
+/// [`contact`], searching every feature pair within `reach` (>= the two roundings) and
+/// recording them in `rec` ([`Candidates`]); the contact is the same whatever the reach.
+pub fn contact_recorded(
     a: &Posed,
     b: &Posed,
     n: &V3,
-    top: f64,
-    bottom: f64,
+    xa: &V3,
+    xb: &V3,
+    reach: f64,
+    rec: Option<&mut Candidates>,
+) -> Option<Geom> {
+    let (mut na, mut nb) = (Near::new(), Near::new());
+    let top = na.project(a, n, f64::max, f64::NEG_INFINITY);
+    let bottom = nb.project(b, n, f64::min, f64::INFINITY);
+    let band = reach - (bottom - top);
+    if band <= 0.0 {
+        return None;
+    }
+    na.fill(a, top, band, 1.0);
+    nb.fill(b, bottom, band, -1.0);
+    in_band(a, &na, b, &nb, band, xa, xb, reach, rec)
+}
+
+/// The contact of A and B from their features within `band` of A's top and B's bottom
+/// (`na`, `nb`).
+#[allow(clippy::too_many_arguments)]
+fn in_band(
+    a: &Posed,
+    na: &Near,
+    b: &Posed,
+    nb: &Near,
     band: f64,
     xa: &V3,
     xb: &V3,
+    reach: f64,
+    rec: Option<&mut Candidates>,
 ) -> Option<Geom> {
+    let mut s = Sums::new(a.round + b.round, reach, rec, (xa + xb) * 0.5);
+    vertex_face(&mut s, band, b, nb, a, na, true);
+    vertex_face(&mut s, band, a, na, b, nb, false);
+    edge_edge(&mut s, a, na, b, nb);
+    s.finish(xa, xb)
+}
+
+/// The contact of A and B from the feature pairs in `cands` alone, in their order: the
+/// search's contact bit for bit while the candidates hold every feature pair within r
+/// ([`Candidates`]).
+pub fn contact_of(a: &Posed, b: &Posed, xa: &V3, xb: &V3, cands: &Candidates) -> Option<Geom> {
     let r = a.round + b.round;
-    let (mut na, mut nb) = (Near::new(), Near::new());
-    na.fill(a, n, top, band, 1.0);
-    nb.fill(b, n, bottom, band, -1.0);
-    let origin = (xa + xb) * 0.5;
-    let mut s = Sums {
-        r,
-        origin,
-        s8: 0.0,
-        wn: V3::zeros(),
-        moment: V3::zeros(),
-        wp: V3::zeros(),
-        w: 0.0,
-        twist: V3::zeros(),
-    };
-    vertex_face(&mut s, band, b, &nb, a, &na, true);
-    vertex_face(&mut s, band, a, &na, b, &nb, false);
-    edge_edge(&mut s, a, &na, b, &nb);
-    if s.s8 <= 0.0 || s.w <= 0.0 {
-        return None;
+    let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
+    let mut poly: ArrayVec<V3, MAX_VERTICES> = ArrayVec::new();
+    for &id in cands.ids() {
+        let (first, second) = ((id >> 8 & 0xff) as usize, (id & 0xff) as usize);
+        match id >> 16 {
+            EDGE_ON_EDGE => {
+                let (ea, eb) = (a.topo.edges[first], b.topo.edges[second]);
+                let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
+                let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
+                let (la, da) = (p1 - p0, (p1 - p0).normalize());
+                s.edge_on_edge(p0, p1, &la, &da, q0, q1, id);
+            }
+            kind => {
+                let pts_is_b = kind == VERTEX_B_ON_FACE_A;
+                let (pts, faces) = if pts_is_b { (b, a) } else { (a, b) };
+                poly.clear();
+                poly.extend(faces.topo.face(first).iter().map(|&k| faces.v[k as usize]));
+                let n = faces.q.transform_vector(&faces.topo.normals[first]);
+                s.vertex_on_face(&pts.v[second], &poly, &n, pts_is_b, id);
+            }
+        }
     }
-    // delta_e = r s8^(1/8); force over k = delta_e sum (e_i / delta_e)^7 sigma_i n_i
-    let norm = s.s8.powf(1.0 / VERTEX_NORM as f64);
-    let delta = r * norm;
-    let scale = r / norm.powi(VERTEX_NORM - 2);
-    let f = s.wn * scale;
-    let f_norm = f.norm();
-    if f_norm <= 0.0 {
-        return None;
-    }
-    let c = s.wp / s.w;
-    // torque on B over k: scale (moment - twist) about the origin; the force through c
-    // carries c x f of it
-    let couple = (s.moment - s.twist) * scale - c.cross(&f);
-    let c = c + origin;
-    Some(Geom {
-        n: f / f_norm,
-        delta,
-        gain: f_norm / delta,
-        arm_a: c - xa,
-        arm_b: c - xb,
-        couple,
-    })
+    s.finish(xa, xb)
 }
 
 #[cfg(test)]
@@ -445,13 +612,9 @@ mod tests {
     use super::*;
     use crate::math::Rng;
 
-    /// Culling is exact: along trial normals from the contact's own to half a radian off it,
-    /// the contact is the one that takes every feature pair (an infinite band), for random
-    /// pairs of sand grains at overlaps from 1 % to 150 % of the two roundings; and the
-    /// tight normals do cull (fewer near vertices than all).
-    #[test]
-    fn culling_along_a_trial_normal_keeps_every_sub_contact() {
-        let lib = library(&TemplateSpec {
+    /// Six sand-grain templates (12-20 vertices, rounding 0.15).
+    fn sand() -> Vec<Template> {
+        library(&TemplateSpec {
             count: 6,
             vertices: [12, 20],
             aspect: [1.0, 0.8, 0.6],
@@ -459,15 +622,42 @@ mod tests {
             rounding: 0.15,
             seed: 11,
         })
-        .unwrap();
+        .unwrap()
+    }
+
+    fn rot(rng: &mut Rng) -> UnitQuaternion<f64> {
+        UnitQuaternion::from_euler_angles(
+            rng.range(0.0, 6.3),
+            rng.range(0.0, 6.3),
+            rng.range(0.0, 6.3),
+        )
+    }
+
+    fn unit(rng: &mut Rng) -> V3 {
+        V3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        )
+        .normalize()
+    }
+
+    /// World vertices of template t's core at x, turned by q.
+    fn world(t: &Template, q: &UnitQuaternion<f64>, x: V3) -> Vec<V3> {
+        t.vertices
+            .iter()
+            .map(|v| x + q.transform_vector(&(v * t.core)))
+            .collect()
+    }
+
+    /// Culling is exact: along trial normals from the contact's own to half a radian off it,
+    /// the contact is the one that takes every feature pair (an infinite band), for random
+    /// pairs of sand grains at overlaps from 1 % to 150 % of the two roundings; and the
+    /// tight normals do cull (fewer near vertices than all).
+    #[test]
+    fn culling_along_a_trial_normal_keeps_every_sub_contact() {
+        let lib = sand();
         let mut rng = Rng::new(4);
-        let rot = |rng: &mut Rng| {
-            UnitQuaternion::from_euler_angles(
-                rng.range(0.0, 6.3),
-                rng.range(0.0, 6.3),
-                rng.range(0.0, 6.3),
-            )
-        };
         let (mut compared, mut culled) = (0, 0);
         for _ in 0..100 {
             let (ta, tb) = (
@@ -475,18 +665,7 @@ mod tests {
                 &lib[rng.next_u64() as usize % 6],
             );
             let (qa, qb) = (rot(&mut rng), rot(&mut rng));
-            let dir = V3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-            )
-            .normalize();
-            let world = |t: &Template, q: &UnitQuaternion<f64>, x: V3| -> Vec<V3> {
-                t.vertices
-                    .iter()
-                    .map(|v| x + q.transform_vector(&(v * t.core)))
-                    .collect()
-            };
+            let dir = unit(&mut rng);
             let va = world(ta, &qa, V3::zeros());
             let a = Posed {
                 topo: &ta.topo,
@@ -502,15 +681,22 @@ mod tests {
                     q: &qb,
                     round: tb.rounding,
                 };
+                let (mut na, mut nb) = (Near::new(), Near::new());
+                na.project(&a, &dir, f64::max, 0.0);
+                nb.project(&b, &dir, f64::min, 0.0);
+                na.fill(&a, 0.0, f64::INFINITY, 1.0);
+                nb.fill(&b, 0.0, f64::INFINITY, -1.0);
+                let r = a.round + b.round;
                 in_band(
                     &a,
+                    &na,
                     &b,
-                    &dir,
-                    0.0,
-                    0.0,
+                    &nb,
                     f64::INFINITY,
                     &V3::zeros(),
                     &(dir * sep),
+                    r,
+                    None,
                 )
             };
             // bisect for the separation of the target overlap
@@ -552,14 +738,11 @@ mod tests {
                     full.couple.norm() + full.delta
                 ));
                 compared += 1;
-                let top = va
-                    .iter()
-                    .map(|p| p.dot(&n))
-                    .fold(f64::NEG_INFINITY, f64::max);
-                let bottom = vb.iter().map(|p| p.dot(&n)).fold(f64::INFINITY, f64::min);
+                let (mut near, mut below) = (Near::new(), Near::new());
+                let top = near.project(&a, &n, f64::max, f64::NEG_INFINITY);
+                let bottom = below.project(&b, &n, f64::min, f64::INFINITY);
                 let band = r - (bottom - top);
-                let mut near = Near::new();
-                near.fill(&a, &n, top, band, 1.0);
+                near.fill(&a, top, band, 1.0);
                 if tilt < 0.05 && near.verts.len() < va.len() {
                     culled += 1;
                 }
@@ -569,6 +752,105 @@ mod tests {
         assert!(
             culled >= 250,
             "the tight normals culled only {culled} times"
+        );
+    }
+
+    /// The feature pairs a contact records within r (1 + skin) give the search's contact bit
+    /// for bit after B has moved every point by less than skin r (a random turn and shift),
+    /// for random pairs of sand grains at overlaps from 0 to 150 % of r, and at separations
+    /// just beyond r (where the contact appears); and most of them do change the contact.
+    #[test]
+    fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
+        let lib = sand();
+        let mut rng = Rng::new(9);
+        let skin = 0.02;
+        let (mut compared, mut moved, mut touching) = (0, 0, 0);
+        for _ in 0..300 {
+            let (ta, tb) = (
+                &lib[rng.next_u64() as usize % 6],
+                &lib[rng.next_u64() as usize % 6],
+            );
+            let (qa, qb) = (rot(&mut rng), rot(&mut rng));
+            let dir = unit(&mut rng);
+            let r = ta.rounding + tb.rounding;
+            let va = world(ta, &qa, V3::zeros());
+            let a = Posed {
+                topo: &ta.topo,
+                v: &va,
+                q: &qa,
+                round: ta.rounding,
+            };
+            // the separation where the support gap along dir is r (1 - overlap)
+            let top = va
+                .iter()
+                .map(|p| p.dot(&dir))
+                .fold(f64::NEG_INFINITY, f64::max);
+            let low = world(tb, &qb, V3::zeros())
+                .iter()
+                .map(|p| p.dot(&dir))
+                .fold(f64::INFINITY, f64::min);
+            let sep = top - low + r * (1.0 - rng.range(-0.05, 1.5));
+            let xb = dir * sep;
+            let vb = world(tb, &qb, xb);
+            let b = Posed {
+                topo: &tb.topo,
+                v: &vb,
+                q: &qb,
+                round: tb.rounding,
+            };
+            let mut kept = Candidates::default();
+            let found = contact_recorded(
+                &a,
+                &b,
+                &dir,
+                &V3::zeros(),
+                &xb,
+                (1.0 + skin) * r,
+                Some(&mut kept),
+            );
+            let plain = contact(&a, &b, &dir, &V3::zeros(), &xb);
+            assert_eq!(
+                format!("{found:?}"),
+                format!("{plain:?}"),
+                "the reach changes no contact"
+            );
+            if !kept.complete() {
+                continue;
+            }
+            // B turned by phi about a random axis and shifted: each point moves by at most
+            // |shift| + 2 sin(phi / 2) |arm| < skin r
+            let bound = tb.bound;
+            let phi = rng.range(0.0, 0.45 * skin * r / bound);
+            let turn = UnitQuaternion::from_axis_angle(
+                &nalgebra::Unit::new_normalize(unit(&mut rng)),
+                phi,
+            );
+            let shift = unit(&mut rng) * rng.range(0.0, 0.45 * skin * r);
+            let (qb2, xb2) = (turn * qb, xb + shift);
+            let vb2 = world(tb, &qb2, xb2);
+            let b2 = Posed {
+                topo: &tb.topo,
+                v: &vb2,
+                q: &qb2,
+                round: tb.rounding,
+            };
+            let search = contact(&a, &b2, &dir, &V3::zeros(), &xb2);
+            let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept);
+            assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
+            compared += 1;
+            if search.is_some() {
+                touching += 1;
+                if format!("{search:?}") != format!("{plain:?}") {
+                    moved += 1;
+                }
+            }
+        }
+        // measured (2026-12-17): 236 of 300 fit (the deepest overlaps hold more than
+        // CANDIDATES pairs), 136 of them touch, and the motion changes all 136 contacts
+        assert!(compared >= 200, "{compared} compared");
+        assert!(
+            touching >= 100 && moved * 10 >= touching * 9,
+            "{touching} touching, {moved} moved"
         );
     }
 
