@@ -642,6 +642,33 @@ mod tests {
         .normalize()
     }
 
+    /// Two templates of `lib`, two orientations and a unit direction, all at random.
+    fn random_pair<'a>(
+        rng: &mut Rng,
+        lib: &'a [Template],
+    ) -> (
+        &'a Template,
+        &'a Template,
+        UnitQuaternion<f64>,
+        UnitQuaternion<f64>,
+        V3,
+    ) {
+        let (ta, tb) = (
+            &lib[rng.next_u64() as usize % lib.len()],
+            &lib[rng.next_u64() as usize % lib.len()],
+        );
+        (ta, tb, rot(rng), rot(rng), unit(rng))
+    }
+
+    fn posed<'a>(t: &'a Template, v: &'a [V3], q: &'a UnitQuaternion<f64>) -> Posed<'a> {
+        Posed {
+            topo: &t.topo,
+            v,
+            q,
+            round: t.rounding,
+        }
+    }
+
     /// World vertices of template t's core at x, turned by q.
     fn world(t: &Template, q: &UnitQuaternion<f64>, x: V3) -> Vec<V3> {
         t.vertices
@@ -660,27 +687,12 @@ mod tests {
         let mut rng = Rng::new(4);
         let (mut compared, mut culled) = (0, 0);
         for _ in 0..100 {
-            let (ta, tb) = (
-                &lib[rng.next_u64() as usize % 6],
-                &lib[rng.next_u64() as usize % 6],
-            );
-            let (qa, qb) = (rot(&mut rng), rot(&mut rng));
-            let dir = unit(&mut rng);
+            let (ta, tb, qa, qb, dir) = random_pair(&mut rng, &lib);
             let va = world(ta, &qa, V3::zeros());
-            let a = Posed {
-                topo: &ta.topo,
-                v: &va,
-                q: &qa,
-                round: ta.rounding,
-            };
+            let a = posed(ta, &va, &qa);
             let all = |sep: f64| {
                 let vb = world(tb, &qb, dir * sep);
-                let b = Posed {
-                    topo: &tb.topo,
-                    v: &vb,
-                    q: &qb,
-                    round: tb.rounding,
-                };
+                let b = posed(tb, &vb, &qb);
                 let (mut na, mut nb) = (Near::new(), Near::new());
                 na.project(&a, &dir, f64::max, 0.0);
                 nb.project(&b, &dir, f64::min, 0.0);
@@ -712,12 +724,7 @@ mod tests {
             }
             let Some(full) = all(hi) else { continue };
             let vb = world(tb, &qb, dir * hi);
-            let b = Posed {
-                topo: &tb.topo,
-                v: &vb,
-                q: &qb,
-                round: tb.rounding,
-            };
+            let b = posed(tb, &vb, &qb);
             for tilt in [0.0, 1e-3, 1e-2, 0.1, 0.5] {
                 let side = full
                     .n
@@ -766,20 +773,10 @@ mod tests {
         let skin = 0.02;
         let (mut compared, mut moved, mut touching) = (0, 0, 0);
         for _ in 0..300 {
-            let (ta, tb) = (
-                &lib[rng.next_u64() as usize % 6],
-                &lib[rng.next_u64() as usize % 6],
-            );
-            let (qa, qb) = (rot(&mut rng), rot(&mut rng));
-            let dir = unit(&mut rng);
+            let (ta, tb, qa, qb, dir) = random_pair(&mut rng, &lib);
             let r = ta.rounding + tb.rounding;
             let va = world(ta, &qa, V3::zeros());
-            let a = Posed {
-                topo: &ta.topo,
-                v: &va,
-                q: &qa,
-                round: ta.rounding,
-            };
+            let a = posed(ta, &va, &qa);
             // the separation where the support gap along dir is r (1 - overlap)
             let top = va
                 .iter()
@@ -792,12 +789,7 @@ mod tests {
             let sep = top - low + r * (1.0 - rng.range(-0.05, 1.5));
             let xb = dir * sep;
             let vb = world(tb, &qb, xb);
-            let b = Posed {
-                topo: &tb.topo,
-                v: &vb,
-                q: &qb,
-                round: tb.rounding,
-            };
+            let b = posed(tb, &vb, &qb);
             let mut kept = Candidates::default();
             let found = contact_recorded(
                 &a,
@@ -828,12 +820,7 @@ mod tests {
             let shift = unit(&mut rng) * rng.range(0.0, 0.45 * skin * r);
             let (qb2, xb2) = (turn * qb, xb + shift);
             let vb2 = world(tb, &qb2, xb2);
-            let b2 = Posed {
-                topo: &tb.topo,
-                v: &vb2,
-                q: &qb2,
-                round: tb.rounding,
-            };
+            let b2 = posed(tb, &vb2, &qb2);
             let search = contact(&a, &b2, &dir, &V3::zeros(), &xb2);
             let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept);
             assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
