@@ -333,7 +333,9 @@ impl Kept {
             let turn = g.q[k].quaternion() * self.q[s].conjugate();
             (g.x[k] - self.x[s]).norm() + 2.0 * turn.imag().norm() * g.r[k]
         };
-        moved(i, 0) + moved(j, 1) < self.skin
+        // less a relative 1e-12 for the round-off of the bound, the distances and the gaps
+        // the pair was kept by (1e-16 relative)
+        moved(i, 0) + moved(j, 1) < self.skin * (1.0 - 1e-12)
     }
 }
 
