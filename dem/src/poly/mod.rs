@@ -123,6 +123,7 @@ impl Polyhedra {
         j: usize,
         cache: &mut PairCache,
         world: impl Fn(usize) -> Vertices<'w>,
+        motion: Option<&WorldTable>,
     ) -> Option<Geom> {
         let d = g.x[j] - g.x[i];
         let reach = g.r[i] + g.r[j];
@@ -138,8 +139,8 @@ impl Polyhedra {
             round,
         };
         let radii = [g.r[i], g.r[j]];
-        if let Some(kept) = &cache.kept {
-            if cache.radii == radii && kept.holds(g, i, j) {
+        if let (Some(m), Some(kept)) = (motion, &cache.kept) {
+            if cache.radii == radii && kept.holds(m, i, j) {
                 if kept.features.is_empty() {
                     return None;
                 }
@@ -168,7 +169,7 @@ impl Polyhedra {
             }
             cache.axis = n;
             let none = sphero::Candidates::default();
-            cache.kept = Some(Kept::at(g, i, j, none, gap - round));
+            cache.kept = motion.map(|m| Kept::at(m, i, j, none, gap - round));
             true
         };
         let cached = cache.axis;
@@ -192,7 +193,7 @@ impl Polyhedra {
             posed(j, &cj.t.topo, wj.as_slice(), rj),
         );
         let mut features = sphero::Candidates::default();
-        let found = if settled {
+        let found = if let (true, Some(m)) = (settled, motion) {
             let reach = (1.0 + FEATURE_SKIN) * round;
             let c = sphero::contact_recorded(
                 &a,
@@ -204,7 +205,7 @@ impl Polyhedra {
                 Some(&mut features),
             );
             if features.complete() {
-                cache.kept = Some(Kept::at(g, i, j, features, FEATURE_SKIN * round));
+                cache.kept = Some(Kept::at(m, i, j, features, FEATURE_SKIN * round));
             }
             c
         } else {
@@ -303,39 +304,34 @@ pub struct PairCache {
 }
 
 /// A pair's feature pairs within a skin (none: the pair is apart by more than the skin), and
-/// the poses they were found at.
+/// the two grains' travel when they were found ([`WorldTable`]).
 #[derive(Clone, Copy, Debug)]
 struct Kept {
-    x: [V3; 2],
-    q: [nalgebra::Quaternion<f64>; 2],
+    travel: [f64; 2],
+    epoch: u64,
     /// m: the features hold while the grains' points have moved by less than this.
     skin: f64,
     features: sphero::Candidates,
 }
 
 impl Kept {
-    fn at(g: &Grains, i: usize, j: usize, features: sphero::Candidates, skin: f64) -> Kept {
+    fn at(m: &WorldTable, i: usize, j: usize, features: sphero::Candidates, skin: f64) -> Kept {
         Kept {
-            x: [g.x[i], g.x[j]],
-            q: [*g.q[i].quaternion(), *g.q[j].quaternion()],
+            travel: [m.travel[i], m.travel[j]],
+            epoch: m.epoch,
             skin,
             features,
         }
     }
 
-    /// Whether no point of grain i or j has moved by the skin or more relative to the other
-    /// since: a point at arm b from the centre moves by at most |dx| + 2 sin(phi / 2) |b|
-    /// (phi the angle turned, sin(phi / 2) the vector part of q q0^-1), |b| <= the bounding
-    /// radius; so feature distances changed by less than the skin.
+    /// Whether no point of grain i or j can have moved by the skin relative to the other
+    /// since: their travels since then bound it, so feature distances changed by less.
     #[inline(always)]
-    fn holds(&self, g: &Grains, i: usize, j: usize) -> bool {
-        let moved = |k: usize, s: usize| {
-            let turn = g.q[k].quaternion() * self.q[s].conjugate();
-            (g.x[k] - self.x[s]).norm() + 2.0 * turn.imag().norm() * g.r[k]
-        };
-        // less a relative 1e-12 for the round-off of the bound, the distances and the gaps
+    fn holds(&self, m: &WorldTable, i: usize, j: usize) -> bool {
+        let moved = (m.travel[i] - self.travel[0]) + (m.travel[j] - self.travel[1]);
+        // less a relative 1e-12 for the round-off of the travel, the distances and the gaps
         // the pair was kept by (1e-16 relative)
-        moved(i, 0) + moved(j, 1) < self.skin * (1.0 - 1e-12)
+        self.epoch == m.epoch && moved < self.skin * (1.0 - 1e-12)
     }
 }
 
@@ -400,6 +396,13 @@ const TABLE_CHUNK: usize = 256;
 /// A grain sits in about six listed pairs and near a wall or two, and each of them
 /// transformed its vertices again and copied them by value: 13.5 % of a polyhedron run
 /// (`memmove` and `ArrayVec::from_iter`, reports/performance.md).
+///
+/// And each grain's travel, what its kept pairs check their motion against: the sum over the
+/// steps of |dx| + 2 sin(dphi / 2) r (m), which bounds how far any point of the grain (at
+/// most the bounding radius r from its centre) can have moved since any earlier step (a
+/// point at arm b moves by at most |dx| + 2 sin(dphi / 2) |b| in a step, sin(dphi / 2) the
+/// vector part of q q_last^-1). One quaternion product a grain and step, where a bound of
+/// each pair's own took two a pair.
 #[derive(Default)]
 pub struct WorldTable {
     /// Grain i's vertices are `v[start[i]..start[i + 1]]`.
@@ -407,6 +410,41 @@ pub struct WorldTable {
     v: Vec<V3>,
     /// `start` at every TABLE_CHUNK-th grain: the pieces of the parallel fill.
     bounds: Vec<u32>,
+    travel: Vec<f64>,
+    last_x: Vec<V3>,
+    last_q: Vec<Quat>,
+    /// The grain ids in the order the travel is kept in.
+    ids: Vec<u32>,
+    /// Counts the restarts of the travel (a new grain order or count): pairs kept in
+    /// another epoch do not hold.
+    epoch: u64,
+}
+
+impl WorldTable {
+    /// Add the step's motion to every grain's travel; restart it where the grains were
+    /// reordered (a neighbour-list rebuild) or their number changed.
+    fn advance(&mut self, g: &Grains) {
+        if self.ids != g.id {
+            self.ids.clone_from(&g.id);
+            self.travel.clear();
+            self.travel.resize(g.len(), 0.0);
+            self.last_x.clone_from(&g.x);
+            self.last_q.clone_from(&g.q);
+            self.epoch += 1;
+            return;
+        }
+        self.travel
+            .par_iter_mut()
+            .zip(self.last_x.par_iter_mut())
+            .zip(self.last_q.par_iter_mut())
+            .enumerate()
+            .with_min_len(TABLE_CHUNK)
+            .for_each(|(i, ((t, x), q))| {
+                let turn = g.q[i].quaternion() * q.quaternion().conjugate();
+                *t += (g.x[i] - *x).norm() + 2.0 * turn.imag().norm() * g.r[i];
+                (*x, *q) = (g.x[i], g.q[i]);
+            });
+    }
 }
 
 impl WorldTable {
@@ -465,6 +503,7 @@ impl Shape for Polyhedra {
     /// The world vertices of every grain, in parallel over fixed pieces of grains (the same
     /// bits whatever the thread count: each vertex is one formula of its own grain's pose).
     fn frame(&self, g: &Grains, t: &mut WorldTable) {
+        t.advance(g);
         let n = g.len();
         t.start.clear();
         t.start.push(0);
@@ -497,6 +536,10 @@ impl Shape for Polyhedra {
         crate::buffers::heap_bytes(&t.start)
             + crate::buffers::heap_bytes(&t.v)
             + crate::buffers::heap_bytes(&t.bounds)
+            + crate::buffers::heap_bytes(&t.travel)
+            + crate::buffers::heap_bytes(&t.last_x)
+            + crate::buffers::heap_bytes(&t.last_q)
+            + crate::buffers::heap_bytes(&t.ids)
     }
 
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {
@@ -504,7 +547,7 @@ impl Shape for Polyhedra {
             let core = self.core(g, k).0;
             Vertices::Own(WorldVertices::of(&core, &g.x[k], &g.q[k]))
         };
-        self.pair_with(g, i, j, &mut PairCache::default(), fresh)
+        self.pair_with(g, i, j, &mut PairCache::default(), fresh, None)
     }
 
     /// The axis turns round; the feature pairs are A's and B's, so they go.
@@ -524,7 +567,14 @@ impl Shape for Polyhedra {
         j: usize,
         cache: &mut PairCache,
     ) -> Option<Geom> {
-        self.pair_with(g, i, j, cache, |k| Vertices::Table(frame.of(k)))
+        self.pair_with(
+            g,
+            i,
+            j,
+            cache,
+            |k| Vertices::Table(frame.of(k)),
+            Some(frame),
+        )
     }
 
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom> {
