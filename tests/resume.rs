@@ -3,7 +3,8 @@
 //! measurement files, byte for byte, as an uninterrupted run: for the sphere `ci` damper (the
 //! uninterrupted run is the committed one-thread reference data/dem/ci-reference), and for the
 //! polyhedron `ci-poly` one over two cycles (interrupted before its last cycle, whose peaks are
-//! not yet reached; the uninterrupted run on one thread). The interrupted run's pieces run on
+//! not yet reached; the uninterrupted run is the committed one-thread reference
+//! data/dem/ci-poly-reference). The interrupted run's pieces run on
 //! 2, 1 and 2 threads, so the same comparison shows that results do not depend on the thread
 //! count, for polyhedra as for spheres.
 
@@ -68,12 +69,18 @@ fn interrupted_and_killed_run_resumes_bit_for_bit() {
 }
 
 /// Also the polyhedron damper's end-to-end check: outputs free of non-finite values, a
-/// positive peak and the ledger closed.
+/// positive peak and the ledger closed. The uninterrupted run is the committed one-thread
+/// reference data/dem/ci-poly-reference (`psd-fit simulate --preset ci-poly --cycles 2 --out
+/// data/dem/ci-poly-reference --quiet --threads 1`, made by the engine before the polyhedra's
+/// kept feature pairs and world-vertex table, 2026-12-17): a change of the polyhedron physics,
+/// or a cache that changes a contact, shows here.
 #[test]
 fn interrupted_polyhedron_run_resumes_bit_for_bit() {
-    let a = tmp("straight-ci-poly");
-    common::simulate_preset("ci-poly", &a, "1", &["--cycles", "2"]);
-    let j = resumes_bit_for_bit("ci-poly", &["--cycles", "2"], &a);
+    let a = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/dem/ci-poly-reference"
+    ));
+    let j = resumes_bit_for_bit("ci-poly", &["--cycles", "2"], a);
     assert_eq!(j["scene"]["grains"]["shape"], "polyhedron");
     assert_eq!(j["diagnostics"]["nonfinite"], 0);
     let peak = j["peak_force_kn"][0]["max_kn"].as_f64().unwrap();
@@ -83,7 +90,6 @@ fn interrupted_polyhedron_run_resumes_bit_for_bit() {
     // ten for round-off-level changes, not for a contact that makes energy.
     let closure = j["energy_closure"].as_f64().unwrap();
     assert!(closure < 1e-3, "ledger closure {closure}");
-    let _ = std::fs::remove_dir_all(a);
 }
 
 /// Interrupt, kill and resume a run of `preset` with `extra` arguments; its outputs must equal
