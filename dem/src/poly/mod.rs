@@ -111,10 +111,12 @@ impl Polyhedra {
     /// it is found.
     ///
     /// A contact keeps its feature pairs within the two roundings plus a skin
-    /// ([`sphero::Candidates`]); while neither grain has moved a point by more than the skin
-    /// (relative to the other) since, the contact is summed from them alone, bit for bit the
-    /// search's. The feature pairs are recorded only where the radii did not change since
-    /// the pair's last search (a growing sample would search again at every step).
+    /// ([`sphero::Candidates`]); while the two grains' travels since then ([`WorldTable`])
+    /// add to less than the skin, the contact is summed from them alone, bit for bit the
+    /// search's, and a pair proved apart by a separating axis stays apart while they add to
+    /// less than its margin. The feature pairs are recorded only where the radii did not
+    /// change since the pair's last search (a growing sample would search again at every
+    /// step), and only within a step (`motion`: the step's table; None outside one).
     #[inline(always)]
     fn pair_with<'w>(
         &self,
