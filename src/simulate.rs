@@ -532,7 +532,7 @@ fn bench_from(dir: &Path, steps: u64, counts: &[usize]) -> Result<(), String> {
             path.display()
         )
     })?;
-    let (_, k0, spent0) = dem::protocol::checkpoint_progress(&bytes)
+    let (k0, spent0) = dem::protocol::checkpoint_progress(&bytes)
         .map_err(|e| format!("--from {}: {e}", dir.display()))?;
     for &threads in counts {
         let (_, pool) = thread_pool(Some(threads))?;

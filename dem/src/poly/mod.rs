@@ -424,8 +424,10 @@ pub struct WorldTable {
 
 impl WorldTable {
     /// Add the step's motion to every grain's travel; restart it where the grains were
-    /// reordered (a neighbour-list rebuild) or their number changed.
-    fn advance(&mut self, g: &Grains) {
+    /// reordered (a neighbour-list rebuild) or their number changed, and lay the vertex
+    /// table out again for the new order (`vertices(t)`: template t's vertex count), which
+    /// only then changes.
+    fn advance(&mut self, g: &Grains, vertices: impl Fn(u16) -> usize) {
         if self.ids != g.id {
             self.ids.clone_from(&g.id);
             self.travel.clear();
@@ -433,6 +435,7 @@ impl WorldTable {
             self.last_x.clone_from(&g.x);
             self.last_q.clone_from(&g.q);
             self.epoch += 1;
+            self.lay_out(g, vertices);
             return;
         }
         self.travel
@@ -447,9 +450,24 @@ impl WorldTable {
                 (*x, *q) = (g.x[i], g.q[i]);
             });
     }
-}
 
-impl WorldTable {
+    /// Each grain's slice of the vertex table, in grain order, and the pieces of its fill.
+    fn lay_out(&mut self, g: &Grains, vertices: impl Fn(u16) -> usize) {
+        let n = g.len();
+        self.start.clear();
+        self.start.push(0);
+        let mut total = 0u32;
+        for &k in &g.tmpl {
+            total += vertices(k) as u32;
+            self.start.push(total);
+        }
+        self.bounds.clear();
+        let start = &self.start;
+        self.bounds
+            .extend((0..=n.div_ceil(TABLE_CHUNK)).map(|c| start[(c * TABLE_CHUNK).min(n)]));
+        self.v.resize(total as usize, V3::zeros());
+    }
+
     #[inline(always)]
     fn of(&self, i: usize) -> &[V3] {
         &self.v[self.start[i] as usize..self.start[i + 1] as usize]
@@ -505,19 +523,8 @@ impl Shape for Polyhedra {
     /// The world vertices of every grain, in parallel over fixed pieces of grains (the same
     /// bits whatever the thread count: each vertex is one formula of its own grain's pose).
     fn frame(&self, g: &Grains, t: &mut WorldTable) {
-        t.advance(g);
+        t.advance(g, |k| self.templates[k as usize].vertices.len());
         let n = g.len();
-        t.start.clear();
-        t.start.push(0);
-        let mut total = 0u32;
-        for &k in &g.tmpl {
-            total += self.templates[k as usize].vertices.len() as u32;
-            t.start.push(total);
-        }
-        t.bounds.clear();
-        t.bounds
-            .extend((0..=n.div_ceil(TABLE_CHUNK)).map(|c| t.start[(c * TABLE_CHUNK).min(n)]));
-        t.v.resize(total as usize, V3::zeros());
         let start = &t.start;
         crate::system::pieces::pieces_mut(&mut t.v, &t.bounds)
             .enumerate()

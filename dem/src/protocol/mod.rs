@@ -332,11 +332,11 @@ pub fn checkpoint_scene(bytes: &[u8]) -> Result<Scene, SceneError> {
     Scene::from_toml(&r.str().map_err(bad)?)
 }
 
-/// Where a checkpoint stands: its scene, the loading steps done and the loading wall time
-/// spent (s), so that a benchmark resumed from it can time only the steps it runs.
-pub fn checkpoint_progress(bytes: &[u8]) -> Result<(Scene, u64, f64), SceneError> {
-    let (scene, state, _) = read_checkpoint(bytes)?;
-    Ok((scene, state.k, state.loading_elapsed_s))
+/// Where a checkpoint stands: the loading steps done and the loading wall time spent (s), so
+/// that a benchmark resumed from it can time only the steps it runs.
+pub fn checkpoint_progress(bytes: &[u8]) -> Result<(u64, f64), SceneError> {
+    let (_, state, _) = read_checkpoint(bytes)?;
+    Ok((state.k, state.loading_elapsed_s))
 }
 
 fn read_checkpoint(bytes: &[u8]) -> Result<(Scene, LoadingState, Reader<'_>), SceneError> {
