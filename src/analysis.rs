@@ -62,6 +62,52 @@ pub fn end_stiffening(r: &Run) -> Result<f64, String> {
     Ok(mean(&end) / mean(&mid))
 }
 
+/// Where the first outward stroke (u from 0 to u0, until the velocity first turns) puts its
+/// force: the largest force on it (kN), the displacement at which it is reached (mm), the
+/// largest force within the first 40 mm of travel over the stroke's largest (None when the
+/// stroke is shorter than 40 mm), and the force at the stroke end over the largest.
+///
+/// Why: the published amplitude effect (reference section 4, F(60 mm) / F(40 mm) = 2.0 at
+/// 1 MPa) needs the force to keep growing past 40 mm. Strokes of 40 and 60 mm travel the same
+/// first 40 mm, and the force of dry sand does not depend on the speed, so a 60 mm stroke's
+/// peak over its peak within 40 mm is the cycle-1 amplitude ratio the sample can give.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FirstStroke {
+    pub peak_kn: f64,
+    pub u_at_peak_mm: f64,
+    pub within_40_over_peak: Option<f64>,
+    pub end_over_peak: f64,
+}
+
+/// The first stroke of samples (u mm, v m/s, F kN): from the first sample to the last one
+/// before v turns negative. None when the trace holds no outward motion with a positive
+/// force, or a value that is not finite.
+pub fn first_stroke(u: &[f64], v: &[f64], f: &[f64]) -> Option<FirstStroke> {
+    let n = u.len().min(v.len()).min(f.len());
+    let end = (0..n).find(|&i| v[i] < 0.0).unwrap_or(n);
+    if end == 0 || !u[..end].iter().chain(&f[..end]).all(|x| x.is_finite()) {
+        return None;
+    }
+    let k = (0..end).max_by(|&a, &b| f[a].total_cmp(&f[b]))?;
+    let (peak, last) = (f[k], end - 1);
+    if peak <= 0.0 || u[last] <= 0.0 {
+        return None;
+    }
+    let within_40 = (u[last] >= 40.0).then(|| {
+        (0..end)
+            .filter(|&i| u[i] <= 40.0)
+            .map(|i| f[i])
+            .fold(f64::NEG_INFINITY, f64::max)
+            / peak
+    });
+    Some(FirstStroke {
+        peak_kn: peak,
+        u_at_peak_mm: u[k],
+        within_40_over_peak: within_40,
+        end_over_peak: f[last] / peak,
+    })
+}
+
 /// How many different x the points have (a line needs three to say anything).
 pub fn distinct_x(pts: &[(f64, f64)]) -> usize {
     let mut x: Vec<f64> = pts.iter().map(|p| p.0).collect();
@@ -87,6 +133,42 @@ pub fn line_fit(pts: &[(f64, f64)]) -> (f64, f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A stroke that peaks at 15 mm and softens to half by its end (u = 60 sin wt, F = F(u)
+    /// piecewise linear): the peak, its place and the force at the end come back, the peak
+    /// within 40 mm is the peak itself; one that hardens to its end (F = u) gives 40/60 there.
+    /// A trace that starts inward has no first stroke, one of 30 mm no 40 mm figure.
+    #[test]
+    fn first_stroke_finds_an_early_peak_and_the_softening_after_it() {
+        let n = 4000;
+        let w = |i: usize| std::f64::consts::PI * i as f64 / n as f64; // half a cycle
+        let u: Vec<f64> = (0..=n).map(|i| 60.0 * w(i).sin()).collect();
+        let v: Vec<f64> = (0..=n).map(|i| w(i).cos()).collect();
+        let force = |x: f64| {
+            if x <= 15.0 {
+                100.0 * x / 15.0
+            } else {
+                100.0 - 50.0 * (x - 15.0) / 45.0
+            }
+        };
+        let f: Vec<f64> = u.iter().map(|&x| force(x)).collect();
+        let s = first_stroke(&u, &v, &f).unwrap();
+        assert!((s.peak_kn - 100.0).abs() < 0.5, "{s:?}");
+        assert!((s.u_at_peak_mm - 15.0).abs() < 0.5, "{s:?}");
+        assert_eq!(s.within_40_over_peak, Some(1.0));
+        assert!((s.end_over_peak - 0.5).abs() < 0.01, "{s:?}");
+        let s = first_stroke(&u, &v, &u).unwrap();
+        let within = s.within_40_over_peak.unwrap();
+        assert!(
+            (within - 40.0 / 60.0).abs() < 1e-3 && s.end_over_peak == 1.0,
+            "{s:?}"
+        );
+        let inward: Vec<f64> = v.iter().map(|x| -x.abs() - 1.0).collect();
+        assert!(first_stroke(&u, &inward, &f).is_none());
+        let short: Vec<f64> = u.iter().map(|x| x * 0.5).collect();
+        let s = first_stroke(&short, &v, &f).unwrap();
+        assert!(s.within_40_over_peak.is_none(), "{s:?}");
+    }
 
     /// Points on y = 2 + 3x give the line back with R^2 = 1; a zig-zag about y = x/2 gives the
     /// textbook least-squares slope and R^2 (x = 0..3, y = 0, 1, 0, 2: b = 0.5, a = 0,

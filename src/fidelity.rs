@@ -152,6 +152,59 @@ pub fn published_features(md: &mut String, runs: &[Run], peaks: &[Peak]) {
     }
 }
 
+/// Where each base run's first outward stroke reaches its force (`analysis::first_stroke`), and
+/// for each pressure with a 60 mm run the cycle-1 amplitude ratio its stroke can give against
+/// the published one: why the runs do or do not reproduce the amplitude effect.
+pub fn first_strokes(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String> {
+    let _ = writeln!(
+        md,
+        "\n### The first stroke: where the cycle-1 peak is reached\n\nForce averaged over each sample interval where the trace has it. Strokes of 40 and 60 mm travel the same first 40 mm, so a 60 mm stroke's peak over its peak within 40 mm is the cycle-1 F(60 mm) / F(40 mm) its sample can give.\n\n| run | u0 mm | first-stroke peak kN | at u mm | peak within 40 mm / peak | stroke end / peak |\n|---|---|---|---|---|---|"
+    );
+    let mut implied = Vec::new();
+    for r in runs.iter().filter(|r| r.configuration() == "base") {
+        let f = r
+            .trace
+            .col("force_avg_kn")
+            .or_else(|_| r.trace.col("force_kn"))?;
+        let (u, v) = (r.trace.col("u_mm")?, r.trace.col("v_m_s")?);
+        let Some(s) = crate::analysis::first_stroke(&u, &v, &f) else {
+            continue;
+        };
+        let within = s.within_40_over_peak;
+        let _ = writeln!(
+            md,
+            "| {} | {:.0} | {:.1} | {:.1} | {} | {:.2} |",
+            r.name,
+            r.summary.u0_mm,
+            s.peak_kn,
+            s.u_at_peak_mm,
+            within.map(|x| format!("{x:.2}")).unwrap_or("-".into()),
+            s.end_over_peak
+        );
+        if let Some(w) = within.filter(|_| (r.summary.u0_mm - 60.0).abs() < 1e-6) {
+            implied.push((
+                r.summary.pressure_mpa,
+                r.name.clone(),
+                s.u_at_peak_mm,
+                1.0 / w,
+            ));
+        }
+    }
+    let _ = writeln!(md);
+    for (p, name, at, ratio) in implied {
+        let Some(publ) = published(peaks, p, 60.0).zip(published(peaks, p, 40.0)) else {
+            continue;
+        };
+        let _ = writeln!(
+            md,
+            "- {p} MPa ({name}): the stroke peaks at u = {at:.1} mm; its peak over its peak within 40 mm is {ratio:.2}, against the published F(60 mm) / F(40 mm) = {:.2}: {}.",
+            publ.0 / publ.1,
+            verdict(ratio, publ.0 / publ.1)
+        );
+    }
+    Ok(())
+}
+
 /// Runs that differ only in their seed, grouped (the scene in run.json without `seed`); a run
 /// seen twice (a linked directory) counts once.
 fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {

@@ -510,6 +510,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         }
     }
     crate::fidelity::published_features(md, runs, peaks);
+    crate::fidelity::first_strokes(md, runs, peaks)?;
     crate::fidelity::stress_state(md, runs);
     let _ = writeln!(
         md,

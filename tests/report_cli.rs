@@ -23,6 +23,7 @@ fn report_on_committed_runs() {
         "## Each run",
         "## The law against each run",
         "### DEM against the published peaks",
+        "### The first stroke: where the cycle-1 peak is reached",
         "### Loop shape",
         "### Piston configurations against the base case",
     ] {
@@ -30,6 +31,15 @@ fn report_on_committed_runs() {
     }
     // the published 60 kN at p = 1 MPa, u0 = 60 mm is matched to the p1-u60 run
     assert!(md.contains("| coarse-3/p1-u60 | 60 |"), "{md}");
+    // each run's first stroke, and the amplitude ratio the 60 mm stroke at 1 MPa can give
+    let strokes = &md[md.find("### The first stroke").unwrap()..];
+    for run in ["coarse-3/p1-u60", "coarse-3/p2-u60"] {
+        assert!(strokes.contains(&format!("| {run} | 60 | ")), "{strokes}");
+    }
+    assert!(
+        strokes.contains("- 1 MPa (coarse-3/p1-u60): the stroke peaks at u = "),
+        "{strokes}"
+    );
     for stem in [
         "coarse-3_p1-u60-loops",
         "coarse-3_p1-u60-energy",
