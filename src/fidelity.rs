@@ -265,7 +265,9 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
     }
     let _ = writeln!(
         md,
-        "Spread = (max - min) / mean over the seeds, per cycle.\n\n| runs | seeds | F+ spread per cycle | energy spread per cycle | force NRMSE between seeds, max |\n|---|---|---|---|---|"
+        "Spread = (max - min) / mean over the seeds, per cycle. The law's noise floor is max({}, {} x the force NRMSE between seeds): the NRMSE a law is held to on that case (`psd-fit check --seeds`).\n\n| runs | seeds | F+ spread per cycle | energy spread per cycle | force NRMSE between seeds, max | law noise floor |\n|---|---|---|---|---|---|",
+        fit::metrics::FLOOR_MIN,
+        fit::metrics::FLOOR_FACTOR
     );
     let pct = |v: &[f64]| {
         v.iter()
@@ -287,17 +289,12 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .col("force_avg_kn")
                 .or_else(|_| r.trace.col("force_kn"))
         };
-        let mut worst: f64 = 0.0;
-        for (i, a) in g.iter().enumerate() {
-            for b in &g[i + 1..] {
-                let (fa, fb) = (force(a)?, force(b)?);
-                let n = fa.len().min(fb.len());
-                worst = worst.max(fit::metrics::nrmse(&fb[..n], &fa[..n]));
-            }
-        }
+        let forces = g.iter().map(|r| force(r)).collect::<Result<Vec<_>, _>>()?;
+        let slices: Vec<&[f64]> = forces.iter().map(Vec::as_slice).collect();
+        let worst = fit::metrics::seed_nrmse(&slices).unwrap_or(0.0);
         let _ = writeln!(
             md,
-            "| {} | {} | {} | {} | {worst:.3} |",
+            "| {} | {} | {} | {} | {worst:.3} | {:.3} |",
             g.iter()
                 .map(|r| r.name.as_str())
                 .collect::<Vec<_>>()
@@ -308,6 +305,7 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .join(", "),
             pct(&spread(&peaks)),
             pct(&spread(&energy)),
+            fit::metrics::noise_floor(worst),
         );
     }
     Ok(())

@@ -495,25 +495,89 @@ pub struct CheckArgs {
     /// simulate output directories (or loop CSVs) to check the law against.
     #[arg(required = true)]
     runs: Vec<PathBuf>,
-    #[arg(long)]
-    max_nrmse: f64,
+    /// Largest force NRMSE; with `--seeds` the smaller of it and the noise floor applies.
+    #[arg(long, required_unless_present = "seeds")]
+    max_nrmse: Option<f64>,
     /// Largest relative error of the energy per cycle.
     #[arg(long)]
     max_energy_err: f64,
+    /// Replicates of the one run checked (the same damper with other seeds): the NRMSE bound
+    /// becomes the DEM's noise floor, max(0.03, 1.5 x the largest force NRMSE between the run
+    /// and its replicates), or `--max-nrmse` where that is smaller.
+    #[arg(long, num_args = 1.., value_name = "RUN")]
+    seeds: Vec<PathBuf>,
+}
+
+/// The NRMSE bound of `check`: `--max-nrmse`, the noise floor of the replicates, or the
+/// smaller of the two; with replicates, also the seed NRMSE it came from.
+fn nrmse_bound(a: &CheckArgs, cases: &[Case]) -> Result<(f64, Option<f64>), String> {
+    if a.seeds.is_empty() {
+        let bound = a.max_nrmse.ok_or("give --max-nrmse or --seeds")?;
+        return Ok((bound, None));
+    }
+    let [run] = cases else {
+        return Err(format!(
+            "--seeds: give one run to check against its replicates, not {}",
+            cases.len()
+        ));
+    };
+    let seeds = load_inputs(&a.seeds)?;
+    for (s, path) in seeds.iter().zip(&a.seeds) {
+        let same = (s.conditions.pressure - run.conditions.pressure).abs()
+            <= 1e-9 * run.conditions.pressure
+            && (s.conditions.radius - run.conditions.radius).abs() <= 1e-9 * run.conditions.radius
+            && (s.u0 - run.u0).abs() <= 1e-9 * run.u0
+            && s.freq == run.freq
+            && s.cycles == run.cycles;
+        if !same {
+            return Err(format!(
+                "--seeds {}: not a replicate of {} (p, u0, R, frequency and cycles must be the same; only the seed may differ)",
+                path.display(),
+                run.name
+            ));
+        }
+    }
+    let forces: Vec<&[f64]> = std::iter::once(run)
+        .chain(&seeds)
+        .map(|c| c.f.as_slice())
+        .collect();
+    let scatter =
+        fit::metrics::seed_nrmse(&forces).ok_or("--seeds: give at least one replicate")?;
+    if !scatter.is_finite() {
+        return Err(format!(
+            "--seeds: the force NRMSE between {} and its replicates is not finite (a run with a constant force?)",
+            run.name
+        ));
+    }
+    let floor = fit::metrics::noise_floor(scatter);
+    Ok((a.max_nrmse.map_or(floor, |m| m.min(floor)), Some(scatter)))
 }
 
 /// Returns Ok(true) when every case is within the bounds.
 pub fn run_check(a: CheckArgs) -> Result<bool, String> {
     for (name, v) in [
         ("--max-nrmse", a.max_nrmse),
-        ("--max-energy-err", a.max_energy_err),
+        ("--max-energy-err", Some(a.max_energy_err)),
     ] {
-        if !(v.is_finite() && v > 0.0) {
-            return Err(format!("{name} {v}: must be > 0 (a fraction, e.g. 0.15)"));
+        match v {
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                return Err(format!("{name} {v}: must be > 0 (a fraction, e.g. 0.15)"));
+            }
+            _ => {}
         }
     }
     let file = read_law(&a.law)?;
     let cases = load_inputs(&a.runs)?;
+    let (max_nrmse, scatter) = nrmse_bound(&a, &cases)?;
+    if let Some(s) = scatter {
+        println!(
+            "noise floor: max({}, {} x {s:.4}, the force NRMSE between the {} seeds) = {:.4}; NRMSE bound {max_nrmse:.4}",
+            fit::metrics::FLOOR_MIN,
+            fit::metrics::FLOOR_FACTOR,
+            a.seeds.len() + 1,
+            fit::metrics::noise_floor(s)
+        );
+    }
     let mut ok = true;
     println!(
         "{:<40} {:>6} {:>6} {:>8} {:>9} {:>6}",
@@ -525,7 +589,7 @@ pub fn run_check(a: CheckArgs) -> Result<bool, String> {
         }
         let f = file.law.simulate(&c.conditions, &c.u, Some(&c.v));
         let m = fit::metrics::compare(c, &f);
-        let pass = m.nrmse <= a.max_nrmse && m.max_abs_energy_error() <= a.max_energy_err;
+        let pass = m.nrmse <= max_nrmse && m.max_abs_energy_error() <= a.max_energy_err;
         ok &= pass;
         println!(
             "{:<40} {:>6} {:>6} {:>8.4} {:>8.1}% {:>6}",

@@ -515,6 +515,33 @@ fn bad_command_lines() {
             "--max-nrmse",
         ),
         (
+            "seeds-of-another-case",
+            vec![
+                "check",
+                l,
+                "data/dem/k1.5/p5-u60",
+                "--seeds",
+                "data/dem/k1.5-seeds/p1-u60-s2",
+                "--max-energy-err",
+                "0.1",
+            ],
+            "not a replicate of p5-u60",
+        ),
+        (
+            "seeds-of-two-runs",
+            vec![
+                "check",
+                l,
+                "data/dem/k1.5/p1-u60",
+                "data/dem/k1.5/p5-u60",
+                "--seeds",
+                "data/dem/k1.5-seeds/p1-u60-s2",
+                "--max-energy-err",
+                "0.1",
+            ],
+            "--seeds: give one run",
+        ),
+        (
             "missing-input",
             vec!["calibrate", "/nonexistent/run", "--out", o],
             "/nonexistent/run",

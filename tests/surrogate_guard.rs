@@ -44,6 +44,54 @@ const ENERGY_CAP: f64 = 0.15;
 /// not fitted) the law's worst cycle misses by 14.5 %.
 const OVER_CAP: [&str; 2] = ["p1-u40", "p2-u40"];
 
+/// The energy bound of a case: 1.3 times its measured gap, never above the cap except for the
+/// cases OVER_CAP lists.
+fn energy_bound(name: &str, energy: f64) -> f64 {
+    let over = OVER_CAP.contains(&name);
+    assert_eq!(
+        over,
+        energy > ENERGY_CAP,
+        "{name}: OVER_CAP must list exactly the runs whose measured energy error exceeds the cap"
+    );
+    if over {
+        energy * MARGIN
+    } else {
+        (energy * MARGIN).min(ENERGY_CAP)
+    }
+}
+
+/// The cases with replicates (data/dem/k1.5-seeds: seeds 2 and 3).
+const REPLICATED: [&str; 3] = ["p1-u40", "p1-u60", "p5-u60"];
+
+/// The DEM's scatter as the law's noise floor: on each case with replicates the default law's
+/// force NRMSE must be within max(0.03, 1.5 x the force NRMSE between the three seeds)
+/// (`psd-fit check --seeds`, issue 13): the law follows its DEM as closely as one seed
+/// follows another. When the law was made: 0.047 against 0.066 (p1-u40), 0.038 against 0.062
+/// (p1-u60), 0.042 against 0.043 (p5-u60).
+#[test]
+fn default_law_is_within_the_dem_seed_scatter() {
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let law = root.join("data/law/default.json");
+    for name in REPLICATED {
+        let energy = MEASURED.iter().find(|m| m.0 == name).unwrap().2;
+        let o = bin()
+            .arg("check")
+            .arg(&law)
+            .arg(root.join("data/dem/k1.5").join(name))
+            .arg("--seeds")
+            .args([2, 3].map(|s| root.join(format!("data/dem/k1.5-seeds/{name}-s{s}"))))
+            .args(["--max-energy-err", &energy_bound(name, energy).to_string()])
+            .output()
+            .unwrap();
+        let out = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            o.status.code() == Some(0) && out.starts_with("noise floor: max(0.03, 1.5 x "),
+            "{name}: the default law is not within the DEM's seed scatter:\n{out}{}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+    }
+}
+
 #[test]
 fn default_law_follows_its_dem_runs() {
     let root = env!("CARGO_MANIFEST_DIR");
@@ -51,18 +99,7 @@ fn default_law_follows_its_dem_runs() {
     let law = format!("{root}/data/law/default.json");
     let mut misses = Vec::new();
     for (name, nrmse, energy) in MEASURED {
-        let over = OVER_CAP.contains(&name);
-        assert_eq!(
-            over,
-            energy > ENERGY_CAP,
-            "{name}: OVER_CAP must list exactly the runs whose measured energy error exceeds \
-             the cap"
-        );
-        let energy_bound = if over {
-            energy * MARGIN
-        } else {
-            (energy * MARGIN).min(ENERGY_CAP)
-        };
+        let energy_bound = energy_bound(name, energy);
         let o = bin()
             .args(["check", &law])
             .arg(runs.join(name))
