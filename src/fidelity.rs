@@ -232,8 +232,8 @@ fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
         .collect()
 }
 
-/// (max - min) / mean of each cycle's value over the runs of a group.
-fn spread(per_run: &[Vec<f64>]) -> Vec<f64> {
+/// (max - min) / mean of each cycle's value over the runs of a group (0 for one run).
+pub fn spread(per_run: &[Vec<f64>]) -> Vec<f64> {
     let n = per_run.iter().map(Vec::len).min().unwrap_or(0);
     (0..n)
         .map(|c| {

@@ -121,8 +121,9 @@ fn report_and_ladder_refuse_bad_input() {
 /// Two runs whose scenes differ only in the seed are replicates: the report's "DEM scatter"
 /// gives their per-cycle peak spread (max - min) / mean and the force NRMSE between them. The
 /// second copy of a committed run has every force 10 % higher: spread 0.1 / 1.05 = 9.5 % in
-/// every cycle (the input work is left as it was: energy spread 0). The stress-state table
-/// reads the isotropic run's state.
+/// every cycle (the input work is left as it was: energy spread 0); the law's noise floor is
+/// max(0.03, 1.5 x their NRMSE). A third copy at 10 Hz is the rate check against the two. The
+/// stress-state table reads the isotropic run's state.
 #[test]
 fn scatter_of_replicates_and_the_stress_state() {
     let dir = tmp("replicates");
@@ -166,10 +167,25 @@ fn scatter_of_replicates_and_the_stress_state() {
         out += &(v.join(",") + "\n");
     }
     std::fs::write(b.join("trace.csv"), out).unwrap();
+    // the same damper loaded at 10 Hz (run.json only: the rate table reads the peaks)
+    let slow = dir.join("replicates/f10");
+    std::fs::create_dir_all(&slow).unwrap();
+    for f in ["trace.csv", "zones.csv", "measure.csv", "scene.toml"] {
+        std::fs::copy(a.join(f), slow.join(f)).unwrap();
+    }
+    let mut run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("run.json")).unwrap()).unwrap();
+    run["scene"]["loading"]["frequency_hz"] = serde_json::json!(10.0);
+    run["freq_hz"] = serde_json::json!(10.0);
+    for c in run["peak_force_kn"].as_array_mut().unwrap() {
+        let m = c["max_kn"].as_f64().unwrap();
+        c["max_kn"] = serde_json::json!(1.26 * m);
+    }
+    std::fs::write(slow.join("run.json"), run.to_string()).unwrap();
     let rep = dir.join("report");
     let o = bin()
         .arg("report")
-        .args([&a, &b])
+        .args([&a, &b, &slow])
         .arg("--out")
         .arg(&rep)
         .output()
@@ -184,14 +200,25 @@ fn scatter_of_replicates_and_the_stress_state() {
         row.contains("| 9.5% / 9.5% / 9.5% | 0.0% / 0.0% / 0.0% |"),
         "{row}"
     );
-    let nrmse: f64 = row
+    let cells: Vec<f64> = row
         .trim_end_matches(" |")
         .rsplit("| ")
-        .next()
-        .unwrap()
-        .parse()
-        .unwrap();
+        .take(2)
+        .map(|c| c.trim().parse().unwrap())
+        .collect();
+    let (floor, nrmse) = (cells[0], cells[1]);
     assert!(nrmse > 0.01 && nrmse < 0.2, "{row}");
+    assert!((floor - (1.5 * nrmse).max(0.03)).abs() <= 0.0015, "{row}");
+    // the rate check: the damper at 10 Hz with peaks 1.26 times seed 1's, against the mean of
+    // the two seeds at 20 Hz (1.05 times seed 1's): +20.0 % in every cycle
+    let rate = md
+        .lines()
+        .find(|l| {
+            l.starts_with("| replicates/f10 | 10 | replicates/seed1, replicates/seed2 | 20 |")
+        })
+        .unwrap_or_else(|| panic!("no loading-rate row: {md}"));
+    assert!(rate.contains("| +20.0% / +20.0% / +20.0% |"), "{rate}");
+    assert!(rate.contains("| F+ 9.5% / 9.5% / 9.5%; energy "), "{rate}");
     assert!(
         md.contains("| replicates/seed1 | isotropic | 1.000 |"),
         "stress state: {md}"
