@@ -31,6 +31,11 @@ fn default_runs() -> Vec<PathBuf> {
     crate::rundata::dirs_with(&data_dir().join(DEFAULT_RUNS), "run.json", 3).unwrap_or_default()
 }
 
+/// The replicates of the default set (seeds 2 and 3 of three of its cases): scored, never
+/// fitted, whenever `calibrate` uses the default data, so each of those cases carries its noise
+/// floor.
+pub const DEFAULT_SEEDS: &str = "dem/k1.5-seeds";
+
 /// The finest DEM run of the damper (K = 1, the resolution ladder's reference): scored, never
 /// fitted, whenever `calibrate` uses the default data, so every law.json says how far the law
 /// is from the DEM's best answer as well as from the runs it was fitted to.
@@ -106,6 +111,12 @@ pub struct CalibrateArgs {
     /// table and law.json); default with the default data: the K = 1 run, data/dem/ladder/k1.
     #[arg(long, num_args = 1..)]
     reference: Vec<PathBuf>,
+    /// Replicates of fitted runs (the same damper, other seeds), scored without fitting (set
+    /// "seed"): each fitted case with replicates gets its noise floor, max(0.03, 1.5 x the
+    /// force NRMSE between it and them), in the table and law.json; default with the default
+    /// data: every run in data/dem/k1.5-seeds.
+    #[arg(long, num_args = 1..)]
+    seeds: Vec<PathBuf>,
 }
 
 /// The variants table: each law family's parameter count and held-out errors.
@@ -136,8 +147,8 @@ fn variants_table(f: &LawFile) -> String {
 
 fn fit_table(f: &LawFile) -> String {
     let mut s = format!(
-        "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9}\n",
-        "case", "set", "p MPa", "u0 mm", "NRMSE", "F+1 err", "F-1 err", "ED err"
+        "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9} {:>7}\n",
+        "case", "set", "p MPa", "u0 mm", "NRMSE", "F+1 err", "F-1 err", "ED err", "floor"
     );
     for c in &f.cases {
         let m = &c.metrics;
@@ -146,7 +157,7 @@ fn fit_table(f: &LawFile) -> String {
                 .unwrap_or("-".into())
         };
         s += &format!(
-            "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9}\n",
+            "{:<34} {:>9} {:>6} {:>6} {:>8} {:>9} {:>9} {:>9} {:>7}\n",
             c.name.chars().take(34).collect::<String>(),
             c.set,
             c.pressure_mpa,
@@ -162,7 +173,10 @@ fn fit_table(f: &LawFile) -> String {
                 "-".into()
             } else {
                 format!("{:.1}%", 100.0 * m.max_abs_energy_error())
-            }
+            },
+            c.noise_floor
+                .map(|x| format!("{x:.4}"))
+                .unwrap_or("-".into())
         );
     }
     s
@@ -260,6 +274,15 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
     } else {
         vec![]
     };
+    let seeds = if !a.seeds.is_empty() {
+        load_inputs(&a.seeds)?
+    } else if a.inputs.is_empty() {
+        let dirs = crate::rundata::dirs_with(&data_dir().join(DEFAULT_SEEDS), "run.json", 3)
+            .unwrap_or_default();
+        load_inputs(&dirs)?
+    } else {
+        vec![]
+    };
     let start = std::time::Instant::now();
     let mut file = calibrate(&cases, &peaks, &opt)?;
     file.cases.extend(
@@ -267,6 +290,7 @@ pub fn run_calibrate(a: CalibrateArgs) -> Result<(), String> {
             .iter()
             .map(|c| fit::validation::report(&file.law, c, "reference")),
     );
+    fit::validation::score_seeds(&file.law, &cases, &seeds, &mut file.cases)?;
     let elapsed = start.elapsed().as_secs_f64();
     let json = serde_json::to_vec_pretty(&file).map_err(|e| e.to_string())?;
     write_atomic(&a.out, &json)?;
@@ -523,13 +547,7 @@ fn nrmse_bound(a: &CheckArgs, cases: &[Case]) -> Result<(f64, Option<f64>), Stri
     };
     let seeds = load_inputs(&a.seeds)?;
     for (s, path) in seeds.iter().zip(&a.seeds) {
-        let same = (s.conditions.pressure - run.conditions.pressure).abs()
-            <= 1e-9 * run.conditions.pressure
-            && (s.conditions.radius - run.conditions.radius).abs() <= 1e-9 * run.conditions.radius
-            && (s.u0 - run.u0).abs() <= 1e-9 * run.u0
-            && s.freq == run.freq
-            && s.cycles == run.cycles;
-        if !same {
+        if !run.is_replicate_of(s) {
             return Err(format!(
                 "--seeds {}: not a replicate of {} (p, u0, R, frequency and cycles must be the same; only the seed may differ)",
                 path.display(),

@@ -166,3 +166,81 @@ fn calibrate_predict_export_check() {
     assert!(String::from_utf8_lossy(&o.stdout).contains("FAIL"));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `calibrate --seeds` scores replicates without fitting them and gives the cases they
+/// replicate their noise floor: the same number `check --seeds` holds the run to, on the
+/// fitted case's every report (train) and on the replicate's (seed); a case without
+/// replicates gets none, and a replicate of no fitted case is refused.
+#[test]
+fn calibrate_gives_replicated_cases_their_noise_floor() {
+    let dir = tmp("seeds");
+    let law = dir.join("law.json");
+    let law_s = law.to_str().unwrap();
+    let (fitted, other, seed) = (
+        "data/dem/k1.5/p1-u60",
+        "data/dem/k1.5/p5-u40",
+        "data/dem/k1.5-seeds/p1-u60-s2",
+    );
+    let o = run(&[
+        "calibrate",
+        fitted,
+        other,
+        "--seeds",
+        seed,
+        "--no-loo",
+        "--no-peaks",
+        "--out",
+        law_s,
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let file: serde_json::Value = serde_json::from_slice(&std::fs::read(&law).unwrap()).unwrap();
+    let floor_of = |name: &str, set: &str| {
+        file["cases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|c| c["name"] == name && c["set"] == set)
+            .unwrap_or_else(|| panic!("no {set} case {name}"))["noise_floor"]
+            .as_f64()
+    };
+    let floor = floor_of("p1-u60", "train").expect("the replicated case has a floor");
+    assert_eq!(floor_of("p1-u60-s2", "seed"), Some(floor));
+    assert_eq!(floor_of("p5-u40", "train"), None);
+    // check --seeds prints the same floor (to 4 digits)
+    let o = run(&[
+        "check",
+        law_s,
+        fitted,
+        "--seeds",
+        seed,
+        "--max-energy-err",
+        "1",
+    ]);
+    let out = String::from_utf8_lossy(&o.stdout).into_owned();
+    let printed: f64 = out
+        .split(") = ")
+        .nth(1)
+        .and_then(|x| x.split(';').next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no floor in {out}"));
+    assert!((printed - floor).abs() < 5e-5, "{printed} {floor}");
+    assert!((fit::metrics::FLOOR_MIN..0.2).contains(&floor), "{floor}");
+    // a replicate of a case that is not fitted
+    let o = run(&[
+        "calibrate",
+        other,
+        "--seeds",
+        seed,
+        "--no-loo",
+        "--no-peaks",
+        "--out",
+        law_s,
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--seeds p1-u60-s2: a replicate of none of the fitted cases"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -489,6 +489,7 @@ pub fn calibrate(cases: &[Case], peaks: &[Peak], opt: &Options) -> Result<LawFil
                 data_peak_pos_kn: vec![p.force / 1e3],
                 ..Default::default()
             },
+            noise_floor: None,
         });
     }
 

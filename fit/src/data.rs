@@ -369,6 +369,17 @@ pub fn read_run_dir(dir: &Path) -> Result<Case, String> {
 }
 
 impl Case {
+    /// Whether `other` is a replicate of this case: the same damper and loading (pressure,
+    /// radius, stroke, frequency and cycles, to 1e-9), so that only the DEM's seed may differ.
+    pub fn is_replicate_of(&self, other: &Case) -> bool {
+        let near = |a: f64, b: f64| (a - b).abs() <= 1e-9 * b.abs();
+        near(other.conditions.pressure, self.conditions.pressure)
+            && near(other.conditions.radius, self.conditions.radius)
+            && near(other.u0, self.u0)
+            && other.freq == self.freq
+            && other.cycles == self.cycles
+    }
+
     /// A case from a law's own prediction of a sinusoid (tests and the synthetic generator).
     pub fn sinusoid(
         name: &str,

@@ -47,12 +47,17 @@ pub struct Provenance {
 pub struct CaseReport {
     pub name: String,
     /// "train", "held_out" (left out of the fit), "extrapolate_p" (fitted on p <= 3 MPa),
-    /// "extrapolate_u0" (fitted on the smallest stroke), "peak" (a published peak force) or
-    /// "reference" (scored, never fitted: `calibrate --reference`).
+    /// "extrapolate_u0" (fitted on the smallest stroke), "peak" (a published peak force),
+    /// "reference" (scored, never fitted: `calibrate --reference`) or "seed" (a replicate of a
+    /// fitted case, scored, never fitted: `calibrate --seeds`).
     pub set: String,
     pub pressure_mpa: f64,
     pub u0_mm: f64,
     pub metrics: Metrics,
+    /// The NRMSE this case is held to where replicates of it were given (`calibrate --seeds`):
+    /// `metrics::noise_floor` of the force NRMSE between the case and its replicates.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise_floor: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]

@@ -18,7 +18,58 @@ pub fn report(law: &DamperLaw, c: &Case, set: &str) -> CaseReport {
         pressure_mpa: c.conditions.pressure / 1e6,
         u0_mm: c.u0 * 1e3,
         metrics: compare(c, &f),
+        noise_floor: None,
     }
+}
+
+/// The DEM's scatter as each case's noise floor: every replicate in `seeds` is scored under
+/// `law` (set "seed"), and it and every report of the case it replicates get that case's
+/// floor, `noise_floor` of the force NRMSE between the case and all its replicates. A
+/// replicate of none of `cases` is an error that names it.
+pub fn score_seeds(
+    law: &DamperLaw,
+    cases: &[Case],
+    seeds: &[Case],
+    reports: &mut Vec<CaseReport>,
+) -> Result<(), String> {
+    if let Some(s) = seeds
+        .iter()
+        .find(|s| !cases.iter().any(|c| c.is_replicate_of(s)))
+    {
+        return Err(format!(
+            "--seeds {}: a replicate of none of the fitted cases (same p, R, u0, frequency and cycles)",
+            s.name
+        ));
+    }
+    for c in cases {
+        let mine: Vec<&Case> = seeds.iter().filter(|s| c.is_replicate_of(s)).collect();
+        if mine.is_empty() {
+            continue;
+        }
+        let forces: Vec<&[f64]> = std::iter::once(c)
+            .chain(mine.iter().copied())
+            .map(|x| x.f.as_slice())
+            .collect();
+        let floor = crate::metrics::seed_nrmse(&forces)
+            .filter(|x| x.is_finite())
+            .map(crate::metrics::noise_floor);
+        let same = |r: &CaseReport| {
+            r.name == c.name
+                && r.set != "peak"
+                && (r.pressure_mpa - c.conditions.pressure / 1e6).abs() < 1e-9
+                && (r.u0_mm - c.u0 * 1e3).abs() < 1e-9
+        };
+        for r in reports.iter_mut().filter(|r| same(r)) {
+            r.noise_floor = floor;
+        }
+        for s in mine {
+            reports.push(CaseReport {
+                noise_floor: floor,
+                ..report(law, s, "seed")
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Refit without case k (warm-started from `law`) and score case k, for every k.
