@@ -181,17 +181,12 @@ fn calibrate_gives_replicated_cases_their_noise_floor() {
         "data/dem/k1.5/p5-u40",
         "data/dem/k1.5-seeds/p1-u60-s2",
     );
-    let o = run(&[
-        "calibrate",
-        fitted,
-        other,
-        "--seeds",
-        seed,
-        "--no-loo",
-        "--no-peaks",
-        "--out",
-        law_s,
-    ]);
+    // calibrate on `fitted` runs with the one replicate, quickly (no leave-one-out, no peaks)
+    let calibrate = |fitted: &[&str]| {
+        let tail = ["--seeds", seed, "--no-loo", "--no-peaks", "--out", law_s];
+        run(&[&["calibrate"], fitted, &tail[..]].concat())
+    };
+    let o = calibrate(&[fitted, other]);
     assert!(o.status.success(), "{}", stderr(&o));
     let file: serde_json::Value = serde_json::from_slice(&std::fs::read(&law).unwrap()).unwrap();
     let floor_of = |name: &str, set: &str| {
@@ -226,16 +221,7 @@ fn calibrate_gives_replicated_cases_their_noise_floor() {
     assert!((printed - floor).abs() < 5e-5, "{printed} {floor}");
     assert!((fit::metrics::FLOOR_MIN..0.2).contains(&floor), "{floor}");
     // a replicate of a case that is not fitted
-    let o = run(&[
-        "calibrate",
-        other,
-        "--seeds",
-        seed,
-        "--no-loo",
-        "--no-peaks",
-        "--out",
-        law_s,
-    ]);
+    let o = calibrate(&[other]);
     assert!(!o.status.success());
     assert!(
         stderr(&o).contains("--seeds p1-u60-s2: a replicate of none of the fitted cases"),
