@@ -557,7 +557,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
         );
     }
     loading_rate(md, runs)?;
-    // configurations against the base run of the same p, u0 and grains
+    // configurations against the base run of the same p, u0, frequency and grains
     let _ = writeln!(
         md,
         "\n### Piston configurations against the base case\n\n| run | configuration | base run | F+ cycle 1 | F+ last | energy per cycle (mean) |\n|---|---|---|---|---|---|"
@@ -573,6 +573,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
             b.configuration() == "base"
                 && b.summary.pressure_mpa == r.summary.pressure_mpa
                 && b.summary.u0_mm == r.summary.u0_mm
+                && b.summary.freq_hz == r.summary.freq_hz
         };
         let base = runs
             .iter()
