@@ -486,26 +486,22 @@ fn metrics_table(md: &mut String, dirs: &[PathBuf], l: &LawFile) -> Result<(), S
 fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String> {
     let _ = writeln!(
         md,
-        "## Fidelity\n\n### DEM against the published peaks\n\n| run | published kN | DEM cycle-1 F+ kN | error | DEM last-cycle F+ kN | error |\n|---|---|---|---|---|---|"
+        "## Fidelity\n\n### DEM against the published peaks\n\n| run | published kN | DEM F+ per cycle kN | error per cycle |\n|---|---|---|---|"
     );
     for r in runs {
         if let Some(p) = matching_peaks(r, peaks) {
-            let pk = r.peaks();
-            let (first, last) = (pk.first().map(|c| c.1), pk.last().map(|c| c.1));
             let pf = p.force / 1e3;
-            let e = |v: Option<f64>| {
-                v.map(|v| format!("{:+.0}%", 100.0 * (v - pf) / pf))
-                    .unwrap_or_default()
+            let pk: Vec<f64> = r.peaks().iter().map(|c| c.1).collect();
+            let list = |f: &dyn Fn(f64) -> String| {
+                pk.iter().map(|&v| f(v)).collect::<Vec<_>>().join(" / ")
             };
             let _ = writeln!(
                 md,
-                "| {} | {:.0} | {:.1} | {} | {:.1} | {} |",
+                "| {} | {:.0} | {} | {} |",
                 r.name,
                 pf,
-                first.unwrap_or(f64::NAN),
-                e(first),
-                last.unwrap_or(f64::NAN),
-                e(last)
+                list(&|v| format!("{v:.1}")),
+                list(&|v| format!("{:+.0}%", 100.0 * (v - pf) / pf)),
             );
         }
     }
