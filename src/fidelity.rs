@@ -1,6 +1,7 @@
 //! The report's account of the DEM itself: the stress state each run was loaded from, which
-//! published features (reference section 4) the runs reproduce, and the seed-to-seed scatter
-//! of replicate runs, the noise floor a law cannot go below.
+//! published features (reference section 4) the runs reproduce and where the first stroke
+//! puts its peak, the loading-rate check, and the seed-to-seed scatter of replicate runs, the
+//! noise floor a law cannot go below.
 //!
 //! Published features checked: the four peaks (the report's "DEM against the published
 //! peaks"), the amplitude effect F(60 mm) / F(40 mm) = 60/30 = 2.0 at 1 MPa and 100/80 = 1.25
@@ -205,6 +206,105 @@ pub fn first_strokes(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<()
     Ok(())
 }
 
+/// Runs loaded at another frequency than the most common one among the runs of the same
+/// damper (configuration, p, u0, grains, piston; of equally common ones the highest), against
+/// the mean of the runs at that frequency: the rate check. Quasi-static dry sand is
+/// rate-independent, so a difference beyond the seed-to-seed spread of the reference runs is
+/// the DEM's own rate effect (the grains' inertia, the contact dashpots).
+pub fn loading_rate(md: &mut String, runs: &[Run]) -> Result<(), String> {
+    let same_damper = |a: &Run, b: &Run| {
+        a.configuration() == b.configuration()
+            && a.summary.pressure_mpa == b.summary.pressure_mpa
+            && a.summary.u0_mm == b.summary.u0_mm
+            && a.json["scene"]["grains"] == b.json["scene"]["grains"]
+            && a.json["scene"]["piston"] == b.json["scene"]["piston"]
+    };
+    let mut rows = Vec::new();
+    for r in runs {
+        let group: Vec<&Run> = runs.iter().filter(|b| same_damper(r, b)).collect();
+        let count = |f: f64| group.iter().filter(|b| b.summary.freq_hz == f).count();
+        // the reference frequency: the most runs, and of equally many the highest
+        let common = group
+            .iter()
+            .map(|b| b.summary.freq_hz)
+            .max_by(|&a, &b| count(a).cmp(&count(b)).then(a.total_cmp(&b)))
+            .unwrap_or(r.summary.freq_hz);
+        if r.summary.freq_hz == common {
+            continue;
+        }
+        let refs: Vec<&Run> = group
+            .into_iter()
+            .filter(|b| b.summary.freq_hz == common)
+            .collect();
+        rows.push((r, refs, common));
+    }
+    if rows.is_empty() {
+        return Ok(());
+    }
+    let _ = writeln!(
+        md,
+        "\n### Loading rate\n\nEach run against the mean of the runs of the same damper at the most common frequency (of equally common ones the highest); their spread is (max - min) / mean over them, per cycle.\n\n| run | f Hz | against | their f Hz | F+ per cycle against their mean | energy per cycle against their mean | their spread per cycle |\n|---|---|---|---|---|---|---|"
+    );
+    let pct = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{:+.1}%", 100.0 * x))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    let spread_pct = |v: &[f64]| {
+        v.iter()
+            .map(|x| format!("{:.1}%", 100.0 * x))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    for (r, refs, f) in rows {
+        let peaks = |x: &Run| x.peaks().iter().map(|c| c.1).collect::<Vec<f64>>();
+        let energies = |x: &Run| x.energy_per_cycle();
+        let ref_peaks: Vec<Vec<f64>> = refs.iter().map(|x| peaks(x)).collect();
+        let ref_energy = refs
+            .iter()
+            .map(|x| energies(x))
+            .collect::<Result<Vec<_>, _>>()?;
+        let against = |own: &[f64], others: &[Vec<f64>]| -> Vec<f64> {
+            let n = others
+                .iter()
+                .map(Vec::len)
+                .chain([own.len()])
+                .min()
+                .unwrap_or(0);
+            (0..n)
+                .map(|c| {
+                    let mean = others.iter().map(|o| o[c]).sum::<f64>() / others.len() as f64;
+                    own[c] / mean - 1.0
+                })
+                .collect()
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            r.name,
+            r.summary.freq_hz,
+            refs.iter()
+                .map(|x| x.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+            f,
+            pct(&against(&peaks(r), &ref_peaks)),
+            pct(&against(&energies(r)?, &ref_energy)),
+            if refs.len() < 2 {
+                "one run: none".to_string()
+            } else {
+                format!(
+                    "F+ {}; energy {}",
+                    spread_pct(&spread(&ref_peaks)),
+                    spread_pct(&spread(&ref_energy))
+                )
+            },
+        );
+    }
+    Ok(())
+}
+
 /// Runs that differ only in their seed, grouped (the scene in run.json without `seed`); a run
 /// seen twice (a linked directory) counts once.
 fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
@@ -233,7 +333,7 @@ fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
 }
 
 /// (max - min) / mean of each cycle's value over the runs of a group (0 for one run).
-pub fn spread(per_run: &[Vec<f64>]) -> Vec<f64> {
+fn spread(per_run: &[Vec<f64>]) -> Vec<f64> {
     let n = per_run.iter().map(Vec::len).min().unwrap_or(0);
     (0..n)
         .map(|c| {
