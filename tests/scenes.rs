@@ -14,7 +14,7 @@ fn example_scenes_resolve_to_their_configuration() {
         let res = dem::resolve::Resolved::new(&scene).unwrap();
         let stem = path.file_stem().unwrap().to_string_lossy().to_string();
         let expected = match stem.as_str() {
-            "base-rolling" | "p5-u40-locked" => "base",
+            "base-rolling" | "p5-u40-locked" | "coarse-4-poly-isotropic" => "base",
             s => s,
         };
         assert_eq!(res.configuration, expected, "{}", path.display());
