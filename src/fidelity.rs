@@ -163,10 +163,7 @@ pub fn first_strokes(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<()
     );
     let mut implied = Vec::new();
     for r in runs.iter().filter(|r| r.configuration() == "base") {
-        let f = r
-            .trace
-            .col("force_avg_kn")
-            .or_else(|_| r.trace.col("force_kn"))?;
+        let f = r.force_kn()?;
         let (u, v) = (r.trace.col("u_mm")?, r.trace.col("v_m_s")?);
         let Some(s) = crate::analysis::first_stroke(&u, &v, &f) else {
             continue;
@@ -258,12 +255,10 @@ pub fn loading_rate(md: &mut String, runs: &[Run]) -> Result<(), String> {
             .join(" / ")
     };
     for (r, refs, f) in rows {
-        let peaks = |x: &Run| x.peaks().iter().map(|c| c.1).collect::<Vec<f64>>();
-        let energies = |x: &Run| x.energy_per_cycle();
-        let ref_peaks: Vec<Vec<f64>> = refs.iter().map(|x| peaks(x)).collect();
+        let ref_peaks: Vec<Vec<f64>> = refs.iter().map(|x| x.peaks_pos()).collect();
         let ref_energy = refs
             .iter()
-            .map(|x| energies(x))
+            .map(|x| x.energy_per_cycle())
             .collect::<Result<Vec<_>, _>>()?;
         let against = |own: &[f64], others: &[Vec<f64>]| -> Vec<f64> {
             let n = others
@@ -289,8 +284,8 @@ pub fn loading_rate(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .collect::<Vec<_>>()
                 .join(", "),
             f,
-            pct(&against(&peaks(r), &ref_peaks)),
-            pct(&against(&energies(r)?, &ref_energy)),
+            pct(&against(&r.peaks_pos(), &ref_peaks)),
+            pct(&against(&r.energy_per_cycle()?, &ref_energy)),
             if refs.len() < 2 {
                 "one run: none".to_string()
             } else {
@@ -376,20 +371,15 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
             .join(" / ")
     };
     for g in groups {
-        let peaks: Vec<Vec<f64>> = g
-            .iter()
-            .map(|r| r.peaks().iter().map(|c| c.1).collect())
-            .collect();
+        let peaks: Vec<Vec<f64>> = g.iter().map(|r| r.peaks_pos()).collect();
         let energy = g
             .iter()
             .map(|r| r.energy_per_cycle())
             .collect::<Result<Vec<_>, _>>()?;
-        let force = |r: &Run| {
-            r.trace
-                .col("force_avg_kn")
-                .or_else(|_| r.trace.col("force_kn"))
-        };
-        let forces = g.iter().map(|r| force(r)).collect::<Result<Vec<_>, _>>()?;
+        let forces = g
+            .iter()
+            .map(|r| r.force_kn())
+            .collect::<Result<Vec<_>, _>>()?;
         let slices: Vec<&[f64]> = forces.iter().map(Vec::as_slice).collect();
         let worst = fit::metrics::seed_nrmse(&slices).unwrap_or(0.0);
         let _ = writeln!(

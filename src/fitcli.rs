@@ -555,18 +555,13 @@ fn nrmse_bound(a: &CheckArgs, cases: &[Case]) -> Result<(f64, Option<f64>), Stri
             ));
         }
     }
-    let forces: Vec<&[f64]> = std::iter::once(run)
-        .chain(&seeds)
-        .map(|c| c.f.as_slice())
-        .collect();
-    let scatter =
-        fit::metrics::seed_nrmse(&forces).ok_or("--seeds: give at least one replicate")?;
-    if !scatter.is_finite() {
-        return Err(format!(
+    let replicates: Vec<&Case> = seeds.iter().collect();
+    let scatter = fit::validation::seed_scatter(run, &replicates).ok_or_else(|| {
+        format!(
             "--seeds: the force NRMSE between {} and its replicates is not finite (a run with a constant force?)",
             run.name
-        ));
-    }
+        )
+    })?;
     let floor = fit::metrics::noise_floor(scatter);
     Ok((a.max_nrmse.map_or(floor, |m| m.min(floor)), Some(scatter)))
 }

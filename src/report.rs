@@ -491,7 +491,7 @@ fn fidelity(md: &mut String, runs: &[Run], peaks: &[Peak]) -> Result<(), String>
     for r in runs {
         if let Some(p) = matching_peaks(r, peaks) {
             let pf = p.force / 1e3;
-            let pk: Vec<f64> = r.peaks().iter().map(|c| c.1).collect();
+            let pk = r.peaks_pos();
             let list = |f: &dyn Fn(f64) -> String| {
                 pk.iter().map(|&v| f(v)).collect::<Vec<_>>().join(" / ")
             };

@@ -120,6 +120,20 @@ impl Run {
             .collect()
     }
 
+    /// F+ (kN) of each cycle.
+    pub fn peaks_pos(&self) -> Vec<f64> {
+        self.peaks().iter().map(|c| c.1).collect()
+    }
+
+    /// The piston force of each sample (kN): averaged over the sample interval where the
+    /// trace has it (`force_avg_kn`, which does not alias the grain-scale chatter), else the
+    /// instantaneous `force_kn` (runs before 2026-12-16).
+    pub fn force_kn(&self) -> Result<Vec<f64>, String> {
+        self.trace
+            .col("force_avg_kn")
+            .or_else(|_| self.trace.col("force_kn"))
+    }
+
     /// Cycle index (from 0) of each trace sample (`contract::cycle_of`).
     pub fn cycle_of_samples(&self) -> Result<Vec<usize>, String> {
         let (f, n) = (self.summary.freq_hz, self.cycles() as u32);

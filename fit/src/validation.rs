@@ -22,6 +22,16 @@ pub fn report(law: &DamperLaw, c: &Case, set: &str) -> CaseReport {
     }
 }
 
+/// The force NRMSE between case `c` and its replicates (`metrics::seed_nrmse`); None without
+/// replicates or where it is not finite (a constant force).
+pub fn seed_scatter(c: &Case, replicates: &[&Case]) -> Option<f64> {
+    let forces: Vec<&[f64]> = std::iter::once(c)
+        .chain(replicates.iter().copied())
+        .map(|x| x.f.as_slice())
+        .collect();
+    crate::metrics::seed_nrmse(&forces).filter(|x| x.is_finite())
+}
+
 /// The DEM's scatter as each case's noise floor: every replicate in `seeds` is scored under
 /// `law` (set "seed"), and it and every report of the case it replicates get that case's
 /// floor, `noise_floor` of the force NRMSE between the case and all its replicates. A
@@ -46,13 +56,7 @@ pub fn score_seeds(
         if mine.is_empty() {
             continue;
         }
-        let forces: Vec<&[f64]> = std::iter::once(c)
-            .chain(mine.iter().copied())
-            .map(|x| x.f.as_slice())
-            .collect();
-        let floor = crate::metrics::seed_nrmse(&forces)
-            .filter(|x| x.is_finite())
-            .map(crate::metrics::noise_floor);
+        let floor = seed_scatter(c, &mine).map(crate::metrics::noise_floor);
         let same = |r: &CaseReport| {
             r.name == c.name
                 && r.set != "peak"

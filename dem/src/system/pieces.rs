@@ -1,8 +1,8 @@
 //! A slice cut into consecutive pieces of different lengths, as an indexed parallel iterator
 //! that zips with `par_chunks_mut`: a grain chunk's wall-contact histories (or, for
 //! polyhedra, its world vertices) are one piece of a table whose lengths vary from grain to
-//! grain. Safe splitting (`split_at_mut` at the bounds),
-//! no allocation, and the pieces depend only on the bounds, never on the thread count.
+//! grain. Safe splitting (`split_at_mut` at the bounds), no allocation, and the pieces depend
+//! only on the bounds, never on the thread count.
 
 use rayon::iter::plumbing::{bridge, Consumer, Producer, ProducerCallback, UnindexedConsumer};
 use rayon::prelude::*;
