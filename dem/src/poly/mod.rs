@@ -141,7 +141,8 @@ impl Polyhedra {
             round,
         };
         let radii = [g.r[i], g.r[j]];
-        if let (Some(m), Some(kept)) = (motion, &cache.kept) {
+        if let Some(m) = motion {
+            let kept = &cache.kept;
             if cache.radii == radii && kept.holds(m, i, j) {
                 if kept.features.is_empty() {
                     return None;
@@ -158,7 +159,7 @@ impl Polyhedra {
                 return c;
             }
         }
-        cache.kept = None;
+        cache.kept = Kept::NONE;
         let settled = cache.radii == radii;
         cache.radii = radii;
         let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
@@ -170,8 +171,8 @@ impl Polyhedra {
                 return false;
             }
             cache.axis = n;
-            let none = sphero::Candidates::default();
-            cache.kept = motion.map(|m| Kept::at(m, i, j, none, gap - round));
+            let none = sphero::Candidates::NONE;
+            cache.kept = motion.map_or(Kept::NONE, |m| Kept::at(m, i, j, none, gap - round));
             true
         };
         let cached = cache.axis;
@@ -207,7 +208,7 @@ impl Polyhedra {
                 Some(&mut features),
             );
             if features.complete() {
-                cache.kept = Some(Kept::at(m, i, j, features, FEATURE_SKIN * round));
+                cache.kept = Kept::at(m, i, j, features, FEATURE_SKIN * round);
             }
             c
         } else {
@@ -295,28 +296,56 @@ const FEATURE_SKIN: f64 = 0.02;
 
 /// What a grain pair keeps from one step to the next to find its contact faster. It changes
 /// no contact, only how fast one is found.
-#[derive(Clone, Copy, Debug, Default)]
+///
+/// Laid out in this order (`repr(C)`) so that what every listed pair reads at every step
+/// (the radii, the kept travels, skin and epoch, and the count of kept feature pairs: 52 B)
+/// comes first, and the feature pairs and the axis, which only a touching pair or a search
+/// reads, after it: the compiler's own order put the `Option` tag 265 B from the radii, a
+/// third cache line per pair and a third of the pair entry's time in its load (perf
+/// annotate, reports/performance.md).
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
 pub struct PairCache {
-    /// The last separating axis or contact normal, A to B.
-    axis: V3,
     /// The radii at the last search.
     radii: [f64; 2],
-    /// The feature pairs of the last search, if it recorded them.
-    kept: Option<Kept>,
+    /// The feature pairs of the last search, if it recorded them ([`Kept::NONE`] if not).
+    kept: Kept,
+    /// The last separating axis or contact normal, A to B.
+    axis: V3,
+}
+
+impl Default for PairCache {
+    fn default() -> Self {
+        PairCache {
+            radii: [0.0; 2],
+            kept: Kept::NONE,
+            axis: V3::zeros(),
+        }
+    }
 }
 
 /// A pair's feature pairs within a skin (none: the pair is apart by more than the skin), and
 /// the two grains' travel when they were found ([`WorldTable`]).
 #[derive(Clone, Copy, Debug)]
+#[repr(C)]
 struct Kept {
     travel: [f64; 2],
-    epoch: u64,
     /// m: the features hold while the grains' points have moved by less than this.
     skin: f64,
+    /// The table's epoch they were found in; `u64::MAX`, which no table reaches: nothing kept.
+    epoch: u64,
     features: sphero::Candidates,
 }
 
 impl Kept {
+    /// Nothing kept: holds in no epoch.
+    const NONE: Kept = Kept {
+        travel: [0.0; 2],
+        skin: 0.0,
+        epoch: u64::MAX,
+        features: sphero::Candidates::NONE,
+    };
+
     fn at(m: &WorldTable, i: usize, j: usize, features: sphero::Candidates, skin: f64) -> Kept {
         Kept {
             travel: [m.travel[i], m.travel[j]],

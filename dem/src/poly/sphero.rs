@@ -58,34 +58,50 @@ pub const CANDIDATES: usize = 48;
 /// edge of A on edge of B. While no point of either body has moved by more than the skin
 /// (relative to the other), every feature pair within r is among them, and summing them in
 /// this order gives the search's sums bit for bit ([`contact_of`]).
+///
+/// The search visits the three kinds one after the other, so a pair is two feature indices
+/// (`first << 8 | second`: faces, vertices and edges of a hull of at most `MAX_VERTICES`
+/// vertices all count below 256) and the kinds are the runs `ids[..ends[0]]`,
+/// `ids[ends[0]..ends[1]]`, `ids[ends[1]..n]`: 100 B, where a kind in every id took 196 B that
+/// each listed pair carried through the pair pass ([`super::PairCache`]).
 #[derive(Clone, Copy, Debug)]
 pub struct Candidates {
     n: u8,
+    ends: [u8; 2],
     overflow: bool,
-    ids: [u32; CANDIDATES],
+    ids: [u16; CANDIDATES],
 }
 
 impl Default for Candidates {
     fn default() -> Self {
-        Candidates {
-            n: 0,
-            overflow: false,
-            ids: [0; CANDIDATES],
-        }
+        Candidates::NONE
     }
 }
 
 impl Candidates {
+    /// No feature pair.
+    pub const NONE: Candidates = Candidates {
+        n: 0,
+        ends: [0; 2],
+        overflow: false,
+        ids: [0; CANDIDATES],
+    };
+
     /// Whether every feature pair within the reach fitted.
     pub fn complete(&self) -> bool {
         !self.overflow
     }
 
+    /// Keep a feature pair of `kind`; kinds come in the search's order (never decreasing).
     #[inline(always)]
-    fn push(&mut self, id: u32) {
+    fn push(&mut self, kind: u32, id: u16) {
         if (self.n as usize) < CANDIDATES {
             self.ids[self.n as usize] = id;
             self.n += 1;
+            // the runs of the kinds before and at `kind` end here so far
+            for end in &mut self.ends[kind as usize..] {
+                *end = self.n;
+            }
         } else {
             self.overflow = true;
         }
@@ -96,19 +112,44 @@ impl Candidates {
         self.n == 0
     }
 
-    fn ids(&self) -> &[u32] {
-        &self.ids[..self.n as usize]
+    /// The kept pairs as (kind, first feature, second feature), in the search's order.
+    fn pairs(&self) -> impl Iterator<Item = (u32, usize, usize)> + '_ {
+        let (e0, e1) = (self.ends[0] as usize, self.ends[1] as usize);
+        self.ids[..self.n as usize]
+            .iter()
+            .enumerate()
+            .map(move |(k, &id)| {
+                let kind = if k < e0 {
+                    VERTEX_B_ON_FACE_A
+                } else if k < e1 {
+                    VERTEX_A_ON_FACE_B
+                } else {
+                    EDGE_ON_EDGE
+                };
+                (kind, (id >> 8) as usize, (id & 0xff) as usize)
+            })
     }
 }
 
-/// Candidate kinds (bits 16 and up of an id; bits 8-15 the first feature, 0-7 the second).
+/// Candidate kinds, in the order the search visits them.
 const VERTEX_B_ON_FACE_A: u32 = 0;
 const VERTEX_A_ON_FACE_B: u32 = 1;
 const EDGE_ON_EDGE: u32 = 2;
 
+/// A feature pair of one kind: the first feature (a face, or A's edge) and the second (a
+/// vertex, or B's edge).
+#[derive(Clone, Copy)]
+struct Pair {
+    kind: u32,
+    id: u16,
+}
+
 #[inline(always)]
-fn candidate(kind: u32, first: usize, second: usize) -> u32 {
-    kind << 16 | (first as u32) << 8 | second as u32
+fn candidate(kind: u32, first: usize, second: usize) -> Pair {
+    Pair {
+        kind,
+        id: (first as u16) << 8 | second as u16,
+    }
 }
 
 /// Sums of the sub-contacts (overlaps relative to r, so that nothing underflows).
@@ -149,28 +190,30 @@ impl<'c> Sums<'c> {
 
     /// Keep feature pair `id` at squared distance d2 if it is within the reach.
     #[inline(always)]
-    fn record(&mut self, id: u32, d2: f64) {
+    fn record(&mut self, id: Pair, d2: f64) {
         if let Some(rec) = self.rec.as_deref_mut() {
             if d2 < self.reach * self.reach {
-                rec.push(id);
+                rec.push(id.kind, id.id);
             }
         }
     }
 
-    /// Vertex p against the face polygon `poly` (world vertices, outward normal n): a
-    /// sub-contact if nearer than r, a candidate if nearer than the reach. A point at least
-    /// the distance above the face's plane is at least that far from the face.
+    /// Vertex p against the face polygon `face` (indices into the world vertices `v`,
+    /// outward normal n): a sub-contact if nearer than r, a candidate if nearer than the
+    /// reach. A point at least the distance above the face's plane is at least that far from
+    /// the face.
     #[inline(always)]
-    fn vertex_on_face(&mut self, p: &V3, poly: &[V3], n: &V3, pts_is_b: bool, id: u32) {
-        let plane = if poly.len() > 2 {
-            n.dot(&(p - poly[0]))
+    #[allow(clippy::too_many_arguments)]
+    fn vertex_on_face(&mut self, p: &V3, face: &[u16], v: &[V3], n: &V3, pts_is_b: bool, id: Pair) {
+        let plane = if face.len() > 2 {
+            n.dot(&(p - v[face[0] as usize]))
         } else {
             f64::NEG_INFINITY
         };
         if plane >= self.reach {
             return;
         }
-        let c = on_polygon(p, poly, n);
+        let c = on_polygon(p, face, v, n);
         let d2 = (p - c).norm_squared();
         self.record(id, d2);
         if plane < self.r && d2 < self.r * self.r && d2 > 0.0 {
@@ -188,7 +231,7 @@ impl<'c> Sums<'c> {
     /// they are parallel now: they may not be at the next step).
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn edge_on_edge(&mut self, p0: &V3, p1: &V3, la: &V3, da: &V3, q0: &V3, q1: &V3, id: u32) {
+    fn edge_on_edge(&mut self, p0: &V3, p1: &V3, la: &V3, da: &V3, q0: &V3, q1: &V3, id: Pair) {
         // the segments are no nearer than their lines: |(p0 - q0).(a x b)| / |a x b|
         let c = la.cross(&(q1 - q0));
         let w = (p0 - q0).dot(&c);
@@ -283,19 +326,22 @@ fn on_segment(p: &V3, a: &V3, b: &V3) -> V3 {
     a + ab * t
 }
 
-/// Nearest point to p of the convex polygon `poly` (world vertices, counter-clockwise about
-/// the outward normal `n`; one vertex: a point, two: a segment).
+/// Nearest point to p of the convex polygon `face` (indices into the world vertices `v`,
+/// counter-clockwise about the outward normal `n`; one vertex: a point, two: a segment).
+/// Read in place: copying the face's vertices out for each vertex-face pair was a fifth of
+/// the kept pairs' sum.
 #[inline]
-fn on_polygon(p: &V3, poly: &[V3], n: &V3) -> V3 {
-    match poly.len() {
-        1 => return poly[0],
-        2 => return on_segment(p, &poly[0], &poly[1]),
+fn on_polygon(p: &V3, face: &[u16], v: &[V3], n: &V3) -> V3 {
+    let at = |k: usize| &v[face[k] as usize];
+    match face.len() {
+        1 => return *at(0),
+        2 => return on_segment(p, at(0), at(1)),
         _ => {}
     }
-    let q = p - n * n.dot(&(p - poly[0]));
+    let q = p - n * n.dot(&(p - at(0)));
     let mut best: Option<(f64, V3)> = None;
-    for k in 0..poly.len() {
-        let (a, b) = (&poly[k], &poly[(k + 1) % poly.len()]);
+    for k in 0..face.len() {
+        let (a, b) = (at(k), at((k + 1) % face.len()));
         if (b - a).cross(&(q - a)).dot(n) < 0.0 {
             // outside this edge: the nearest point is on the boundary
             let c = on_segment(p, a, b);
@@ -384,6 +430,10 @@ struct Near {
 
 /// Most edges of a hull (3 V - 6).
 const MAX_EDGES: usize = 3 * MAX_VERTICES - 6;
+
+// a kept feature pair is two feature indices of a byte each (`Candidates`); the faces are
+// the bits of a u128 (`Near::faces`), at most 2 V - 4 of them
+const _: () = assert!(MAX_EDGES < 256 && 2 * MAX_VERTICES - 4 <= 128);
 
 impl Near {
     #[inline]
@@ -482,25 +532,21 @@ fn vertex_face(
     } else {
         VERTEX_A_ON_FACE_B
     };
-    let mut poly: ArrayVec<V3, MAX_VERTICES> = ArrayVec::new();
     let mut todo = fnear.faces;
     while todo != 0 {
         let f = todo.trailing_zeros() as usize;
         todo &= todo - 1;
         let ids = faces.topo.face(f);
         let ball = fnear.face_ball(faces, ids, band);
-        poly.clear();
-        let mut n = V3::zeros();
+        let mut n = None;
         for &k in pn.verts() {
             let p = &pts.v[k as usize];
             if apart(&Ball { c: *p, r: 0.0 }, &ball, s.reach) {
                 continue;
             }
-            if poly.is_empty() {
-                poly.extend(ids.iter().map(|&k| faces.v[k as usize]));
-                n = faces.q.transform_vector(&faces.topo.normals[f]);
-            }
-            s.vertex_on_face(p, &poly, &n, pts_is_b, candidate(kind, f, k as usize));
+            let n = n.get_or_insert_with(|| faces.q.transform_vector(&faces.topo.normals[f]));
+            let id = candidate(kind, f, k as usize);
+            s.vertex_on_face(p, ids, faces.v, n, pts_is_b, id);
         }
     }
 }
@@ -582,10 +628,9 @@ fn in_band(
 pub fn contact_of(a: &Posed, b: &Posed, xa: &V3, xb: &V3, cands: &Candidates) -> Option<Geom> {
     let r = a.round + b.round;
     let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
-    let mut poly: ArrayVec<V3, MAX_VERTICES> = ArrayVec::new();
-    for &id in cands.ids() {
-        let (first, second) = ((id >> 8 & 0xff) as usize, (id & 0xff) as usize);
-        match id >> 16 {
+    for (kind, first, second) in cands.pairs() {
+        let id = candidate(kind, first, second);
+        match kind {
             EDGE_ON_EDGE => {
                 let (ea, eb) = (a.topo.edges[first], b.topo.edges[second]);
                 let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
@@ -596,10 +641,9 @@ pub fn contact_of(a: &Posed, b: &Posed, xa: &V3, xb: &V3, cands: &Candidates) ->
             kind => {
                 let pts_is_b = kind == VERTEX_B_ON_FACE_A;
                 let (pts, faces) = if pts_is_b { (b, a) } else { (a, b) };
-                poly.clear();
-                poly.extend(faces.topo.face(first).iter().map(|&k| faces.v[k as usize]));
                 let n = faces.q.transform_vector(&faces.topo.normals[first]);
-                s.vertex_on_face(&pts.v[second], &poly, &n, pts_is_b, id);
+                let face = faces.topo.face(first);
+                s.vertex_on_face(&pts.v[second], face, faces.v, &n, pts_is_b, id);
             }
         }
     }
@@ -865,12 +909,12 @@ mod tests {
             V3::new(1.0, 1.0, 0.0),
             V3::new(0.0, 1.0, 0.0),
         ];
-        let z = V3::z();
-        let inside = on_polygon(&V3::new(0.3, 0.6, 2.0), &square, &z);
+        let (z, face) = (V3::z(), [0, 1, 2, 3]);
+        let inside = on_polygon(&V3::new(0.3, 0.6, 2.0), &face, &square, &z);
         assert!((inside - V3::new(0.3, 0.6, 0.0)).norm() < 1e-15);
-        let edge = on_polygon(&V3::new(1.5, 0.5, 1.0), &square, &z);
+        let edge = on_polygon(&V3::new(1.5, 0.5, 1.0), &face, &square, &z);
         assert!((edge - V3::new(1.0, 0.5, 0.0)).norm() < 1e-15);
-        let corner = on_polygon(&V3::new(-1.0, -2.0, -1.0), &square, &z);
+        let corner = on_polygon(&V3::new(-1.0, -2.0, -1.0), &face, &square, &z);
         assert!(corner.norm() < 1e-15);
     }
 }
