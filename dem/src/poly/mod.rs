@@ -132,6 +132,12 @@ impl Polyhedra {
         if d.norm_squared() >= reach * reach {
             return None;
         }
+        let radii = [g.r[i], g.r[j]];
+        let kept = motion.filter(|m| cache.radii == radii && cache.kept.holds(m, i, j));
+        if kept.is_some() && cache.kept.features.is_empty() {
+            // most listed pairs: kept apart, and no template read for them
+            return None;
+        }
         let ((ci, ri), (cj, rj)) = (self.core(g, i), self.core(g, j));
         let round = ri + rj;
         let posed = |k: usize, topo, v, round| Posed {
@@ -140,24 +146,17 @@ impl Polyhedra {
             q: &g.q[k],
             round,
         };
-        let radii = [g.r[i], g.r[j]];
-        if let Some(m) = motion {
-            let kept = &cache.kept;
-            if cache.radii == radii && kept.holds(m, i, j) {
-                if kept.features.is_empty() {
-                    return None;
-                }
-                let (wi, wj) = (world(i), world(j));
-                let (a, b) = (
-                    posed(i, &ci.t.topo, wi.as_slice(), ri),
-                    posed(j, &cj.t.topo, wj.as_slice(), rj),
-                );
-                let c = sphero::contact_of(&a, &b, &g.x[i], &g.x[j], &kept.features);
-                if let Some(c) = &c {
-                    cache.axis = c.n;
-                }
-                return c;
+        if kept.is_some() {
+            let (wi, wj) = (world(i), world(j));
+            let (a, b) = (
+                posed(i, &ci.t.topo, wi.as_slice(), ri),
+                posed(j, &cj.t.topo, wj.as_slice(), rj),
+            );
+            let c = sphero::contact_of(&a, &b, &g.x[i], &g.x[j], &cache.kept.features);
+            if let Some(c) = &c {
+                cache.axis = c.n;
             }
+            return c;
         }
         cache.kept = Kept::NONE;
         let settled = cache.radii == radii;
