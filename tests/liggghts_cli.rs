@@ -77,14 +77,16 @@ fn shared_deck() -> &'static Path {
         let deck = tmp("lg-deck");
         let d = deck.to_str().unwrap();
         export_ci(d, &["--threads", "2"]);
-        run_ok(&[
-            "simulate",
-            "--resume",
-            &format!("{d}/psd"),
-            "--quiet",
-            "--threads",
-            "1",
-        ]);
+        for run in ["psd", "psd-released"] {
+            run_ok(&[
+                "simulate",
+                "--resume",
+                &format!("{d}/{run}"),
+                "--quiet",
+                "--threads",
+                "1",
+            ]);
+        }
         deck
     })
 }
@@ -199,6 +201,62 @@ fn the_deck_holds_the_prepared_sample_and_psd_loads_it_as_a_straight_run() {
     assert!(
         data2 == data.as_bytes(),
         "the run directory exported another sample"
+    );
+}
+
+/// `psd-released/` is the exported sample as LIGGGHTS starts it, every contact's shear spring
+/// at zero: the energy the release took out is the strain energy the sample lacks at the
+/// first sample, it is booked as slip so the ledger still closes, and the springs' history
+/// changes the loop (so the like-for-like check of the deck needs this start).
+#[test]
+fn the_released_sample_lacks_the_shear_springs_and_its_ledger_closes() {
+    let deck = shared_deck();
+    // the export's command.txt, which the finished run carries in run.json's command
+    let run: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(deck.join("psd-released/run.json")).unwrap())
+            .unwrap();
+    let command = run["command"].as_str().unwrap();
+    let released: f64 = command
+        .split("released, ")
+        .nth(1)
+        .and_then(|s| s.split(" J booked as slip").next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no released energy in {command}"));
+    let read = |run: &str| {
+        let trace = contract::Trace::read(&deck.join(run).join("trace.csv")).unwrap();
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(deck.join(run).join("run.json")).unwrap())
+                .unwrap();
+        (trace, json)
+    };
+    let ((kept, kept_json), (freed, freed_json)) = (read("psd"), read("psd-released"));
+    let energy = |t: &contract::Trace, f: fn(&contract::TraceRow) -> Option<f64>| {
+        f(&t.rows[0]).expect("psd's trace has the ledger")
+    };
+    let (s0, s1) = (
+        energy(&kept, |r| r.e_strain_j),
+        energy(&freed, |r| r.e_strain_j),
+    );
+    assert!(
+        released > 0.0 && released < 0.05 * s0,
+        "released {released} J of {s0} J stored"
+    );
+    // the first row is one step in: the springs have begun to build up again (0.5 % on ci)
+    assert!(
+        ((s0 - s1) - released).abs() < 0.05 * released,
+        "strain {s0} -> {s1} J, released {released} J"
+    );
+    assert!(
+        energy(&freed, |r| r.e_slip_j) - energy(&kept, |r| r.e_slip_j) > 0.9 * released,
+        "the release is not booked as slip"
+    );
+    for j in [&kept_json, &freed_json] {
+        let c = j["energy_closure"].as_f64().unwrap();
+        assert!(c.abs() < 1e-3, "closure {c}");
+    }
+    assert_ne!(
+        kept_json["peak_force_kn"], freed_json["peak_force_kn"],
+        "the shear springs' history made no difference to the loop"
     );
 }
 

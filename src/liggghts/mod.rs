@@ -5,7 +5,10 @@
 //! The export prepares the sample with psd (or takes a run directory's scene and prepares it
 //! again: the preparation is deterministic for a seed) and writes, beside the deck, `psd/`: a
 //! run directory holding the checkpoint of that sample at loading step 0, so that
-//! `psd-fit simulate --resume DIR/psd` loads the very sample LIGGGHTS loads.
+//! `psd-fit simulate --resume DIR/psd` loads the very sample LIGGGHTS loads; and
+//! `psd-released/`, the same sample with every contact's shear spring released, which is how
+//! LIGGGHTS starts it (its data file carries no contact history): psd from there against
+//! LIGGGHTS checks the deck like for like, psd from `psd/` against it adds the history's effect.
 
 mod deck;
 mod import;
@@ -117,22 +120,34 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
     let deck = deck::build(&sample, &command, None)?;
     write_deck(&a.out, &deck)?;
     let out = &a.out;
-    // psd's own run of the same sample: a run directory at loading step 0
+    // psd's own run of the same sample, and of the sample as LIGGGHTS starts it (its data file
+    // carries no contact history): run directories at loading step 0
     let psd = out.join("psd");
-    std::fs::create_dir_all(&psd).map_err(|e| format!("creating {}: {e}", psd.display()))?;
-    write_atomic(&psd.join("scene.toml"), sample.scene.to_toml().as_bytes())?;
-    write_atomic(
-        &psd.join("command.txt"),
-        format!("{command} (prepared by the export; loaded with psd-fit simulate --resume)\n")
-            .as_bytes(),
+    let what = "prepared by the export; loaded with psd-fit simulate --resume";
+    write_run_dir(
+        &psd,
+        &sample,
+        &sample.checkpoint,
+        &format!("{command} ({what})"),
     )?;
-    write_atomic(&psd.join(crate::simulate::CHECKPOINT), &sample.checkpoint)?;
+    let released = format!(
+        "{command} ({what}; every contact's shear spring released, {:.3} J booked as slip, as \
+         LIGGGHTS' data file starts the sample)",
+        sample.released_shear_j
+    );
+    write_run_dir(
+        &out.join("psd-released"),
+        &sample,
+        &sample.checkpoint_released,
+        &released,
+    )?;
     if !a.run.quiet {
         let p = &sample.preparation;
         eprintln!(
             "{} grains, porosity {:.3}, plates {:.3} / {:.3} MPa, housing {:.3} MPa -> {}\n\
              LIGGGHTS: cd {} && mpirun -np 2 liggghts -in in.psd -log log.liggghts > screen.txt\n\
-             psd, the same sample: psd-fit simulate --resume {}",
+             psd, the same sample: psd-fit simulate --resume {} (as LIGGGHTS starts it, no \
+             shear springs: --resume {})",
             p.grains,
             p.porosity_final,
             p.pressure_bottom_mpa,
@@ -140,10 +155,24 @@ pub fn export(a: ExportArgs) -> Result<(), String> {
             p.housing_radial_mpa,
             out.display(),
             out.display(),
-            psd.display()
+            psd.display(),
+            out.join("psd-released").display()
         );
     }
     Ok(())
+}
+
+/// A run directory at loading step 0: the scene, the command that made it, the checkpoint.
+fn write_run_dir(
+    dir: &Path,
+    sample: &dem::protocol::PreparedSample,
+    checkpoint: &[u8],
+    command: &str,
+) -> Result<(), String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("creating {}: {e}", dir.display()))?;
+    write_atomic(&dir.join("scene.toml"), sample.scene.to_toml().as_bytes())?;
+    write_atomic(&dir.join("command.txt"), format!("{command}\n").as_bytes())?;
+    write_atomic(&dir.join(crate::simulate::CHECKPOINT), checkpoint)
 }
 
 /// Write a deck's files and export.json into `out`.

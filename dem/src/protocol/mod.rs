@@ -243,6 +243,12 @@ pub struct PreparedSample {
     pub prep_steps: u64,
     /// Checkpoint bytes at loading step 0 (a run directory's `checkpoint.bin`).
     pub checkpoint: Vec<u8>,
+    /// The same with every contact's shear spring released
+    /// ([`crate::system::System::release_shear_springs`]): what a LIGGGHTS data file, which
+    /// carries no contact history, starts from.
+    pub checkpoint_released: Vec<u8>,
+    /// The shear-spring energy that release took out (J), booked as slip.
+    pub released_shear_j: f64,
 }
 
 /// Prepare a scene's sample and stop where loading would start (see [`PreparedSample`]).
@@ -517,15 +523,22 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let mut state = self.start_loading(obs)?;
         state.elapsed_s = start.elapsed().as_secs_f64();
         let checkpoint = self.checkpoint(&state);
+        let contacts =
+            0.5 * (self.sys.wall_contacts(self.bottom) + self.sys.wall_contacts(self.top)) as f64;
+        let (x, v, w) = {
+            let g = self.sys.grains();
+            (g.x.clone(), g.v.clone(), g.w.clone())
+        };
+        let released_shear_j = self.sys.release_shear_springs();
+        let checkpoint_released = self.checkpoint(&state);
         let s = &self.sys;
         let g = s.grains();
-        let contacts = 0.5 * (s.wall_contacts(self.bottom) + s.wall_contacts(self.top)) as f64;
         Ok(PreparedSample {
             scene: self.scene.clone(),
             preparation: state.preparation,
-            x: g.x.clone(),
-            v: g.v.clone(),
-            w: g.w.clone(),
+            x,
+            v,
+            w,
             r: g.r.clone(),
             m: g.m.clone(),
             plate_bottom_z: s.wall(self.bottom).z,
@@ -533,6 +546,8 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             plate_contacts: contacts,
             prep_steps: state.prep_steps,
             checkpoint,
+            checkpoint_released,
+            released_shear_j,
             resolved: self.res,
         })
     }

@@ -497,6 +497,42 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.ledger.reset();
     }
 
+    /// Release every touching contact's shear spring, grain pairs and walls, as a contact
+    /// that opens releases it (`linear::release_on_separation`: s^2 / 2 k_s, booked as slip
+    /// work in the contact's zone, so the ledger still closes); the contacts stay touching and
+    /// their springs build up again from zero. This is the state a LIGGGHTS data file starts
+    /// from (it carries positions and velocities, no contact history): `export-liggghts`
+    /// writes the released sample beside the real one, for the like-for-like check of the
+    /// deck. Rolling histories are left alone (the export refuses rolling resistance).
+    /// Returns the energy released (J).
+    pub fn release_shear_springs(&mut self) -> f64 {
+        let (g, zones) = (&self.grains, &self.zones);
+        let mut released = 0.0;
+        for (p, h) in self.pairs.iter().zip(&mut self.hist) {
+            if h.touching {
+                let e = crate::contact::linear::release_on_separation(&self.gg, &h.shear);
+                let mid = 0.5 * (g.x[p[0] as usize] + g.x[p[1] as usize]);
+                self.ledger.zones.slip[0][zones.index(&mid)] += e;
+                released += e;
+                h.shear = V3::zeros();
+            }
+        }
+        for i in 0..g.len() {
+            let hist =
+                &mut self.wall_hist[self.wall_start[i] as usize..self.wall_start[i + 1] as usize];
+            for (wi, h) in mask_bits(self.wall_mask[i]).zip(hist) {
+                if h.touching {
+                    let w = &self.walls[wi];
+                    let e = crate::contact::linear::release_on_separation(&w.params, &h.shear);
+                    self.ledger.zones.slip[w.class as usize][zones.index(&g.x[i])] += e;
+                    released += e;
+                    h.shear = V3::zeros();
+                }
+            }
+        }
+        released
+    }
+
     /// Simulated time since the system was built (s).
     pub fn time(&self) -> f64 {
         self.time
