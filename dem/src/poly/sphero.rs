@@ -328,8 +328,8 @@ fn on_segment(p: &V3, a: &V3, b: &V3) -> V3 {
 
 /// Nearest point to p of the convex polygon `face` (indices into the world vertices `v`,
 /// counter-clockwise about the outward normal `n`; one vertex: a point, two: a segment).
-/// Read in place: copying the face's vertices out for each vertex-face pair was a fifth of
-/// the kept pairs' sum.
+/// Read in place, where each vertex-face pair used to copy its face's vertices out first (a
+/// step of reports/performance.md's third sitting, measured with the pair cache's layout).
 #[inline]
 fn on_polygon(p: &V3, face: &[u16], v: &[V3], n: &V3) -> V3 {
     let at = |k: usize| &v[face[k] as usize];
