@@ -290,8 +290,12 @@ impl Polyhedra {
     }
 }
 
-/// Skin of a contact's kept feature pairs, over the two roundings.
-const FEATURE_SKIN: f64 = 0.02;
+/// Skin of a contact's kept feature pairs, over the two roundings. Only how often a contact
+/// is searched again depends on it, never the contact. 0.01 against 0.02: 1.04-1.12x on
+/// coarse-4-poly (four sittings, 17 of 20 alternations faster), 0.955x on the small ci-poly
+/// damper (reports/performance.md): the sum over fewer kept pairs outweighs the more frequent
+/// searches where grains move little in a step; 0.005 and 0.05 were no faster.
+const FEATURE_SKIN: f64 = 0.01;
 
 /// What a grain pair keeps from one step to the next to find its contact faster. It changes
 /// no contact, only how fast one is found.
