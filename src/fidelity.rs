@@ -242,18 +242,6 @@ pub fn loading_rate(md: &mut String, runs: &[Run]) -> Result<(), String> {
         md,
         "\n### Loading rate\n\nEach run against the mean of the runs of the same damper at the most common frequency (of equally common ones the highest); their spread is (max - min) / mean over them, per cycle.\n\n| run | f Hz | against | their f Hz | F+ per cycle against their mean | energy per cycle against their mean | their spread per cycle |\n|---|---|---|---|---|---|---|"
     );
-    let pct = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{:+.1}%", 100.0 * x))
-            .collect::<Vec<_>>()
-            .join(" / ")
-    };
-    let spread_pct = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{:.1}%", 100.0 * x))
-            .collect::<Vec<_>>()
-            .join(" / ")
-    };
     for (r, refs, f) in rows {
         let ref_peaks: Vec<Vec<f64>> = refs.iter().map(|x| x.peaks_pos()).collect();
         let ref_energy = refs
@@ -284,15 +272,15 @@ pub fn loading_rate(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .collect::<Vec<_>>()
                 .join(", "),
             f,
-            pct(&against(&r.peaks_pos(), &ref_peaks)),
-            pct(&against(&r.energy_per_cycle()?, &ref_energy)),
+            percents(&against(&r.peaks_pos(), &ref_peaks), true),
+            percents(&against(&r.energy_per_cycle()?, &ref_energy), true),
             if refs.len() < 2 {
                 "one run: none".to_string()
             } else {
                 format!(
                     "F+ {}; energy {}",
-                    spread_pct(&spread(&ref_peaks)),
-                    spread_pct(&spread(&ref_energy))
+                    percents(&spread(&ref_peaks), false),
+                    percents(&spread(&ref_energy), false)
                 )
             },
         );
@@ -325,6 +313,21 @@ fn replicate_groups(runs: &[Run]) -> Vec<Vec<&Run>> {
         .map(|g| g.1)
         .filter(|g| g.len() >= 2)
         .collect()
+}
+
+/// Fractions as percentages to one decimal, one per cycle, joined by " / " (with their sign
+/// where `signed`: differences; without: spreads).
+fn percents(v: &[f64], signed: bool) -> String {
+    v.iter()
+        .map(|x| {
+            if signed {
+                format!("{:+.1}%", 100.0 * x)
+            } else {
+                format!("{:.1}%", 100.0 * x)
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" / ")
 }
 
 /// (max - min) / mean of each cycle's value over the runs of a group (0 for one run).
@@ -364,12 +367,6 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
         fit::metrics::FLOOR_MIN,
         fit::metrics::FLOOR_FACTOR
     );
-    let pct = |v: &[f64]| {
-        v.iter()
-            .map(|x| format!("{:.1}%", 100.0 * x))
-            .collect::<Vec<_>>()
-            .join(" / ")
-    };
     for g in groups {
         let peaks: Vec<Vec<f64>> = g.iter().map(|r| r.peaks_pos()).collect();
         let energy = g
@@ -393,8 +390,8 @@ pub fn scatter(md: &mut String, runs: &[Run]) -> Result<(), String> {
                 .map(|r| r.summary.seed.to_string())
                 .collect::<Vec<_>>()
                 .join(", "),
-            pct(&spread(&peaks)),
-            pct(&spread(&energy)),
+            percents(&spread(&peaks), false),
+            percents(&spread(&energy), false),
             fit::metrics::noise_floor(worst),
         );
     }

@@ -523,22 +523,18 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         let mut state = self.start_loading(obs)?;
         state.elapsed_s = start.elapsed().as_secs_f64();
         let checkpoint = self.checkpoint(&state);
-        let contacts =
-            0.5 * (self.sys.wall_contacts(self.bottom) + self.sys.wall_contacts(self.top)) as f64;
-        let (x, v, w) = {
-            let g = self.sys.grains();
-            (g.x.clone(), g.v.clone(), g.w.clone())
-        };
+        // the release touches the contact histories only, not the grains read below
         let released_shear_j = self.sys.release_shear_springs();
         let checkpoint_released = self.checkpoint(&state);
         let s = &self.sys;
         let g = s.grains();
+        let contacts = 0.5 * (s.wall_contacts(self.bottom) + s.wall_contacts(self.top)) as f64;
         Ok(PreparedSample {
             scene: self.scene.clone(),
             preparation: state.preparation,
-            x,
-            v,
-            w,
+            x: g.x.clone(),
+            v: g.v.clone(),
+            w: g.w.clone(),
             r: g.r.clone(),
             m: g.m.clone(),
             plate_bottom_z: s.wall(self.bottom).z,
