@@ -111,10 +111,10 @@ impl Polyhedra {
     /// it is found.
     ///
     /// A contact keeps its feature pairs within the two roundings plus a skin
-    /// ([`sphero::Candidates`]); while the two grains' travels since then ([`WorldTable`])
-    /// add to less than the skin, the contact is summed from them alone, bit for bit the
-    /// search's, and a pair proved apart by a separating axis stays apart while they add to
-    /// less than its margin. The feature pairs are recorded only where the radii did not
+    /// ([`sphero::Candidates`]); while the bound on how far the two grains' points have moved
+    /// relative to each other since ([`Kept::holds`]) is less than the skin, the contact is
+    /// summed from them alone, bit for bit the search's, and a pair proved apart by a
+    /// separating axis stays apart while the bound is less than its margin. The feature pairs are recorded only where the radii did not
     /// change since the pair's last search (a growing sample would search again at every
     /// step), and only within a step (`motion`: the step's table; None outside one).
     #[inline(always)]
@@ -133,7 +133,9 @@ impl Polyhedra {
             return None;
         }
         let radii = [g.r[i], g.r[j]];
-        let kept = motion.filter(|m| cache.radii == radii && cache.kept.holds(m, i, j));
+        let kept = motion
+            .filter(|_| cache.radii == radii)
+            .and_then(|m| cache.kept.holds(m, i, j, &d, reach));
         if kept.is_some() && cache.kept.features.is_empty() {
             // most listed pairs: kept apart, and no template read for them
             return None;
@@ -146,19 +148,20 @@ impl Polyhedra {
             q: &g.q[k],
             round,
         };
-        if kept.is_some() {
+        if let Some(moved) = kept {
             let (wi, wj) = (world(i), world(j));
             let (a, b) = (
                 posed(i, &ci.t.topo, wi.as_slice(), ri),
                 posed(j, &cj.t.topo, wj.as_slice(), rj),
             );
-            let c = sphero::contact_of(&a, &b, &g.x[i], &g.x[j], &cache.kept.features);
+            let kept = &cache.kept;
+            let c = sphero::contact_of(&a, &b, &g.x[i], &g.x[j], &kept.features, moved, kept.skin);
             if let Some(c) = &c {
                 cache.axis = c.n;
             }
             return c;
         }
-        cache.kept = Kept::NONE;
+        cache.kept.forget();
         let settled = cache.radii == radii;
         cache.radii = radii;
         let (pi, pj) = (iso(&g.x[i], &g.q[i]), iso(&g.x[j], &g.q[j]));
@@ -170,8 +173,9 @@ impl Polyhedra {
                 return false;
             }
             cache.axis = n;
-            let none = sphero::Candidates::NONE;
-            cache.kept = motion.map_or(Kept::NONE, |m| Kept::at(m, i, j, none, gap - round));
+            if let Some(m) = motion {
+                cache.kept.keep(m, i, j, &d, gap - round);
+            }
             true
         };
         let cached = cache.axis;
@@ -194,7 +198,6 @@ impl Polyhedra {
             posed(i, &ci.t.topo, wi.as_slice(), ri),
             posed(j, &cj.t.topo, wj.as_slice(), rj),
         );
-        let mut features = sphero::Candidates::default();
         let found = if let (true, Some(m)) = (settled, motion) {
             let reach = (1.0 + FEATURE_SKIN) * round;
             let c = sphero::contact_recorded(
@@ -204,10 +207,12 @@ impl Polyhedra {
                 &g.x[i],
                 &g.x[j],
                 reach,
-                Some(&mut features),
+                Some(&mut cache.kept.features),
             );
-            if features.complete() {
-                cache.kept = Kept::at(m, i, j, features, FEATURE_SKIN * round);
+            if cache.kept.features.complete() {
+                cache.kept.keep(m, i, j, &d, FEATURE_SKIN * round);
+            } else {
+                cache.kept.forget();
             }
             c
         } else {
@@ -301,8 +306,8 @@ const FEATURE_SKIN: f64 = 0.01;
 /// no contact, only how fast one is found.
 ///
 /// Laid out in this order (`repr(C)`) so that what every listed pair reads at every step
-/// (the radii, the kept travels, skin and epoch, and the count of kept feature pairs: 52 B)
-/// comes first, and the feature pairs and the axis, which only a touching pair or a search
+/// (the radii, the kept centres, turns, skin and epoch, and the count of kept feature pairs:
+/// 76 B) comes first, and the feature pairs and the axis, which only a touching pair or a search
 /// reads, after it: the compiler's own order put the `Option` tag 265 B from the radii, a
 /// third cache line per pair and a third of the pair entry's time in its load (perf
 /// annotate, reports/performance.md).
@@ -328,11 +333,15 @@ impl Default for PairCache {
 }
 
 /// A pair's feature pairs within a skin (none: the pair is apart by more than the skin), and
-/// the two grains' travel when they were found ([`WorldTable`]).
+/// the line between the two grains' centres and their turn travels when they were found
+/// ([`WorldTable`]).
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]
 struct Kept {
-    travel: [f64; 2],
+    /// x_j - x_i when they were found (m).
+    centres: V3,
+    /// The two grains' turn travels when they were found (m).
+    turn: [f64; 2],
     /// m: the features hold while the grains' points have moved by less than this.
     skin: f64,
     /// The table's epoch they were found in; `u64::MAX`, which no table reaches: nothing kept.
@@ -343,29 +352,47 @@ struct Kept {
 impl Kept {
     /// Nothing kept: holds in no epoch.
     const NONE: Kept = Kept {
-        travel: [0.0; 2],
+        centres: V3::new(0.0, 0.0, 0.0),
+        turn: [0.0; 2],
         skin: 0.0,
         epoch: u64::MAX,
         features: sphero::Candidates::NONE,
     };
 
-    fn at(m: &WorldTable, i: usize, j: usize, features: sphero::Candidates, skin: f64) -> Kept {
-        Kept {
-            travel: [m.travel[i], m.travel[j]],
-            epoch: m.epoch,
-            skin,
-            features,
-        }
+    /// Keep what is in `features` (none: the pair is apart by more than `skin`) while the
+    /// grains' points move by less than `skin` (m) relative to each other from here. In place:
+    /// a copy of the features would move their 148 B a search.
+    fn keep(&mut self, m: &WorldTable, i: usize, j: usize, centres: &V3, skin: f64) {
+        self.centres = *centres;
+        self.turn = [m.turn[i], m.turn[j]];
+        self.epoch = m.epoch;
+        self.skin = skin;
     }
 
-    /// Whether no point of grain i or j can have moved by the skin relative to the other
-    /// since: their travels since then bound it, so feature distances changed by less.
+    /// Keep nothing (what [`Kept::NONE`] holds, without writing its empty feature slots).
+    fn forget(&mut self) {
+        self.epoch = u64::MAX;
+        self.features.clear();
+    }
+
+    /// How far (m) the points of grain j may have moved relative to grain i since, if less
+    /// than the skin (None if not), `centres` being x_j - x_i now and `reach` the sum of
+    /// their bounding radii. A point of
+    /// B at arm b (|b| <= r_j) moves relative to one of A at arm a by
+    /// (dx_j - dx_i) + (R_j' - R_j) b - (R_i' - R_i) a, so by at most
+    /// |(x_j - x_i)' - (x_j - x_i)| + turn_i + turn_j, the turns being the grains' turn travels
+    /// since ([`WorldTable`]); feature distances changed by less. The grains' own paths,
+    /// which the bound summed before, count the sample's flow past the pair twice: the
+    /// pairs of coarse-4-poly were searched 70 times a step, where they were 80
+    /// (reports/performance.md).
     #[inline(always)]
-    fn holds(&self, m: &WorldTable, i: usize, j: usize) -> bool {
-        let moved = (m.travel[i] - self.travel[0]) + (m.travel[j] - self.travel[1]);
-        // less a relative 1e-12 for the round-off of the travel, the distances and the gaps
+    fn holds(&self, m: &WorldTable, i: usize, j: usize, centres: &V3, reach: f64) -> Option<f64> {
+        // x_j - x_i is one rounding from exact (|x_j - x_i| < reach), both times
+        let shift = (centres - self.centres).norm() + 4.0 * f64::EPSILON * reach;
+        let moved = shift + (m.turn[i] - self.turn[0]) + (m.turn[j] - self.turn[1]);
+        // less a relative 1e-12 for the round-off of the turns, the distances and the gaps
         // the pair was kept by (1e-16 relative)
-        self.epoch == m.epoch && moved < self.skin * (1.0 - 1e-12)
+        (self.epoch == m.epoch && moved < self.skin * (1.0 - 1e-12)).then_some(moved)
     }
 }
 
@@ -431,12 +458,13 @@ const TABLE_CHUNK: usize = 256;
 /// transformed its vertices again and copied them by value: 13.5 % of a polyhedron run
 /// (`memmove` and `ArrayVec::from_iter`, reports/performance.md).
 ///
-/// And each grain's travel, what its kept pairs check their motion against: the sum over the
-/// steps of |dx| + 2 sin(dphi / 2) r (m), which bounds how far any point of the grain (at
-/// most the bounding radius r from its centre) can have moved since any earlier step (a
-/// point at arm b moves by at most |dx| + 2 sin(dphi / 2) |b| in a step, sin(dphi / 2) the
-/// vector part of q q_last^-1). One quaternion product a grain and step, where a bound of
-/// each pair's own took two a pair.
+/// And each grain's turn travel, what its kept pairs check their turning against (their
+/// shift they take from the centres, [`Kept::holds`]): the sum over the steps of
+/// 2 sin(dphi / 2) r (m), which bounds how far the turn can have moved any point of the grain
+/// (at most the bounding radius r from its centre) since any earlier step (a turn by dphi
+/// moves a point at arm b by 2 sin(dphi / 2) |b|, sin(dphi / 2) the vector part of
+/// q q_last^-1). One quaternion product a grain and step, where a bound of each pair's own
+/// took two a pair.
 #[derive(Default)]
 pub struct WorldTable {
     /// Grain i's vertices are `v[start[i]..start[i + 1]]`.
@@ -444,42 +472,39 @@ pub struct WorldTable {
     v: Vec<V3>,
     /// `start` at every TABLE_CHUNK-th grain: the pieces of the parallel fill.
     bounds: Vec<u32>,
-    travel: Vec<f64>,
-    last_x: Vec<V3>,
+    turn: Vec<f64>,
     last_q: Vec<Quat>,
-    /// The grain ids in the order the travel is kept in.
+    /// The grain ids in the order the turns are kept in.
     ids: Vec<u32>,
-    /// Counts the restarts of the travel (a new grain order or count): pairs kept in
+    /// Counts the restarts of the turns (a new grain order or count): pairs kept in
     /// another epoch do not hold.
     epoch: u64,
 }
 
 impl WorldTable {
-    /// Add the step's motion to every grain's travel; restart it where the grains were
+    /// Add the step's turn to every grain's turn travel; restart it where the grains were
     /// reordered (a neighbour-list rebuild) or their number changed, and lay the vertex
     /// table out again for the new order (`vertices(t)`: template t's vertex count), which
     /// only then changes.
     fn advance(&mut self, g: &Grains, vertices: impl Fn(u16) -> usize) {
         if self.ids != g.id {
             self.ids.clone_from(&g.id);
-            self.travel.clear();
-            self.travel.resize(g.len(), 0.0);
-            self.last_x.clone_from(&g.x);
+            self.turn.clear();
+            self.turn.resize(g.len(), 0.0);
             self.last_q.clone_from(&g.q);
             self.epoch += 1;
             self.lay_out(g, vertices);
             return;
         }
-        self.travel
+        self.turn
             .par_iter_mut()
-            .zip(self.last_x.par_iter_mut())
             .zip(self.last_q.par_iter_mut())
             .enumerate()
             .with_min_len(TABLE_CHUNK)
-            .for_each(|(i, ((t, x), q))| {
+            .for_each(|(i, (t, q))| {
                 let turn = g.q[i].quaternion() * q.quaternion().conjugate();
-                *t += (g.x[i] - *x).norm() + 2.0 * turn.imag().norm() * g.r[i];
-                (*x, *q) = (g.x[i], g.q[i]);
+                *t += 2.0 * turn.imag().norm() * g.r[i];
+                *q = g.q[i];
             });
     }
 
@@ -577,8 +602,7 @@ impl Shape for Polyhedra {
         crate::buffers::heap_bytes(&t.start)
             + crate::buffers::heap_bytes(&t.v)
             + crate::buffers::heap_bytes(&t.bounds)
-            + crate::buffers::heap_bytes(&t.travel)
-            + crate::buffers::heap_bytes(&t.last_x)
+            + crate::buffers::heap_bytes(&t.turn)
             + crate::buffers::heap_bytes(&t.last_q)
             + crate::buffers::heap_bytes(&t.ids)
     }
@@ -751,5 +775,88 @@ fn wall_geom(n: V3, delta: f64, c: V3, x: &V3) -> Geom {
         arm_a: V3::zeros(),
         arm_b: c - x,
         couple: V3::zeros(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::template::{library, TemplateSpec};
+    use super::*;
+
+    /// Two sand grains of equivalent radius 2 mm touching along x, turned at random.
+    fn touching_pair(shape: &Polyhedra) -> Grains {
+        let mut g = Grains::default();
+        for k in 0..2 {
+            let rb = 2e-3 * shape.bound_ratio(k);
+            g.push(V3::zeros(), V3::zeros(), rb, rb, 2660.0);
+            shape.dress(&mut g, k, 2660.0);
+        }
+        // from the bounding spheres touching inwards, to the first separation that overlaps
+        let mut sep = g.r[0] + g.r[1];
+        while {
+            g.x[1] = V3::new(sep, 0.0, 0.0);
+            shape.pair(&g, 0, 1).is_none_or(|c| c.delta < 1e-5)
+        } {
+            sep *= 0.99;
+        }
+        g
+    }
+
+    /// A step's frame and the cached contact of grains 0 and 1, with whether it summed the
+    /// kept feature pairs (no search); it is the uncached contact bit for bit.
+    fn step(shape: &Polyhedra, g: &Grains, t: &mut WorldTable, c: &mut PairCache) -> bool {
+        shape.frame(g, t);
+        let before = (c.kept.centres, c.kept.turn);
+        let cached = shape.pair_cached(g, t, 0, 1, c);
+        assert_eq!(format!("{cached:?}"), format!("{:?}", shape.pair(g, 0, 1)));
+        assert!(cached.is_some());
+        // a search keeps the pair's centres and turns of now
+        (c.kept.centres, c.kept.turn) == before && c.kept.epoch == t.epoch
+    }
+
+    /// Kept feature pairs follow the grains' relative motion: a shift both grains share keeps
+    /// them however long it is (a hundred skins), a shift of one grain by more than the skin
+    /// searches again, and a turn counts its travel at the bounding radius.
+    #[test]
+    fn kept_feature_pairs_hold_while_the_grains_move_together() {
+        let spec = TemplateSpec {
+            count: 2,
+            vertices: [12, 20],
+            aspect: [1.0, 0.8, 0.6],
+            roughness: 0.1,
+            rounding: 0.15,
+            seed: 5,
+        };
+        let shape = Polyhedra::new(library(&spec).unwrap(), 3);
+        let mut g = touching_pair(&shape);
+        let (mut t, mut c) = (WorldTable::default(), PairCache::default());
+        // the first step sets the radii, the second searches and keeps
+        assert!(!step(&shape, &g, &mut t, &mut c));
+        assert!(!step(&shape, &g, &mut t, &mut c));
+        assert!(step(&shape, &g, &mut t, &mut c), "kept when nothing moved");
+        let skin = c.kept.skin;
+        assert!(skin > 0.0 && !c.kept.features.is_empty());
+        for _ in 0..10 {
+            let shared = V3::new(3.0, -7.0, 5.0).normalize() * (10.0 * skin);
+            g.x[0] += shared;
+            g.x[1] += shared;
+            assert!(step(&shape, &g, &mut t, &mut c), "a shared shift searched");
+        }
+        // grain 1 alone by 0.4 skins: kept; by 0.7 more (1.1 in all): searched
+        g.x[1] += V3::new(0.0, 0.4 * skin, 0.0);
+        assert!(step(&shape, &g, &mut t, &mut c));
+        g.x[1] += V3::new(0.0, 0.7 * skin, 0.0);
+        assert!(
+            !step(&shape, &g, &mut t, &mut c),
+            "a relative shift of 1.1 skins kept"
+        );
+        assert!(step(&shape, &g, &mut t, &mut c));
+        // a turn of grain 0 that moves its bounding sphere's points by 1.1 skins
+        let phi = 1.1 * skin / g.r[0];
+        g.q[0] = Quat::from_axis_angle(&V3::z_axis(), phi) * g.q[0];
+        assert!(
+            !step(&shape, &g, &mut t, &mut c),
+            "a turn of 1.1 skins kept"
+        );
     }
 }

@@ -62,14 +62,24 @@ pub const CANDIDATES: usize = 48;
 /// The search visits the three kinds one after the other, so a pair is two feature indices
 /// (`first << 8 | second`: faces, vertices and edges of a hull of at most `MAX_VERTICES`
 /// vertices all count below 256) and the kinds are the runs `ids[..ends[0]]`,
-/// `ids[ends[0]..ends[1]]`, `ids[ends[1]..n]`: 100 B, where a kind in every id took 196 B that
+/// `ids[ends[0]..ends[1]]`, `ids[ends[1]..n]`: 100 B (without the margins below), where a kind in every id took 196 B that
 /// each listed pair carried through the pair pass ([`super::PairCache`]).
+///
+/// Each kept pair also keeps how far beyond r it was, in 255ths of the skin (rounded down):
+/// margin_k = floor(255 (d_k - r) / (reach - r)). A pair whose distance d_k was r + m beyond
+/// can come within r only once the bodies' points have moved by m relative to each other, so
+/// the sum skips it until then ([`contact_of`]): a pair beyond r adds nothing to the search's
+/// sums either, so the skipped pairs change no bit, and a step sums only the pairs that can
+/// touch, however wide the skin. With them a contact keeps 148 B; on coarse-4-poly they skip
+/// 14 % of the kept pairs summed (9.5 of 11.0 million over 1,000 steps) and a fifth of the
+/// branch mispredictions (reports/performance.md).
 #[derive(Clone, Copy, Debug)]
 pub struct Candidates {
     n: u8,
     ends: [u8; 2],
     overflow: bool,
     ids: [u16; CANDIDATES],
+    margins: [u8; CANDIDATES],
 }
 
 impl Default for Candidates {
@@ -85,18 +95,26 @@ impl Candidates {
         ends: [0; 2],
         overflow: false,
         ids: [0; CANDIDATES],
+        margins: [0; CANDIDATES],
     };
+
+    /// No feature pair, the slots left as they are (they are read only below `n`).
+    pub fn clear(&mut self) {
+        (self.n, self.ends, self.overflow) = (0, [0; 2], false);
+    }
 
     /// Whether every feature pair within the reach fitted.
     pub fn complete(&self) -> bool {
         !self.overflow
     }
 
-    /// Keep a feature pair of `kind`; kinds come in the search's order (never decreasing).
+    /// Keep a feature pair of `kind` that lies `margin` 255ths of the skin beyond r; kinds
+    /// come in the search's order (never decreasing).
     #[inline(always)]
-    fn push(&mut self, kind: u32, id: u16) {
+    fn push(&mut self, kind: u32, id: u16, margin: u8) {
         if (self.n as usize) < CANDIDATES {
             self.ids[self.n as usize] = id;
+            self.margins[self.n as usize] = margin;
             self.n += 1;
             // the runs of the kinds before and at `kind` end here so far
             for end in &mut self.ends[kind as usize..] {
@@ -112,13 +130,18 @@ impl Candidates {
         self.n == 0
     }
 
-    /// The kept pairs as (kind, first feature, second feature), in the search's order.
-    fn pairs(&self) -> impl Iterator<Item = (u32, usize, usize)> + '_ {
+    /// The kept pairs that may be within r after the bodies' points have moved by up to
+    /// `moved` 255ths of the skin relative to each other (`margin <= moved`), as (kind, first
+    /// feature, second feature), in the search's order.
+    fn pairs(&self, moved: u8) -> impl Iterator<Item = (u32, usize, usize)> + '_ {
         let (e0, e1) = (self.ends[0] as usize, self.ends[1] as usize);
-        self.ids[..self.n as usize]
+        let n = self.n as usize;
+        self.ids[..n]
             .iter()
+            .zip(&self.margins[..n])
             .enumerate()
-            .map(move |(k, &id)| {
+            .filter(move |(_, (_, &margin))| margin <= moved)
+            .map(move |(k, (&id, _))| {
                 let kind = if k < e0 {
                     VERTEX_B_ON_FACE_A
                 } else if k < e1 {
@@ -188,12 +211,17 @@ impl<'c> Sums<'c> {
         }
     }
 
-    /// Keep feature pair `id` at squared distance d2 if it is within the reach.
+    /// Keep feature pair `id` at squared distance d2 if it is within the reach, with its
+    /// margin beyond r in 255ths of the skin, rounded down and less a relative 1e-9 for the
+    /// round-off of d (1e-16 relative), so that it never claims more than the pair had.
     #[inline(always)]
     fn record(&mut self, id: Pair, d2: f64) {
         if let Some(rec) = self.rec.as_deref_mut() {
             if d2 < self.reach * self.reach {
-                rec.push(id.kind, id.id);
+                let beyond = (d2.sqrt() - self.r) / (self.reach - self.r);
+                // NaN (a reach of r: no skin) and negative both give margin 0
+                let margin = (beyond * (1.0 - 1e-9) * MARGIN_STEPS).clamp(0.0, MARGIN_STEPS);
+                rec.push(id.kind, id.id, margin as u8);
             }
         }
     }
@@ -622,13 +650,29 @@ fn in_band(
     s.finish(xa, xb)
 }
 
-/// The contact of A and B from the feature pairs in `cands` alone, in their order: the
-/// search's contact bit for bit while the candidates hold every feature pair within r
-/// ([`Candidates`]).
-pub fn contact_of(a: &Posed, b: &Posed, xa: &V3, xb: &V3, cands: &Candidates) -> Option<Geom> {
+/// Steps of a kept pair's margin over the skin ([`Candidates`]).
+const MARGIN_STEPS: f64 = 255.0;
+
+/// The contact of A and B from the feature pairs in `cands` alone, in their order, after the
+/// bodies' points have moved by at most `moved` (m) relative to each other since the pairs
+/// were found with reach r + `skin`: the search's contact bit for bit while the candidates
+/// hold every feature pair within r ([`Candidates`]). The pairs whose margin beyond r exceeds
+/// `moved` are skipped: they are still beyond r.
+pub fn contact_of(
+    a: &Posed,
+    b: &Posed,
+    xa: &V3,
+    xb: &V3,
+    cands: &Candidates,
+    moved: f64,
+    skin: f64,
+) -> Option<Geom> {
     let r = a.round + b.round;
     let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
-    for (kind, first, second) in cands.pairs() {
+    // a pair of margin m (255ths of the skin) is skipped while m skin / 255 > moved, that is
+    // while m > floor(moved 255 / skin); a relative 1e-9 of the skin more for the round-off
+    let level = ((moved / skin + 1e-9) * MARGIN_STEPS).clamp(0.0, MARGIN_STEPS) as u8;
+    for (kind, first, second) in cands.pairs(level) {
         let id = candidate(kind, first, second);
         match kind {
             EDGE_ON_EDGE => {
@@ -809,13 +853,16 @@ mod tests {
     /// The feature pairs a contact records within r (1 + skin) give the search's contact bit
     /// for bit after B has moved every point by less than skin r (a random turn and shift),
     /// for random pairs of sand grains at overlaps from 0 to 150 % of r, and at separations
-    /// just beyond r (where the contact appears); and most of them do change the contact.
+    /// just beyond r (where the contact appears), summing only the pairs whose margin the
+    /// motion's bound can cross; most of them do change the contact, and the margins do skip
+    /// pairs.
     #[test]
     fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
         let lib = sand();
         let mut rng = Rng::new(9);
         let skin = 0.02;
         let (mut compared, mut moved, mut touching) = (0, 0, 0);
+        let (mut kept_pairs, mut summed_pairs) = (0, 0);
         for _ in 0..300 {
             let (ta, tb, qa, qb, dir) = random_pair(&mut rng, &lib);
             let r = ta.rounding + tb.rounding;
@@ -866,9 +913,13 @@ mod tests {
             let vb2 = world(tb, &qb2, xb2);
             let b2 = posed(tb, &vb2, &qb2);
             let search = contact(&a, &b2, &dir, &V3::zeros(), &xb2);
-            let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept);
+            let travel = shift.norm() + phi * bound;
+            let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept, travel, skin * r);
             assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
             compared += 1;
+            kept_pairs += kept.n as usize;
+            let level = ((travel / (skin * r) + 1e-9) * MARGIN_STEPS) as u8;
+            summed_pairs += kept.pairs(level).count();
             if search.is_some() {
                 touching += 1;
                 if format!("{search:?}") != format!("{plain:?}") {
@@ -877,8 +928,13 @@ mod tests {
             }
         }
         // measured (2026-12-17): 236 of 300 fit (the deepest overlaps hold more than
-        // CANDIDATES pairs), 136 of them touch, and the motion changes all 136 contacts
+        // CANDIDATES pairs), 136 of them touch, and the motion changes all 136 contacts; 3,183
+        // of the 3,242 kept pairs are summed (the motion is up to 0.9 skins)
         assert!(compared >= 200, "{compared} compared");
+        assert!(
+            summed_pairs < kept_pairs,
+            "{summed_pairs} of {kept_pairs} kept pairs summed"
+        );
         assert!(
             touching >= 100 && moved * 10 >= touching * 9,
             "{touching} touching, {moved} moved"
