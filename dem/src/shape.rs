@@ -86,10 +86,15 @@ pub trait Shape: Send + Sync + 'static {
     ) -> Option<Geom> {
         self.pair(g, i, j)
     }
-    /// The cache of the same pair with A and B swapped (the neighbour list renumbers pairs).
-    fn flip_cache(c: Self::PairCache) -> Self::PairCache {
-        c
-    }
+    /// What of a pair's cache a neighbour-list rebuild carries over to the renumbered pair
+    /// (`()` for spheres). A rebuild renumbers the grains, which restarts what a cache kept of
+    /// their motion, so only what still holds is carried, and the rebuild holds no second
+    /// copy of the caches.
+    type Carried: Copy + Default + Send + Sync;
+    /// What a rebuild carries of cache `c`, for the same pair with A and B swapped if `flip`.
+    fn carry(c: &Self::PairCache, flip: bool) -> Self::Carried;
+    /// The cache a rebuild starts the renumbered pair with from what it carried.
+    fn restore(c: Self::Carried) -> Self::PairCache;
     /// Contact of wall (A) and grain i (B), or None.
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
     /// [`Shape::wall`] within a step, with the step's frame (filled from `g`). It returns
@@ -138,6 +143,11 @@ impl Shape for Spheres {
     type PairCache = ();
     const COUPLED: bool = false;
     type Frame = ();
+    type Carried = ();
+
+    fn carry(_: &(), _: bool) {}
+
+    fn restore(_: ()) {}
 
     #[inline(always)]
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom> {

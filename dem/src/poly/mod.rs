@@ -332,6 +332,14 @@ impl Default for PairCache {
     }
 }
 
+/// What a neighbour-list rebuild carries of a [`PairCache`] ([`Shape::carry`]): 40 B, where
+/// the whole cache is 248 B.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Carried {
+    radii: [f64; 2],
+    axis: V3,
+}
+
 /// A pair's feature pairs within a skin (none: the pair is apart by more than the skin), and
 /// the line between the two grains' centres and their turn travels when they were found
 /// ([`WorldTable`]).
@@ -615,10 +623,28 @@ impl Shape for Polyhedra {
         self.pair_with(g, i, j, &mut PairCache::default(), fresh, None)
     }
 
-    /// The axis turns round; the feature pairs are A's and B's, so they go.
-    fn flip_cache(c: PairCache) -> PairCache {
+    type Carried = Carried;
+
+    /// The radii and the axis (swapped and turned round with A and B); the kept features go,
+    /// since the renumbering restarts the grains' turn travels ([`WorldTable`]).
+    fn carry(c: &PairCache, flip: bool) -> Carried {
+        let [ri, rj] = c.radii;
+        match flip {
+            false => Carried {
+                radii: [ri, rj],
+                axis: c.axis,
+            },
+            true => Carried {
+                radii: [rj, ri],
+                axis: -c.axis,
+            },
+        }
+    }
+
+    fn restore(c: Carried) -> PairCache {
         PairCache {
-            axis: -c.axis,
+            radii: c.radii,
+            axis: c.axis,
             ..PairCache::default()
         }
     }

@@ -208,7 +208,7 @@ pub struct System<S: Shape, R: Rolling> {
     built: bool,
     pair_acc: Vec<PairAcc>,
     grain_acc: Vec<GrainAcc>,
-    remap: Vec<(u64, PairHist<R>, S::PairCache)>,
+    remap: Vec<(u64, PairHist<R>, S::Carried)>,
     scratch: Scratch,
     /// The wall tables before a rebuild, while it carries their histories over.
     old_mask: Vec<u16>,

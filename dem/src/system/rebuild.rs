@@ -66,7 +66,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             }
             let (a, b) = (inv[p[0] as usize] as u64, inv[p[1] as usize] as u64);
             let e = if a < b {
-                ((a << 32) | b, *h, *c)
+                ((a << 32) | b, *h, S::carry(c, false))
             } else {
                 (
                     (b << 32) | a,
@@ -75,7 +75,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         roll: h.roll.flipped(),
                         touching: h.touching,
                     },
-                    S::flip_cache(*c),
+                    S::carry(c, true),
                 )
             };
             self.remap.push(e);
@@ -104,7 +104,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 q += 1;
             }
             if q < self.remap.len() && self.remap[q].0 == key {
-                (_, self.hist[k], self.cache[k]) = self.remap[q];
+                let (_, h, c) = self.remap[q];
+                (self.hist[k], self.cache[k]) = (h, S::restore(c));
                 q += 1;
             }
         }
