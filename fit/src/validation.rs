@@ -33,9 +33,11 @@ pub fn seed_scatter(c: &Case, replicates: &[&Case]) -> Option<f64> {
 }
 
 /// The DEM's scatter as each case's noise floor: every replicate in `seeds` is scored under
-/// `law` (set "seed"), and it and every report of the case it replicates get that case's
-/// floor, `noise_floor` of the force NRMSE between the case and all its replicates. A
-/// replicate of none of `cases` is an error that names it.
+/// `law` (set "seed") once, and it and every report of the case it replicates get that case's
+/// floor, `noise_floor` of the force NRMSE between the case and all its replicates. Where
+/// fitted cases replicate each other (the same damper fitted from two seeds), a seed of them
+/// counts in each one's floor and is reported with the first's. A replicate of none of
+/// `cases` is an error that names it.
 pub fn score_seeds(
     law: &DamperLaw,
     cases: &[Case],
@@ -51,6 +53,7 @@ pub fn score_seeds(
             s.name
         ));
     }
+    let mut scored = vec![false; seeds.len()];
     for c in cases {
         let mine: Vec<&Case> = seeds.iter().filter(|s| c.is_replicate_of(s)).collect();
         if mine.is_empty() {
@@ -66,11 +69,13 @@ pub fn score_seeds(
         for r in reports.iter_mut().filter(|r| same(r)) {
             r.noise_floor = floor;
         }
-        for s in mine {
-            reports.push(CaseReport {
-                noise_floor: floor,
-                ..report(law, s, "seed")
-            });
+        for (s, done) in seeds.iter().zip(&mut scored) {
+            if c.is_replicate_of(s) && !std::mem::replace(done, true) {
+                reports.push(CaseReport {
+                    noise_floor: floor,
+                    ..report(law, s, "seed")
+                });
+            }
         }
     }
     Ok(())
@@ -202,4 +207,50 @@ pub fn variants(
         rows[k].chosen = true;
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::law::Conditions;
+
+    /// Loops of `law` at 1 MPa and R = 30 mm: the named amplitudes (mm), one cycle each.
+    fn cases(law: &DamperLaw, named: &[(&str, f64)]) -> Vec<Case> {
+        let cond = Conditions {
+            pressure: 1e6,
+            radius: 0.03,
+        };
+        named
+            .iter()
+            .map(|&(name, u0)| {
+                let mut c = Case::sinusoid(name, cond, u0 * 1e-3, 1.0, 1, 200);
+                c.f = law.simulate(&cond, &c.u, Some(&c.v));
+                c
+            })
+            .collect()
+    }
+
+    /// A seed is scored once, however many fitted cases it replicates; each fitted case gets
+    /// the floor of its own replicates; a seed of no fitted case is refused by name.
+    #[test]
+    fn each_seed_is_scored_once() {
+        let law = crate::synth::stroke_dependent_law();
+        // two fitted runs of the same 40 mm damper, and one of 60 mm
+        let fitted = cases(&law, &[("a-u40", 40.0), ("b-u40", 40.0), ("u60", 60.0)]);
+        let mut seeds = cases(&law, &[("s-u40", 40.0), ("s-u60", 60.0)]);
+        for s in &mut seeds {
+            // another seed's scatter: 2 % of the peak on every sample
+            let peak = s.f.iter().fold(0.0f64, |a, x| a.max(x.abs()));
+            s.f.iter_mut().for_each(|f| *f += 0.02 * peak);
+        }
+        let mut reports: Vec<CaseReport> = fitted.iter().map(|c| report(&law, c, "fit")).collect();
+        score_seeds(&law, &fitted, &seeds, &mut reports).unwrap();
+        let named = |n: &str| reports.iter().filter(|r| r.name == n).count();
+        assert_eq!((named("s-u40"), named("s-u60")), (1, 1), "{reports:?}");
+        assert_eq!(reports.len(), 5);
+        assert!(reports.iter().all(|r| r.noise_floor.is_some()));
+        let stray = cases(&law, &[("s-u50", 50.0)]);
+        let err = score_seeds(&law, &fitted, &stray, &mut reports).unwrap_err();
+        assert!(err.contains("s-u50"), "{err}");
+    }
 }
