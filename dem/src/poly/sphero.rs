@@ -456,12 +456,26 @@ struct Near {
     edges: ArrayVec<(u16, Ball), MAX_EDGES>,
 }
 
+/// The set bits of `w`, lowest first.
+#[inline]
+fn bits(mut w: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (w != 0).then(|| {
+            let b = w.trailing_zeros() as usize;
+            w &= w - 1;
+            b
+        })
+    })
+}
+
 /// Most edges of a hull (3 V - 6).
 const MAX_EDGES: usize = 3 * MAX_VERTICES - 6;
 
 // a kept feature pair is two feature indices of a byte each (`Candidates`); the faces are
 // the bits of a u128 (`Near::faces`), at most 2 V - 4 of them
 const _: () = assert!(MAX_EDGES < 256 && 2 * MAX_VERTICES - 4 <= 128);
+// and the vertices in the band are the bits of a u64 (`Near::fill`)
+const _: () = assert!(MAX_VERTICES <= 64);
 
 impl Near {
     #[inline]
@@ -494,17 +508,28 @@ impl Near {
         o.verts.clear();
         o.faces = 0;
         o.edges.clear();
+        // which vertices and edges are in the band, as bits first (no branch on a depth),
+        // then taken in index order: a depth is on either side of the band by chance, and
+        // branching on each was a fifth of a search's branch mispredictions (cachegrind)
+        let mut near = 0u64;
         for (k, d) in o.depth.iter_mut().enumerate() {
             let depth = sign * (at - *d);
             *d = depth;
-            if depth <= band {
-                o.verts.push(k as u8);
-                o.faces |= body.topo.vertex_faces[k];
-            }
+            near |= ((depth <= band) as u64) << k;
         }
+        for k in bits(near) {
+            o.verts.push(k as u8);
+            o.faces |= body.topo.vertex_faces[k];
+        }
+        let mut edges = [0u64; MAX_EDGES.div_ceil(64)];
         for (k, e) in body.topo.edges.iter().enumerate() {
             let (t0, t1) = (o.depth[e[0] as usize], o.depth[e[1] as usize]);
-            if t0.min(t1) <= band {
+            edges[k / 64] |= ((t0.min(t1) <= band) as u64) << (k % 64);
+        }
+        for (word, &w) in edges.iter().enumerate() {
+            for k in bits(w).map(|b| 64 * word + b) {
+                let e = body.topo.edges[k];
+                let (t0, t1) = (o.depth[e[0] as usize], o.depth[e[1] as usize]);
                 let (p0, p1) = (&body.v[e[0] as usize], &body.v[e[1] as usize]);
                 o.edges.push((k as u16, clip_ball(p0, p1, t0, t1, band)));
             }
