@@ -41,6 +41,19 @@ impl Rng {
     }
 }
 
+/// The set bits of `w`, lowest first: a loop over what a mask selects that branches only on
+/// its end, where a branch on each item mispredicts as often as the items differ.
+#[inline]
+pub fn bits(mut w: u64) -> impl Iterator<Item = usize> {
+    std::iter::from_fn(move || {
+        (w != 0).then(|| {
+            let b = w.trailing_zeros() as usize;
+            w &= w - 1;
+            b
+        })
+    })
+}
+
 /// Volume of the lens shared by two spheres of radii `a` and `b` whose centres are `d` apart.
 pub fn sphere_overlap_volume(a: f64, b: f64, d: f64) -> f64 {
     if d >= a + b {

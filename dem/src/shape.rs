@@ -74,7 +74,9 @@ pub trait Shape: Send + Sync + 'static {
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
     /// [`Shape::pair`] for a pair of the neighbour list within a step, with its cache and the
-    /// step's frame (filled from `g`). It returns exactly what `pair` returns.
+    /// step's frame (filled from `g`). It returns exactly what `pair` returns, and None, its
+    /// cache untouched, where the spheres of radii `g.r` round the two grains are apart: the
+    /// pair pass calls it only for the pairs whose spheres overlap or that touched.
     #[inline(always)]
     fn pair_cached(
         &self,

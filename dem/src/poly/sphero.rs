@@ -33,7 +33,7 @@
 
 use super::template::Topology;
 use super::{MAX_VERTICES, VERTEX_NORM};
-use crate::math::V3;
+use crate::math::{bits, V3};
 use crate::shape::Geom;
 use arrayvec::ArrayVec;
 use nalgebra::UnitQuaternion;
@@ -454,18 +454,6 @@ struct Near {
     /// The faces with a vertex in the band, as bits.
     faces: u128,
     edges: ArrayVec<(u16, Ball), MAX_EDGES>,
-}
-
-/// The set bits of `w`, lowest first.
-#[inline]
-fn bits(mut w: u64) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        (w != 0).then(|| {
-            let b = w.trailing_zeros() as usize;
-            w &= w - 1;
-            b
-        })
-    })
 }
 
 /// Most edges of a hull (3 V - 6).

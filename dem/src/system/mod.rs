@@ -17,7 +17,7 @@ use crate::contact::rolling::Rolling;
 use crate::contact::ContactParams;
 use crate::grains::{Grains, Scratch};
 use crate::ledger::{Ledger, Zones};
-use crate::math::V3;
+use crate::math::{bits, V3};
 use crate::neighbor::CellSort;
 use crate::shape::Shape;
 use crate::walls::{Group, Wall};
@@ -222,18 +222,6 @@ fn chunk_bounds(start: &[u32], bounds: &mut Vec<u32>) {
     let n = start.len() - 1;
     bounds.clear();
     bounds.extend((0..=n.div_ceil(GRAIN_CHUNK)).map(|c| start[(c * GRAIN_CHUNK).min(n)]));
-}
-
-/// The set bits of a wall mask, lowest first: the walls within a grain's reach, in the order
-/// of its wall histories.
-fn mask_bits(mut bits: u16) -> impl Iterator<Item = usize> {
-    std::iter::from_fn(move || {
-        (bits != 0).then(|| {
-            let b = bits.trailing_zeros() as usize;
-            bits &= bits - 1;
-            b
-        })
-    })
 }
 
 /// Critical time step sqrt(m_min / k_max): the stability limit of the stiffest single contact
@@ -520,7 +508,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         for i in 0..g.len() {
             let hist =
                 &mut self.wall_hist[self.wall_start[i] as usize..self.wall_start[i + 1] as usize];
-            for (wi, h) in mask_bits(self.wall_mask[i]).zip(hist) {
+            for (wi, h) in bits(self.wall_mask[i] as u64).zip(hist) {
                 if h.touching {
                     let w = &self.walls[wi];
                     let e = crate::contact::linear::release_on_separation(&w.params, &h.shear);
@@ -660,7 +648,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
     /// Grain i's wall histories with their walls' indices, in wall order.
     fn wall_histories(&self, i: usize) -> impl Iterator<Item = (usize, &WallHist<R>)> + '_ {
         let hist = &self.wall_hist[self.wall_start[i] as usize..self.wall_start[i + 1] as usize];
-        mask_bits(self.wall_mask[i]).zip(hist)
+        bits(self.wall_mask[i] as u64).zip(hist)
     }
 
     /// Sum of the contact-force magnitudes on each grain (grain-grain and walls), for snapshots.

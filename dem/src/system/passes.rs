@@ -2,14 +2,14 @@
 //! contacts, the leapfrog and the reduction of the per-chunk sums, each over fixed chunks.
 
 use super::pieces::pieces_mut;
-use super::{mask_bits, PairContact, PairHist, PairOut, Record, System, WallHist, GRAIN_CHUNK};
+use super::{PairContact, PairHist, PairOut, Record, System, WallHist, GRAIN_CHUNK};
 use super::{MAX_WALLS, PAIR_CHUNK};
 use crate::contact::linear;
 use crate::contact::rolling::Rolling;
 use crate::contact::{ContactEnergy, ContactParams};
 use crate::grains::Grains;
 use crate::ledger::{ZoneEnergy, Zones};
-use crate::math::V3;
+use crate::math::{bits, V3};
 use crate::shape::{Geom, RotationPass, Shape};
 use crate::walls::Wall;
 use rayon::prelude::*;
@@ -118,7 +118,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         t += out[k as usize].tj;
                     }
                     let first = (wall_start[gi] - chunk_walls[ci]) as usize;
-                    for (h, wi) in hist[first..].iter_mut().zip(mask_bits(mask[gi])) {
+                    for (h, wi) in hist[first..].iter_mut().zip(bits(mask[gi] as u64)) {
                         let geom = shape.wall_framed(g, frame, gi, &walls[wi]);
                         if S::COUPLED {
                             if let Some(c) = &geom {
@@ -354,11 +354,34 @@ impl<S: Shape> PairCtx<'_, S> {
         mut contact: Option<&mut [PairContact]>,
     ) {
         *acc = PairAcc::default();
-        for k in 0..out.len() {
-            let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
-            let c = contact.as_deref_mut().map(|c| &mut c[k]);
-            let (f, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
-            out[k] = PairOut { f, ti, tj };
+        let g = self.g;
+        for base in (0..out.len()).step_by(64) {
+            let end = (base + 64).min(out.len());
+            // the pairs that touch or touched, as bits first: a pair whose bounding spheres
+            // are apart and that did not touch has no contact and books nothing
+            // ([`Shape::pair_cached`]), so it is only zeroed, and the others go in their
+            // order, which is the ledger's. Where each pair branched on its distance, a third
+            // of the sphere pairs took a mispredicted branch (cachegrind on coarse-2).
+            let mut live = 0u64;
+            for k in base..end {
+                let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                let reach = g.r[i] + g.r[j];
+                let near = (g.x[j] - g.x[i]).norm_squared() < reach * reach;
+                live |= ((near | hist[k].touching) as u64) << (k - base);
+            }
+            let all = u64::MAX >> (64 - (end - base));
+            for k in bits(!live & all).map(|b| base + b) {
+                out[k] = PairOut::default();
+                if let Some(c) = contact.as_deref_mut() {
+                    c[k] = PairContact::default();
+                }
+            }
+            for k in bits(live).map(|b| base + b) {
+                let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                let c = contact.as_deref_mut().map(|c| &mut c[k]);
+                let (f, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
+                out[k] = PairOut { f, ti, tj };
+            }
         }
     }
 

@@ -2,12 +2,10 @@
 //! radius growth) and the rebuild itself (grains sorted by cell, contact history carried over to
 //! the new numbering, pairs found, the per-pair and per-grain tables sized).
 
-use super::{
-    chunk_bounds, mask_bits, PairHist, PairOut, System, WallHist, GRAIN_CHUNK, PAIR_CHUNK,
-};
+use super::{chunk_bounds, PairHist, PairOut, System, WallHist, GRAIN_CHUNK, PAIR_CHUNK};
 use crate::buffers::{refill, reserve_for};
 use crate::contact::rolling::Rolling;
-use crate::math::V3;
+use crate::math::{bits, V3};
 use crate::neighbor::{transpose, Grid};
 use crate::shape::Shape;
 
@@ -175,7 +173,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             let o = self.sort.perm[k] as usize;
             let o_mask = self.old_mask[o];
             let o_hist = &self.old_hist[self.old_start[o] as usize..self.old_start[o + 1] as usize];
-            for b in mask_bits(mask | o_mask) {
+            for b in bits((mask | o_mask) as u64) {
                 let old = (o_mask >> b) & 1 == 1;
                 let h = if old {
                     o_hist[(o_mask & ((1 << b) - 1)).count_ones() as usize]

@@ -229,7 +229,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                     ids[s]
                 ));
             }
-            for b in super::mask_bits(mask) {
+            for b in crate::math::bits(mask as u64) {
                 let held = slots.clone().find(|&s| ids[s] == b as u32);
                 self.wall_hist.push(match held {
                     Some(s) => WallHist {
