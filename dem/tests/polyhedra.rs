@@ -20,15 +20,7 @@ const RHO: f64 = 2660.0;
 
 /// A library of `count` angular-sand templates (the scene defaults) from `seed`.
 fn sand(count: usize, seed: u64) -> Vec<Template> {
-    library(&TemplateSpec {
-        count,
-        vertices: [12, 20],
-        aspect: [1.0, 0.8, 0.6],
-        roughness: 0.1,
-        rounding: 0.15,
-        seed,
-    })
-    .unwrap()
+    library(&TemplateSpec::sand(count, seed)).unwrap()
 }
 
 /// The separation at which `delta(separation)` falls to 1 um (bisection from deep to apart).

@@ -845,15 +845,7 @@ mod tests {
     /// searches again, and a turn counts its travel at the bounding radius.
     #[test]
     fn kept_feature_pairs_hold_while_the_grains_move_together() {
-        let spec = TemplateSpec {
-            count: 2,
-            vertices: [12, 20],
-            aspect: [1.0, 0.8, 0.6],
-            roughness: 0.1,
-            rounding: 0.15,
-            seed: 5,
-        };
-        let shape = Polyhedra::new(library(&spec).unwrap(), 3);
+        let shape = Polyhedra::new(library(&TemplateSpec::sand(2, 5)).unwrap(), 3);
         let mut g = touching_pair(&shape);
         let (mut t, mut c) = (WorldTable::default(), PairCache::default());
         // the first step sets the radii, the second searches and keeps

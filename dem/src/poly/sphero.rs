@@ -715,15 +715,7 @@ mod tests {
 
     /// Six sand-grain templates (12-20 vertices, rounding 0.15).
     fn sand() -> Vec<Template> {
-        library(&TemplateSpec {
-            count: 6,
-            vertices: [12, 20],
-            aspect: [1.0, 0.8, 0.6],
-            roughness: 0.1,
-            rounding: 0.15,
-            seed: 11,
-        })
-        .unwrap()
+        library(&TemplateSpec::sand(6, 11)).unwrap()
     }
 
     fn rot(rng: &mut Rng) -> UnitQuaternion<f64> {

@@ -28,6 +28,23 @@ pub struct TemplateSpec {
     pub seed: u64,
 }
 
+impl TemplateSpec {
+    /// `count` templates of the scene's default grain, angular sand
+    /// ([`crate::scene::PolyhedronSpec`]'s defaults: 12-20 vertices on a 1 : 0.8 : 0.6
+    /// ellipsoid, roughness 0.1, rounding 0.15), from `seed`.
+    pub fn sand(count: usize, seed: u64) -> Self {
+        let d = crate::scene::PolyhedronSpec::default();
+        TemplateSpec {
+            count,
+            vertices: [d.vertices_min, d.vertices_max],
+            aspect: d.aspect,
+            roughness: d.roughness,
+            rounding: d.rounding,
+            seed,
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Template {
     /// Hull vertices at equivalent radius 1, principal frame.
@@ -343,14 +360,7 @@ mod tests {
     use super::*;
 
     fn spec() -> TemplateSpec {
-        TemplateSpec {
-            count: 16,
-            vertices: [12, 20],
-            aspect: [1.0, 0.8, 0.6],
-            roughness: 0.1,
-            rounding: 0.15,
-            seed: 7,
-        }
+        TemplateSpec::sand(16, 7)
     }
 
     /// The contact body's volume of a rounded cube (edge 2, inradius 1, rounding rho: a core
