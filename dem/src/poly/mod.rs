@@ -114,9 +114,10 @@ impl Polyhedra {
     /// ([`sphero::Candidates`]); while the bound on how far the two grains' points have moved
     /// relative to each other since ([`Kept::holds`]) is less than the skin, the contact is
     /// summed from them alone, bit for bit the search's, and a pair proved apart by a
-    /// separating axis stays apart while the bound is less than its margin. The feature pairs are recorded only where the radii did not
-    /// change since the pair's last search (a growing sample would search again at every
-    /// step), and only within a step (`motion`: the step's table; None outside one).
+    /// separating axis stays apart while the bound is less than its margin. The feature
+    /// pairs are recorded only where the radii did not change since the pair's last search
+    /// (a growing sample would search again at every step), and only within a step
+    /// (`motion`: the step's table; None outside one).
     #[inline(always)]
     fn pair_with<'w>(
         &self,
@@ -307,9 +308,9 @@ const FEATURE_SKIN: f64 = 0.01;
 ///
 /// Laid out in this order (`repr(C)`) so that what every listed pair reads at every step
 /// (the radii, the kept centres, turns, skin and epoch, and the count of kept feature pairs:
-/// 76 B) comes first, and the feature pairs and the axis, which only a touching pair or a search
-/// reads, after it: the compiler's own order put the `Option` tag 265 B from the radii, a
-/// third cache line per pair and a third of the pair entry's time in its load (perf
+/// 76 B) comes first, and the feature pairs and the axis, which only a touching pair or a
+/// search reads, after it: the compiler's own order put the `Option` tag 265 B from the
+/// radii, a third cache line per pair and a third of the pair entry's time in its load (perf
 /// annotate, reports/performance.md).
 #[derive(Clone, Copy, Debug)]
 #[repr(C)]

@@ -62,8 +62,9 @@ pub const CANDIDATES: usize = 48;
 /// The search visits the three kinds one after the other, so a pair is two feature indices
 /// (`first << 8 | second`: faces, vertices and edges of a hull of at most `MAX_VERTICES`
 /// vertices all count below 256) and the kinds are the runs `ids[..ends[0]]`,
-/// `ids[ends[0]..ends[1]]`, `ids[ends[1]..n]`: 100 B (without the margins below), where a kind in every id took 196 B that
-/// each listed pair carried through the pair pass ([`super::PairCache`]).
+/// `ids[ends[0]..ends[1]]`, `ids[ends[1]..n]`: 100 B (without the margins below), where a
+/// kind in every id took 196 B that each listed pair carried through the pair pass
+/// ([`super::PairCache`]).
 ///
 /// Each kept pair also keeps how far beyond r it was, in 255ths of the skin (rounded down):
 /// margin_k = floor(255 (d_k - r) / (reach - r)). A pair whose distance d_k was r + m beyond

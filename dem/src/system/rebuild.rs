@@ -49,8 +49,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.sort.sort(&self.grains.x, grid);
         let inv = &self.sort.inv;
 
-        // contact history, renumbered to the new order (i < j), sorted by key; the caches of
-        // oriented grains' pairs go with it whether they touch or not
+        // contact history, renumbered to the new order (i < j), sorted by key; what the caches
+        // of oriented grains' pairs carry ([`Shape::carry`]) goes with it, touching or not
         let carried = if S::ORIENTED {
             self.hist.len()
         } else {
