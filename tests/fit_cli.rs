@@ -212,12 +212,7 @@ fn calibrate_gives_replicated_cases_their_noise_floor() {
         "1",
     ]);
     let out = String::from_utf8_lossy(&o.stdout).into_owned();
-    let printed: f64 = out
-        .split(") = ")
-        .nth(1)
-        .and_then(|x| x.split(';').next())
-        .and_then(|x| x.parse().ok())
-        .unwrap_or_else(|| panic!("no floor in {out}"));
+    let printed = common::number_between(&out, ") = ", ";");
     assert!((printed - floor).abs() < 5e-5, "{printed} {floor}");
     assert!((fit::metrics::FLOOR_MIN..0.2).contains(&floor), "{floor}");
     // a replicate of a case that is not fitted

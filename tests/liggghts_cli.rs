@@ -216,12 +216,7 @@ fn the_released_sample_lacks_the_shear_springs_and_its_ledger_closes() {
         serde_json::from_slice(&std::fs::read(deck.join("psd-released/run.json")).unwrap())
             .unwrap();
     let command = run["command"].as_str().unwrap();
-    let released: f64 = command
-        .split("released, ")
-        .nth(1)
-        .and_then(|s| s.split(" J booked as slip").next())
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| panic!("no released energy in {command}"));
+    let released = common::number_between(command, "released, ", " J booked as slip");
     let read = |run: &str| {
         let trace = contract::Trace::read(&deck.join(run).join("trace.csv")).unwrap();
         let json: serde_json::Value =

@@ -4,6 +4,16 @@
 use std::path::PathBuf;
 use std::process::Command;
 
+/// The number printed in `text` between `before` and `after`; panics, naming the text, if
+/// there is none.
+pub fn number_between(text: &str, before: &str, after: &str) -> f64 {
+    text.split(before)
+        .nth(1)
+        .and_then(|x| x.split(after).next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("no number between {before:?} and {after:?} in {text}"))
+}
+
 /// The psd-fit binary under test.
 pub fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_psd-fit"))

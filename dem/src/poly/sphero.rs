@@ -667,6 +667,14 @@ fn in_band(
 /// Steps of a kept pair's margin over the skin ([`Candidates`]).
 const MARGIN_STEPS: f64 = 255.0;
 
+/// The largest margin (255ths of `skin`) a kept pair may have and still be within r after the
+/// bodies' points have moved by `moved` relative to each other: a pair of margin m is beyond r
+/// while m skin / 255 > moved, that is while m > floor(moved 255 / skin); a relative 1e-9 of
+/// the skin more for the round-off.
+fn margin_level(moved: f64, skin: f64) -> u8 {
+    ((moved / skin + 1e-9) * MARGIN_STEPS).clamp(0.0, MARGIN_STEPS) as u8
+}
+
 /// The contact of A and B from the feature pairs in `cands` alone, in their order, after the
 /// bodies' points have moved by at most `moved` (m) relative to each other since the pairs
 /// were found with reach r + `skin`: the search's contact bit for bit while the candidates
@@ -683,10 +691,7 @@ pub fn contact_of(
 ) -> Option<Geom> {
     let r = a.round + b.round;
     let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
-    // a pair of margin m (255ths of the skin) is skipped while m skin / 255 > moved, that is
-    // while m > floor(moved 255 / skin); a relative 1e-9 of the skin more for the round-off
-    let level = ((moved / skin + 1e-9) * MARGIN_STEPS).clamp(0.0, MARGIN_STEPS) as u8;
-    for (kind, first, second) in cands.pairs(level) {
+    for (kind, first, second) in cands.pairs(margin_level(moved, skin)) {
         let id = candidate(kind, first, second);
         match kind {
             EDGE_ON_EDGE => {
@@ -924,8 +929,7 @@ mod tests {
             assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
             compared += 1;
             kept_pairs += kept.n as usize;
-            let level = ((travel / (skin * r) + 1e-9) * MARGIN_STEPS) as u8;
-            summed_pairs += kept.pairs(level).count();
+            summed_pairs += kept.pairs(margin_level(travel, skin * r)).count();
             if search.is_some() {
                 touching += 1;
                 if format!("{search:?}") != format!("{plain:?}") {
