@@ -105,20 +105,26 @@ impl<S: Shape, R: Rolling> System<S, R> {
             .enumerate()
             .for_each(|(ci, (((fs, ts), hist), acc))| {
                 *acc = GrainAcc::default();
-                for l in 0..fs.len() {
-                    let gi = ci * GRAIN_CHUNK + l;
+                // this chunk's slices of the per-grain tables, of one length with the forces
+                // (the row starts one more): a bound check of l then covers them all
+                let (n, c0) = (fs.len(), ci * GRAIN_CHUNK);
+                let (rows, revs) = (&row_start[c0..=c0 + n], &rev_start[c0..=c0 + n]);
+                let (wall_start, mask) = (&wall_start[c0..c0 + n], &mask[c0..c0 + n]);
+                assert!(ts.len() == n);
+                for l in 0..n {
+                    let gi = c0 + l;
                     let mut f = V3::zeros();
                     let mut t = V3::zeros();
-                    for o in &out[row_start[gi] as usize..row_start[gi + 1] as usize] {
+                    for o in &out[rows[l] as usize..rows[l + 1] as usize] {
                         f -= o.f;
                         t += o.ti;
                     }
-                    for &k in &rev_idx[rev_start[gi] as usize..rev_start[gi + 1] as usize] {
+                    for &k in &rev_idx[revs[l] as usize..revs[l + 1] as usize] {
                         f += out[k as usize].f;
                         t += out[k as usize].tj;
                     }
-                    let first = (wall_start[gi] - chunk_walls[ci]) as usize;
-                    for (h, wi) in hist[first..].iter_mut().zip(bits(mask[gi] as u64)) {
+                    let first = (wall_start[l] - chunk_walls[ci]) as usize;
+                    for (h, wi) in hist[first..].iter_mut().zip(bits(mask[l] as u64)) {
                         let geom = shape.wall_framed(g, frame, gi, &walls[wi]);
                         if S::COUPLED {
                             if let Some(c) = &geom {
@@ -228,8 +234,17 @@ impl RotationPass for Leapfrog<'_> {
             .zip(extra)
             .enumerate()
             .for_each(|(ci, ((((((xs, vs), ws), fs), ts), acc), mut ex))| {
-                for k in 0..xs.len() {
-                    let gi = ci * GRAIN_CHUNK + k;
+                // this chunk's slices of every per-grain buffer, of one length (a bound check
+                // of k then covers them all)
+                let (n, first) = (xs.len(), ci * GRAIN_CHUNK);
+                let (m, inv_m, x_ref) = (
+                    &m[first..first + n],
+                    &inv_m[first..first + n],
+                    &x_ref[first..first + n],
+                );
+                assert!(vs.len() == n && ws.len() == n && fs.len() == n && ts.len() == n);
+                for k in 0..n {
+                    let gi = first + k;
                     let (mut f, mut t) = (fs[k], ts[k]);
                     if damping > 0.0 {
                         for c in 0..3 {
@@ -237,15 +252,15 @@ impl RotationPass for Leapfrog<'_> {
                             t[c] -= damping * t[c].abs() * ws[k][c].signum();
                         }
                     }
-                    let v_new = vs[k] + f * (inv_m[gi] * dt);
+                    let v_new = vs[k] + f * (inv_m[k] * dt);
                     acc.kinetic +=
-                        0.5 * m[gi] * vs[k].dot(&v_new) + turn(&mut ex, k, gi, &mut ws[k], t);
+                        0.5 * m[k] * vs[k].dot(&v_new) + turn(&mut ex, k, gi, &mut ws[k], t);
                     vs[k] = v_new;
                     xs[k] += v_new * dt;
                     if !xs[k].iter().all(|c| c.is_finite()) {
                         acc.nonfinite += 1;
                     }
-                    acc.max_disp2 = acc.max_disp2.max((xs[k] - x_ref[gi]).norm_squared());
+                    acc.max_disp2 = acc.max_disp2.max((xs[k] - x_ref[k]).norm_squared());
                 }
             });
     }
@@ -355,6 +370,12 @@ impl<S: Shape> PairCtx<'_, S> {
     ) {
         *acc = PairAcc::default();
         let g = self.g;
+        // the slices share their lengths (the buffers are laid out together): stated once
+        // here, one bound check of an index then covers every slice it indexes
+        let n = g.x.len();
+        assert!(g.r.len() == n && g.v.len() == n && g.w.len() == n);
+        let m = out.len();
+        assert!(hist.len() == m && cache.len() == m && pairs.len() == m && cn.len() == m);
         for base in (0..out.len()).step_by(64) {
             let end = (base + 64).min(out.len());
             // the pairs that touch or touched, as bits first: a pair whose bounding spheres
