@@ -376,8 +376,8 @@ impl<S: Shape> PairCtx<'_, S> {
         assert!(g.r.len() == n && g.v.len() == n && g.w.len() == n);
         let m = out.len();
         assert!(hist.len() == m && cache.len() == m && pairs.len() == m && cn.len() == m);
-        for base in (0..out.len()).step_by(64) {
-            let end = (base + 64).min(out.len());
+        for base in (0..m).step_by(64) {
+            let end = (base + 64).min(m);
             // the pairs that touch or touched, as bits first: a pair whose bounding spheres
             // are apart and that did not touch has no contact and books nothing
             // ([`Shape::pair_cached`]), so it is only zeroed, and the others go in their
