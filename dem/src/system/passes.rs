@@ -380,22 +380,21 @@ impl<S: Shape> PairCtx<'_, S> {
             let end = (base + 64).min(m);
             // the pairs that touch or touched, as bits first: a pair whose bounding spheres
             // are apart and that did not touch has no contact and books nothing
-            // ([`Shape::pair_cached`]), so it is only zeroed, and the others go in their
-            // order, which is the ledger's. Where each pair branched on its distance, a third
-            // of the sphere pairs took a mispredicted branch (cachegrind on coarse-2).
+            // ([`Shape::pair_cached`]), and the others go in their order, which is the
+            // ledger's. Where each pair branched on its distance, a third of the sphere pairs
+            // took a mispredicted branch (cachegrind on coarse-2).
+            //
+            // The pairs left out keep their slots as they are, which are zero: every slot
+            // starts zero (the list's rebuild and a checkpoint's load fill `out` with zeros,
+            // and `contact` is filled with zeros before a pass that records it), and a pass
+            // leaves a slot non-zero only for a pair that touches, which sets `touching`, so
+            // a pair that did not touch at the last pass holds zeros from it.
             let mut live = 0u64;
             for k in base..end {
                 let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
                 let reach = g.r[i] + g.r[j];
                 let near = (g.x[j] - g.x[i]).norm_squared() < reach * reach;
                 live |= ((near | hist[k].touching) as u64) << (k - base);
-            }
-            let all = u64::MAX >> (64 - (end - base));
-            for k in bits(!live & all).map(|b| base + b) {
-                out[k] = PairOut::default();
-                if let Some(c) = contact.as_deref_mut() {
-                    c[k] = PairContact::default();
-                }
             }
             for k in bits(live).map(|b| base + b) {
                 let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
