@@ -459,8 +459,11 @@ impl WorldVertices {
     }
 }
 
-/// Grains per piece of the table's parallel fill.
-const TABLE_CHUNK: usize = 256;
+/// Grains per piece of the table's parallel fill. Each vertex is one formula of its own
+/// grain's pose and nothing is summed across grains, so the piece changes no bit: 64 lets
+/// two threads share coarse-4-poly's 1,231 grains evenly (20 pieces), where 256 made five,
+/// three for one thread and two for the other (reports/performance.md, sixth sitting).
+const TABLE_CHUNK: usize = 64;
 
 /// Every grain's core vertices in the world frame, filled once a step ([`Shape::frame`]).
 /// A grain sits in about six listed pairs and near a wall or two, and each of them
