@@ -56,6 +56,9 @@ pub struct Variant {
 /// (`dem::scene::coarse_porosity`: 0.41 at K = 4, 0.40 finer).
 fn base(k: f64, freq: f64, cycles: u32) -> Scene {
     let mut s = Scene::default();
+    // the committed rungs (data/dem/ladder) sum in the chunks before 2026-12-18, and a rung
+    // is reused only where its scene is this one
+    s.numerics.sum_chunk_grains = dem::scene::Numerics::sum_chunk_before_2026_12_18();
     s.grains.radius_min_mm = 2.0 * k;
     s.grains.radius_max_mm = 4.0 * k;
     s.grains.porosity = dem::scene::coarse_porosity(k);

@@ -422,6 +422,11 @@ pub struct BenchArgs {
     /// as threads) and print psd / LIGGGHTS; says so where LIGGGHTS is not installed.
     #[arg(long)]
     vs_liggghts: bool,
+    /// Sum each step in chunks of this many grains (`numerics.sum_chunk_grains`) instead of
+    /// the scene's or the checkpoint's, to time the chunks on one state: the run's sums then
+    /// differ from the scene's in round-off.
+    #[arg(long, value_name = "GRAINS")]
+    sum_chunk_grains: Option<usize>,
 }
 
 /// `psd-fit bench`: prepare the scene, time a number of loading steps, print grain-steps/s.
@@ -430,10 +435,17 @@ pub fn bench(a: BenchArgs) -> Result<(), String> {
         return Err("--steps 0: give at least 1 step".into());
     }
     let counts = thread_counts(&a.threads)?;
-    if let Some(dir) = &a.from {
-        return bench_from(dir, a.steps, &counts);
+    if let Some(grains) = a.sum_chunk_grains {
+        dem::resolve::sum_chunks(grains)
+            .map_err(|e| format!("--sum-chunk-grains {grains}: {e}"))?;
     }
-    let scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
+    if let Some(dir) = &a.from {
+        return bench_from(dir, a.steps, &counts, a.sum_chunk_grains);
+    }
+    let mut scene = load_scene(a.scene.as_ref(), a.preset.as_deref())?;
+    if let Some(grains) = a.sum_chunk_grains {
+        scene.numerics.sum_chunk_grains = grains;
+    }
     dem::resolve::Resolved::new(&scene).map_err(|e| e.to_string())?;
     let mut psd = Vec::new();
     for &threads in &counts {
@@ -511,6 +523,7 @@ fn loading_line(
         ("contacts_per_grain", r.contacts_per_grain.into()),
         ("memory", serde_json::json!(dem::output::Memory::new(r))),
         ("rebuilds", r.diagnostics.rebuilds.into()),
+        ("sum_chunk_grains", r.resolved.chunks.grains.into()),
         ("preparation", serde_json::json!(r.preparation)),
     ];
     fields
@@ -522,7 +535,12 @@ fn loading_line(
 /// `psd-fit bench --from DIR`: the loading resumed from DIR's checkpoint, `steps` steps per
 /// thread count, timed without the restore (the loading's own clock, less what the
 /// checkpoint had already spent).
-fn bench_from(dir: &Path, steps: u64, counts: &[usize]) -> Result<(), String> {
+fn bench_from(
+    dir: &Path,
+    steps: u64,
+    counts: &[usize],
+    sum_chunk: Option<usize>,
+) -> Result<(), String> {
     let path = dir.join("checkpoint.bin");
     let bytes = std::fs::read(&path).map_err(|e| {
         format!(
@@ -538,7 +556,7 @@ fn bench_from(dir: &Path, steps: u64, counts: &[usize]) -> Result<(), String> {
         let (_, pool) = thread_pool(Some(threads))?;
         let mut bar = Bar::new(true);
         let r = pool
-            .install(|| dem::protocol::resume_for(&bytes, Some(steps), &mut bar))
+            .install(|| dem::protocol::resume_for(&bytes, Some(steps), sum_chunk, &mut bar))
             .map_err(|e| format!("--from {}: {e}", dir.display()))?;
         let ran = r.loading_steps.saturating_sub(k0);
         if ran == 0 {

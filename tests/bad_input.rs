@@ -189,6 +189,16 @@ const SCENES: &[(&str, &str, &str)] = &[
     ),
     ("dt-1e-300", "[numerics]\ndt_s = 1e-300\n", "numerics.dt_s = 1e-300"),
     (
+        "sum-chunk-0",
+        "[numerics]\nsum_chunk_grains = 0\n",
+        "numerics.sum_chunk_grains = 0",
+    ),
+    (
+        "sum-chunk-negative",
+        "[numerics]\nsum_chunk_grains = -128\n",
+        "sum_chunk_grains",
+    ),
+    (
         "housing-1e308",
         "[housing]\nlength_mm = 1e308\n",
         "housing.length_mm = 1e308",

@@ -50,6 +50,7 @@ const SCENE_FIELDS: &[(&str, &str)] = &[
     ("numerics", "dt_s"),
     ("numerics", "skin_fraction"),
     ("numerics", "sample_interval_s"),
+    ("numerics", "sum_chunk_grains"),
     ("preparation", "growth_speed_m_s"),
     ("preparation", "max_servo_time_s"),
     ("preparation", "stress_tolerance"),

@@ -42,3 +42,32 @@ fn base_preset_has_the_reference_grain_count() {
     let c2 = dem::resolve::Resolved::new(&dem::scene::Scene::preset("coarse-2").unwrap()).unwrap();
     assert!((n / c2.expected_grains() - 8.0).abs() < 0.5);
 }
+
+/// `numerics.sum_chunk_grains`: a scene or checkpoint written without it (every one before
+/// 2026-12-18) sums in the chunks it was made with, 256 grains, so it reproduces; a new scene
+/// sums in 128; the field a scene gives is kept.
+#[test]
+fn sum_chunks_default_to_the_old_chunks_where_the_field_is_absent() {
+    let absent = dem::scene::Scene::from_toml("[numerics]\ndt_safety = 0.2\n").unwrap();
+    assert_eq!(absent.numerics.sum_chunk_grains, 256);
+    let empty = dem::scene::Scene::from_toml("").unwrap();
+    assert_eq!(empty.numerics.sum_chunk_grains, 256);
+    assert_eq!(dem::scene::Scene::default().numerics.sum_chunk_grains, 128);
+    let coarse = dem::scene::Scene::preset("coarse-2").unwrap();
+    assert_eq!(coarse.numerics.sum_chunk_grains, 128);
+    assert!(coarse.to_toml().contains("sum_chunk_grains = 128"));
+    let given = dem::scene::Scene::from_toml("[numerics]\nsum_chunk_grains = 64\n").unwrap();
+    assert_eq!(given.numerics.sum_chunk_grains, 64);
+    let r = dem::resolve::Resolved::new(&given).unwrap();
+    assert_eq!((r.chunks.grains, r.chunks.pairs), (64, 512));
+    // the presets with committed references keep theirs
+    for p in ["ci", "ci-poly"] {
+        assert_eq!(
+            dem::scene::Scene::preset(p)
+                .unwrap()
+                .numerics
+                .sum_chunk_grains,
+            256
+        );
+    }
+}

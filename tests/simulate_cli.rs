@@ -2,7 +2,7 @@
 //! thread counts (bad scenes: tests/bad_input.rs).
 
 mod common;
-use common::tmp;
+use common::{bin, tmp};
 
 use std::path::Path;
 
@@ -118,6 +118,101 @@ fn ci_scene_closes_ledger_and_is_thread_independent() {
         assert!(head.split(',').any(|c| c == col), "trace.csv lacks {col}");
     }
     let _ = std::fs::remove_dir_all(b);
+}
+
+/// The partial sums' chunks (`numerics.sum_chunk_grains`) change the round-off of the step's
+/// sums and nothing else. The ci scene at 128 grains a chunk (10 chunks of its 1,231 grains,
+/// where the reference's 256 made 5): one and two threads give the same bytes, as at 256,
+/// and against the committed 256-chunk reference data/dem/ci-reference the run is the same
+/// physics, not the same bits. The plates' servo feeds on the wall-force sums, so their
+/// round-off grows through the granular contacts like any 1-ulp change; measured
+/// (2026-12-18): dissipation 6,002 -> 6,056 J (+0.9 %), the peaks 73.088 kN (equal) and
+/// -89.06 -> -88.67 kN (0.44 %), the ledger closed to 7.6e-5 in both. The bounds, 3 % and a
+/// closure below 1e-3, sit under the scatter between seeds of one K = 1.5 case (dissipation
+/// 0.6-7 %, peaks 2-12 %: data/dem/k1.5 against data/dem/k1.5-seeds), so a chunk that lost
+/// or doubled a grain's or a pair's sum fails them.
+#[test]
+fn sum_chunks_change_round_off_not_physics() {
+    let reference = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/data/dem/ci-reference"
+    ));
+    let mut scene = dem::scene::Scene::preset("ci").unwrap();
+    assert_eq!(
+        scene.numerics.sum_chunk_grains, 256,
+        "the ci reference's chunks"
+    );
+    scene.numerics.sum_chunk_grains = 128;
+    let dir = tmp("chunks");
+    let file = dir.join("ci-128.toml");
+    std::fs::write(&file, scene.to_toml()).unwrap();
+    let run = |threads: &str| {
+        let out = dir.join(format!("t{threads}"));
+        let st = bin()
+            .arg("simulate")
+            .arg(&file)
+            .args(["--quiet", "--threads", threads, "--out"])
+            .arg(&out)
+            .status()
+            .unwrap();
+        assert!(st.success());
+        let j: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("run.json")).unwrap()).unwrap();
+        assert_eq!(j["scene"]["numerics"]["sum_chunk_grains"], 128);
+        (out, j)
+    };
+    let ((one, j), (two, _)) = (run("1"), run("2"));
+    for f in ["trace.csv", "zones.csv", "measure.csv"] {
+        let (x, y) = (
+            std::fs::read(one.join(f)).unwrap(),
+            std::fs::read(two.join(f)).unwrap(),
+        );
+        assert!(
+            x == y,
+            "{f} differs between one and two threads at 128 grains a chunk"
+        );
+    }
+    assert!(
+        std::fs::read(one.join("trace.csv")).unwrap()
+            != std::fs::read(reference.join("trace.csv")).unwrap(),
+        "the chunks changed no bit of the trace: were they used?"
+    );
+    let r: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(reference.join("run.json")).unwrap()).unwrap();
+    let near = |what: &str, a: f64, b: f64| {
+        let rel = (a - b).abs() / b.abs();
+        assert!(
+            rel < 0.03,
+            "{what}: {a} at 128 grains a chunk, {b} at 256 ({rel:.3})"
+        );
+    };
+    let num = |v: &serde_json::Value| v.as_f64().unwrap();
+    near(
+        "dissipated_j",
+        num(&j["dissipated_j"]),
+        num(&r["dissipated_j"]),
+    );
+    for (c, (a, b)) in j["peak_force_kn"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(r["peak_force_kn"].as_array().unwrap())
+        .enumerate()
+    {
+        near(
+            &format!("cycle {} F+", c + 1),
+            num(&a["max_kn"]),
+            num(&b["max_kn"]),
+        );
+        near(
+            &format!("cycle {} F-", c + 1),
+            num(&a["min_kn"]),
+            num(&b["min_kn"]),
+        );
+    }
+    let closure = num(&j["energy_closure"]);
+    assert!(closure < 1e-3, "ledger closure {closure}");
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 /// A frictional preparation whose servo runs out of time (2 ms) with the plates outside the

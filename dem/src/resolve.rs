@@ -72,6 +72,8 @@ pub struct Resolved {
     pub dt_critical: f64,
     /// Verlet skin of the neighbour list (m).
     pub skin: f64,
+    /// The chunks of a step's partial sums (`numerics.sum_chunk_grains`).
+    pub chunks: crate::system::Chunks,
     /// Time between trace samples (s).
     pub sample_interval: f64,
     /// The dissipation zones' edges (m).
@@ -104,6 +106,24 @@ fn in_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<f64, SceneError> {
             short(hi)
         )))
     }
+}
+
+/// The partial sums' chunks of `numerics.sum_chunk_grains` grains: 16 to 4,096 (each chunk
+/// keeps its own partial ledger and wall sums, zeroed and added up at every step, so a much
+/// smaller chunk costs more than it gains in balance).
+pub fn sum_chunks(grains: usize) -> Result<crate::system::Chunks, SceneError> {
+    const RANGE: std::ops::RangeInclusive<usize> = 16..=4096;
+    if RANGE.contains(&grains) {
+        return Ok(crate::system::Chunks::of_grains(grains));
+    }
+    Err(SceneError(format!(
+        "numerics.sum_chunk_grains = {grains}: must be in [{}, {}] (grains in one chunk of a \
+         step's partial sums; {} for a new scene, {} for the runs made before 2026-12-18)",
+        RANGE.start(),
+        RANGE.end(),
+        crate::system::Chunks::default().grains,
+        crate::scene::Numerics::sum_chunk_before_2026_12_18()
+    )))
 }
 
 /// A number short enough for a message (1e300, not 301 digits); the command line's messages
@@ -579,6 +599,7 @@ impl Resolved {
             None => safety * dt_critical,
         };
         let skin = in_range("numerics.skin_fraction", n.skin_fraction, 0.01, 2.0)? * r_min;
+        let chunks = sum_chunks(n.sum_chunk_grains)?;
         let period = 1.0 / frequency;
         let sample_interval = match n.sample_interval_s {
             Some(v) => in_range("numerics.sample_interval_s", v, dt, period)?,
@@ -624,6 +645,7 @@ impl Resolved {
             dt,
             dt_critical,
             skin,
+            chunks,
             sample_interval,
             zones: Zones {
                 ring_edges,

@@ -38,6 +38,8 @@ pub struct Scene {
     pub contact: Contacts,
     pub pressure: Pressure,
     pub loading: Loading,
+    /// A scene without the section takes [`Numerics::absent`], as without the field.
+    #[serde(default = "Numerics::absent")]
     pub numerics: Numerics,
     pub preparation: Preparation,
     pub measure: Measure,
@@ -206,6 +208,33 @@ pub struct Numerics {
     /// Trace sample interval; default 1/200 of a loading period.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub sample_interval_s: Option<f64>,
+    /// Grains in one chunk of a step's partial sums (the ledger's energies, the kinetic
+    /// energy, the wall forces), and 8 times as many pairs: each chunk sums its grains or
+    /// pairs in their order and the chunks are added in theirs, so the results are the same
+    /// whatever the thread count, and change (in round-off) with this. Smaller chunks let
+    /// two threads share a small sample evenly: coarse-4-poly on two threads 1.22x faster
+    /// at 128 than at 256 (reports/performance.md, sixth sitting). 128 for a new scene (the
+    /// presets, and the file `psd-fit scene` prints); a scene file or checkpoint without the
+    /// field (or without the section) sums in chunks of 256, as every run before 2026-12-18
+    /// did, so those still reproduce bit for bit.
+    #[serde(default = "Numerics::sum_chunk_before_2026_12_18")]
+    pub sum_chunk_grains: usize,
+}
+
+impl Numerics {
+    /// The partial sums' chunk of every scene and checkpoint written before 2026-12-18.
+    pub fn sum_chunk_before_2026_12_18() -> usize {
+        256
+    }
+
+    /// The numerics of a scene file that has no `[numerics]` section: the defaults, and the
+    /// partial sums' chunk such a file always had.
+    pub fn absent() -> Numerics {
+        Numerics {
+            sum_chunk_grains: Numerics::sum_chunk_before_2026_12_18(),
+            ..Numerics::default()
+        }
+    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -377,6 +406,7 @@ impl Default for Numerics {
             dt_s: None,
             skin_fraction: 0.3,
             sample_interval_s: None,
+            sum_chunk_grains: crate::system::Chunks::default().grains,
         }
     }
 }
@@ -467,6 +497,9 @@ impl Scene {
             cycles: 1,
         };
         s.measure.centres_mm = vec![[57.25, 0.0, 30.0]];
+        // its committed reference (data/dem/ci-poly-reference) sums in the chunks before
+        // 2026-12-18
+        s.numerics.sum_chunk_grains = Numerics::sum_chunk_before_2026_12_18();
         s
     }
 
@@ -513,6 +546,9 @@ impl Scene {
                 s.grains.radius_max_mm *= 4.0;
                 s.grains.porosity = coarse_porosity(4.0);
                 s.loading.cycles = 1;
+                // its committed reference (data/dem/ci-reference) sums in the chunks before
+                // 2026-12-18
+                s.numerics.sum_chunk_grains = Numerics::sum_chunk_before_2026_12_18();
             }
             _ => {
                 return err(format!(

@@ -11,11 +11,11 @@ use crate::walls::Wall;
 use rayon::iter::IndexedParallelIterator;
 
 /// The step loop's integrate pass as a shape's rotation sees it ([`Shape::rotate_with`]): a
-/// parallel pass over fixed chunks of [`RotationPass::CHUNK`] grains that moves each grain's
+/// parallel pass over fixed chunks of [`RotationPass::chunk`] grains that moves each grain's
 /// centre and calls the shape's rule for its rotation.
 pub trait RotationPass {
     /// Grains per chunk.
-    const CHUNK: usize;
+    fn chunk(&self) -> usize;
     /// Run the pass over `g`: `extra` yields each chunk's rotation state, and
     /// `turn(state, k, gi, w, t)` turns grain `gi` (index `k` in its chunk) under the world
     /// torque `t` (N m) over the step, sets its angular velocity `w` (rad/s) to
@@ -194,7 +194,7 @@ impl Shape for Spheres {
     #[inline]
     fn rotate_with<P: RotationPass>(&self, g: &mut Grains, dt: f64, pass: P) {
         let inv_i = std::mem::take(&mut g.inv_i);
-        let chunks = rayon::iter::repeat_n((), g.len().div_ceil(P::CHUNK));
+        let chunks = rayon::iter::repeat_n((), g.len().div_ceil(pass.chunk()));
         pass.run(g, chunks, |_, _, gi, w, t| {
             let w_new = *w + t * (inv_i[gi] * dt);
             let rot = 0.5 * w.dot(&w_new) / inv_i[gi];

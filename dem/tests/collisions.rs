@@ -7,7 +7,7 @@ use dem::contact::rolling::NoRolling;
 use dem::grains::Grains;
 use dem::math::{Rng, V3};
 use dem::shape::Spheres;
-use dem::system::{Record, System};
+use dem::system::{Chunks, Record, System};
 use dem::walls::{cylinder, plate, ContactClass, Group, Wall, WallShape};
 
 /// Head-on impact of two equal spheres; returns (restitution, contact duration, m_eff).
@@ -40,6 +40,7 @@ fn head_on(beta: f64, safety: f64) -> (f64, f64, f64) {
         ZONES,
         safety * dt_c,
         0.5e-3,
+        Chunks::default(),
     );
     let overlap = |s: &System<Spheres, NoRolling>| {
         let d = (s.grains().x[1] - s.grains().x[0]).norm();
@@ -168,8 +169,16 @@ fn energy_conserved_without_dissipation() {
             hz,
         ),
     ];
-    let mut s: System<Spheres, NoRolling> =
-        System::new(Spheres, g, walls, params(0.0, 0.0, 1e7), ZONES, 0.0, 0.4e-3);
+    let mut s: System<Spheres, NoRolling> = System::new(
+        Spheres,
+        g,
+        walls,
+        params(0.0, 0.0, 1e7),
+        ZONES,
+        0.0,
+        0.4e-3,
+        Chunks::default(),
+    );
     // Half the default safety factor: the leapfrog's energy error comes from contacts that open
     // or close inside a step (the force is assumed linear over the whole step); it is a random
     // walk of about (omega dt)^2 per impact and scales as dt^2.5 over a fixed step count. This
@@ -226,8 +235,16 @@ fn sliding_on_walls_obeys_coulomb() {
     for w in &mut walls {
         w.params.friction = mu;
     }
-    let mut s: System<Spheres, NoRolling> =
-        System::new(Spheres, g, walls, params(0.0, 0.5, 1e7), ZONES, 0.0, 0.4e-3);
+    let mut s: System<Spheres, NoRolling> = System::new(
+        Spheres,
+        g,
+        walls,
+        params(0.0, 0.5, 1e7),
+        ZONES,
+        0.0,
+        0.4e-3,
+        Chunks::default(),
+    );
     s.set_dt(0.2 * s.critical_dt());
     let fnorm = k * delta;
     let x0 = s.grains().x[0].x;

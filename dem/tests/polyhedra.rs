@@ -12,7 +12,7 @@ use dem::poly::rigid::{self, Quat};
 use dem::poly::template::{library, Template, TemplateSpec};
 use dem::poly::Polyhedra;
 use dem::shape::Shape;
-use dem::system::{Record, System};
+use dem::system::{Chunks, Record, System};
 use dem::walls::{piston, plate, ContactClass, Group, Wall, WallShape};
 use std::f64::consts::PI;
 
@@ -73,7 +73,7 @@ fn system(
     safety: f64,
 ) -> System<Polyhedra, NoRolling> {
     let dt = safety * dem::system::critical_dt(g.min_mass(), p.kn);
-    System::new(shape, g, walls, p, ZONES, dt, 0.5e-3)
+    System::new(shape, g, walls, p, ZONES, dt, 0.5e-3, Chunks::default())
 }
 
 fn wall(shape: WallShape, z: f64) -> Wall {

@@ -731,7 +731,8 @@ impl Shape for Polyhedra {
             std::mem::take(&mut g.l),
             std::mem::take(&mut g.ib),
         );
-        let chunks = q.par_chunks_mut(P::CHUNK).zip(l.par_chunks_mut(P::CHUNK));
+        let size = pass.chunk();
+        let chunks = q.par_chunks_mut(size).zip(l.par_chunks_mut(size));
         pass.run(g, chunks, |(qs, ls), k, gi, w, t| {
             let (w_new, rot) = rigid::leapfrog(&mut qs[k], &mut ls[k], &ib[gi], &t, dt);
             *w = w_new;

@@ -357,17 +357,23 @@ fn read_checkpoint(bytes: &[u8]) -> Result<(Scene, LoadingState, Reader<'_>), Sc
 /// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]) to the
 /// scene's end.
 pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
-    resume_for(bytes, None, obs)
+    resume_for(bytes, None, None, obs)
 }
 
 /// Continue a run from checkpoint bytes for at most `steps` more loading steps (None: to the
-/// scene's end).
+/// scene's end), its partial sums in chunks of `sum_chunk` grains where given instead of the
+/// scene's (`numerics.sum_chunk_grains`: for timing other chunks on the same state; the
+/// sums then differ from the run's in round-off).
 pub fn resume_for(
     bytes: &[u8],
     steps: Option<u64>,
+    sum_chunk: Option<usize>,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
-    let (scene, state, reader) = read_checkpoint(bytes)?;
+    let (mut scene, state, reader) = read_checkpoint(bytes)?;
+    if let Some(grains) = sum_chunk {
+        scene.numerics.sum_chunk_grains = grains;
+    }
     let res = Resolved::new(&scene)?;
     let stop = steps.map(|s| state.k.saturating_add(s));
     dispatch(
@@ -428,6 +434,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             res.zones,
             res.dt,
             res.skin,
+            res.chunks,
         );
         sys.set_radius_scale(insertion);
         Ok(Protocol::assemble(scene, res, sys, seed_grains))
@@ -444,6 +451,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
             res.zones,
             res.dt,
             res.skin,
+            res.chunks,
         );
         sys.restore(r)?;
         if !r.finished() {

@@ -9,9 +9,9 @@
 //!    leapfrog step, v(t + dt/2) = v(t - dt/2) + a(t) dt, x(t + dt) = x(t) + v(t + dt/2) dt;
 //! 4. per-chunk partial sums (energy, wall forces) are added in chunk order.
 //!
-//! Chunk sizes are constants, never derived from the thread count, so every floating-point sum
-//! is formed in the same order whatever the number of threads: results are bitwise identical.
-//! Nothing is allocated in a step once the buffers have grown to size.
+//! Chunk sizes are the scene's ([`Chunks`]), never derived from the thread count, so every
+//! floating-point sum is formed in the same order whatever the number of threads: results are
+//! bitwise identical. Nothing is allocated in a step once the buffers have grown to size.
 
 use crate::contact::rolling::Rolling;
 use crate::contact::ContactParams;
@@ -28,8 +28,40 @@ pub(crate) mod pieces;
 mod rebuild;
 mod state_io;
 
-pub const PAIR_CHUNK: usize = 2048;
-pub const GRAIN_CHUNK: usize = 256;
+/// The fixed chunks of a step's passes and partial sums (`numerics.sum_chunk_grains`): each
+/// chunk of grains or pairs sums its own in their order, and the chunks' sums are added in
+/// chunk order, so a chunk is what fixes the round-off of every sum (the ledger, the kinetic
+/// energy, the wall forces) and a thread takes whole chunks. Smaller chunks share a small
+/// sample more evenly between threads; each one costs a partial ledger to zero and add.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct Chunks {
+    /// Grains a chunk of the gather and the leapfrog.
+    pub grains: usize,
+    /// Pairs a chunk of the pair pass: [`Chunks::PAIRS_PER_GRAIN`] times the grains.
+    pub pairs: usize,
+}
+
+impl Chunks {
+    /// Pairs a pair chunk holds for each grain a grain chunk holds (a grain has 3-9 listed
+    /// pairs, each listed once).
+    pub const PAIRS_PER_GRAIN: usize = 8;
+
+    pub fn of_grains(grains: usize) -> Chunks {
+        Chunks {
+            grains,
+            pairs: Self::PAIRS_PER_GRAIN * grains,
+        }
+    }
+}
+
+impl Default for Chunks {
+    /// A new scene's chunks: 128 grains, 1,024 pairs. Two threads were 1.22x faster on
+    /// coarse-4-poly with them than with 256 and 2,048, the chunks before 2026-12-18, and
+    /// the same on coarse-2 (reports/performance.md, sixth sitting).
+    fn default() -> Self {
+        Chunks::of_grains(128)
+    }
+}
 /// Most walls a system can hold (wall masks are 16-bit).
 pub const MAX_WALLS: usize = 16;
 /// Wall contacts of a grain a checkpoint records (its format: a grain touches at most three
@@ -201,6 +233,7 @@ pub struct System<S: Shape, R: Rolling> {
     wall_hist: Vec<WallHist<R>>,
     /// `wall_start` at each grain chunk's first grain (the gather's pieces).
     chunk_walls: Vec<u32>,
+    chunks: Chunks,
     x_ref: Vec<V3>,
     wall_z_ref: Vec<f64>,
     scale_ref: f64,
@@ -218,10 +251,10 @@ pub struct System<S: Shape, R: Rolling> {
 
 /// `start` (a table's first entry of each grain, one more than the grains) at each grain
 /// chunk's first grain, and its end: the bounds of the chunks' pieces of that table.
-fn chunk_bounds(start: &[u32], bounds: &mut Vec<u32>) {
+fn chunk_bounds(start: &[u32], grains: usize, bounds: &mut Vec<u32>) {
     let n = start.len() - 1;
     bounds.clear();
-    bounds.extend((0..=n.div_ceil(GRAIN_CHUNK)).map(|c| start[(c * GRAIN_CHUNK).min(n)]));
+    bounds.extend((0..=n.div_ceil(grains)).map(|c| start[(c * grains).min(n)]));
 }
 
 /// Critical time step sqrt(m_min / k_max): the stability limit of the stiffest single contact
@@ -232,6 +265,7 @@ pub fn critical_dt(m_min: f64, k_max: f64) -> f64 {
 }
 
 impl<S: Shape, R: Rolling> System<S, R> {
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         shape: S,
         grains: Grains,
@@ -240,6 +274,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         zones: Zones,
         dt: f64,
         skin: f64,
+        chunks: Chunks,
     ) -> Self {
         assert!(walls.len() <= MAX_WALLS, "at most {MAX_WALLS} walls");
         let n = grains.len();
@@ -253,7 +288,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
             wall_mask: vec![0; n],
             wall_start: vec![0; n + 1],
             wall_hist: Vec::new(),
-            chunk_walls: vec![0; n.div_ceil(GRAIN_CHUNK) + 1],
+            chunk_walls: vec![0; n.div_ceil(chunks.grains) + 1],
+            chunks,
             grains,
             wall_z_ref: walls.iter().map(|w| w.z).collect(),
             ledger: Ledger::new(nw),

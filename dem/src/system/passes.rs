@@ -2,8 +2,7 @@
 //! contacts, the leapfrog and the reduction of the per-chunk sums, each over fixed chunks.
 
 use super::pieces::pieces_mut;
-use super::{PairContact, PairHist, PairOut, Record, System, WallHist, GRAIN_CHUNK};
-use super::{MAX_WALLS, PAIR_CHUNK};
+use super::{PairContact, PairHist, PairOut, Record, System, WallHist, MAX_WALLS};
 use crate::contact::linear;
 use crate::contact::rolling::Rolling;
 use crate::contact::{ContactEnergy, ContactParams};
@@ -64,21 +63,22 @@ impl<S: Shape, R: Rolling> System<S, R> {
             sample: record.energy,
             overlap: record.overlap,
         };
+        let size = self.chunks.pairs;
         let chunks = self
             .out
-            .par_chunks_mut(PAIR_CHUNK)
-            .zip(self.hist.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.cache.par_chunks_mut(PAIR_CHUNK))
-            .zip(self.pairs.par_chunks(PAIR_CHUNK))
-            .zip(self.cn.par_chunks(PAIR_CHUNK))
+            .par_chunks_mut(size)
+            .zip(self.hist.par_chunks_mut(size))
+            .zip(self.cache.par_chunks_mut(size))
+            .zip(self.pairs.par_chunks(size))
+            .zip(self.cn.par_chunks(size))
             .zip(self.pair_acc.par_iter_mut());
         if record.contacts && S::ORIENTED {
             crate::buffers::refill(&mut self.contact, self.pairs.len(), PairContact::default());
-            chunks
-                .zip(self.contact.par_chunks_mut(PAIR_CHUNK))
-                .for_each(|((((((out, hist), cache), pairs), cn), acc), contact)| {
+            chunks.zip(self.contact.par_chunks_mut(size)).for_each(
+                |((((((out, hist), cache), pairs), cn), acc), contact)| {
                     ctx.chunk(out, hist, cache, pairs, cn, acc, Some(contact))
-                });
+                },
+            );
         } else {
             chunks.for_each(|(((((out, hist), cache), pairs), cn), acc)| {
                 ctx.chunk(out, hist, cache, pairs, cn, acc, None)
@@ -97,9 +97,10 @@ impl<S: Shape, R: Rolling> System<S, R> {
             (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
         let (mask, wall_start, chunk_walls) =
             (&self.wall_mask, &self.wall_start, &self.chunk_walls);
+        let size = self.chunks.grains;
         self.force
-            .par_chunks_mut(GRAIN_CHUNK)
-            .zip(self.torque.par_chunks_mut(GRAIN_CHUNK))
+            .par_chunks_mut(size)
+            .zip(self.torque.par_chunks_mut(size))
             .zip(pieces_mut(&mut self.wall_hist, chunk_walls))
             .zip(self.grain_acc.par_iter_mut())
             .enumerate()
@@ -107,7 +108,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 *acc = GrainAcc::default();
                 // this chunk's slices of the per-grain tables, of one length with the forces
                 // (the row starts one more): a bound check of l then covers them all
-                let (n, c0) = (fs.len(), ci * GRAIN_CHUNK);
+                let (n, c0) = (fs.len(), ci * size);
                 let (rows, revs) = (&row_start[c0..=c0 + n], &rev_start[c0..=c0 + n]);
                 let (wall_start, mask) = (&wall_start[c0..c0 + n], &mask[c0..c0 + n]);
                 assert!(ts.len() == n);
@@ -146,6 +147,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
     /// v(t + dt/2) dt, the rotation by the shape's rule ([`Shape::rotate_with`]).
     pub(super) fn integrate_pass(&mut self) {
         let pass = Leapfrog {
+            chunk: self.chunks.grains,
             dt: self.dt,
             damping: self.local_damping,
             x_ref: &self.x_ref,
@@ -202,6 +204,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
 /// The translational leapfrog with local damping over fixed chunks of grains, the integrate
 /// pass a shape's rotation rides along with.
 struct Leapfrog<'a> {
+    chunk: usize,
     dt: f64,
     damping: f64,
     x_ref: &'a [V3],
@@ -211,7 +214,9 @@ struct Leapfrog<'a> {
 }
 
 impl RotationPass for Leapfrog<'_> {
-    const CHUNK: usize = GRAIN_CHUNK;
+    fn chunk(&self) -> usize {
+        self.chunk
+    }
 
     #[inline]
     fn run<X, E, F>(self, g: &mut Grains, extra: E, turn: F)
@@ -220,23 +225,23 @@ impl RotationPass for Leapfrog<'_> {
         E: IndexedParallelIterator<Item = X>,
         F: Fn(&mut X, usize, usize, &mut V3, V3) -> f64 + Sync,
     {
-        let (dt, damping, x_ref) = (self.dt, self.damping, self.x_ref);
+        let (size, dt, damping, x_ref) = (self.chunk, self.dt, self.damping, self.x_ref);
         let Grains {
             x, v, w, m, inv_m, ..
         } = g;
         let (m, inv_m) = (&*m, &*inv_m);
-        x.par_chunks_mut(GRAIN_CHUNK)
-            .zip(v.par_chunks_mut(GRAIN_CHUNK))
-            .zip(w.par_chunks_mut(GRAIN_CHUNK))
-            .zip(self.force.par_chunks(GRAIN_CHUNK))
-            .zip(self.torque.par_chunks(GRAIN_CHUNK))
+        x.par_chunks_mut(size)
+            .zip(v.par_chunks_mut(size))
+            .zip(w.par_chunks_mut(size))
+            .zip(self.force.par_chunks(size))
+            .zip(self.torque.par_chunks(size))
             .zip(self.acc.par_iter_mut())
             .zip(extra)
             .enumerate()
             .for_each(|(ci, ((((((xs, vs), ws), fs), ts), acc), mut ex))| {
                 // this chunk's slices of every per-grain buffer, of one length (a bound check
                 // of k then covers them all)
-                let (n, first) = (xs.len(), ci * GRAIN_CHUNK);
+                let (n, first) = (xs.len(), ci * size);
                 let (m, inv_m, x_ref) = (
                     &m[first..first + n],
                     &inv_m[first..first + n],

@@ -2,7 +2,7 @@
 //! radius growth) and the rebuild itself (grains sorted by cell, contact history carried over to
 //! the new numbering, pairs found, the per-pair and per-grain tables sized).
 
-use super::{chunk_bounds, PairHist, PairOut, System, WallHist, GRAIN_CHUNK, PAIR_CHUNK};
+use super::{chunk_bounds, PairHist, PairOut, System, WallHist};
 use crate::buffers::{refill, reserve_for};
 use crate::contact::rolling::Rolling;
 use crate::math::{bits, V3};
@@ -134,9 +134,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.scale_ref = self.radius_scale;
         self.max_disp = 0.0;
         self.pair_acc
-            .resize(np.div_ceil(PAIR_CHUNK), PairAcc::default());
+            .resize(np.div_ceil(self.chunks.pairs), PairAcc::default());
         self.grain_acc
-            .resize(n.div_ceil(GRAIN_CHUNK), GrainAcc::default());
+            .resize(n.div_ceil(self.chunks.grains), GrainAcc::default());
         self.built = true;
     }
 
@@ -188,6 +188,6 @@ impl<S: Shape, R: Rolling> System<S, R> {
             }
         }
         self.wall_start.push(self.wall_hist.len() as u32);
-        chunk_bounds(&self.wall_start, &mut self.chunk_walls);
+        chunk_bounds(&self.wall_start, self.chunks.grains, &mut self.chunk_walls);
     }
 }

@@ -242,7 +242,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             }
         }
         self.wall_start.push(self.wall_hist.len() as u32);
-        chunk_bounds(&self.wall_start, &mut self.chunk_walls);
+        chunk_bounds(&self.wall_start, self.chunks.grains, &mut self.chunk_walls);
         self.x_ref = r.v3s()?;
         self.wall_z_ref = r.f64s()?;
         let np = self.pairs.len();
@@ -253,8 +253,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.out = vec![PairOut::default(); np];
         self.force = vec![V3::zeros(); n];
         self.torque = vec![V3::zeros(); n];
-        self.pair_acc = vec![PairAcc::default(); np.div_ceil(PAIR_CHUNK)];
-        self.grain_acc = vec![GrainAcc::default(); n.div_ceil(GRAIN_CHUNK)];
+        self.pair_acc = vec![PairAcc::default(); np.div_ceil(self.chunks.pairs)];
+        self.grain_acc = vec![GrainAcc::default(); n.div_ceil(self.chunks.grains)];
         Ok(())
     }
 }
