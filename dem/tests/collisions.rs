@@ -107,6 +107,16 @@ fn elastic_impact_at_default_step_is_accurate() {
     assert!((e - 1.0).abs() < 0.01, "e {e}");
 }
 
+/// Spheres `g` among `walls` with grain contacts `p`, a 0.4 mm skin, the time step set by the
+/// caller.
+fn walled(
+    g: Grains,
+    walls: Vec<Wall>,
+    p: dem::contact::ContactParams,
+) -> System<Spheres, NoRolling> {
+    System::new(Spheres, g, walls, p, ZONES, 0.0, 0.4e-3, Chunks::default())
+}
+
 fn wall(name: &str, shape: WallShape, group: Group, k: f64, z: f64) -> Wall {
     Wall {
         name: name.into(),
@@ -169,16 +179,7 @@ fn energy_conserved_without_dissipation() {
             hz,
         ),
     ];
-    let mut s: System<Spheres, NoRolling> = System::new(
-        Spheres,
-        g,
-        walls,
-        params(0.0, 0.0, 1e7),
-        ZONES,
-        0.0,
-        0.4e-3,
-        Chunks::default(),
-    );
+    let mut s = walled(g, walls, params(0.0, 0.0, 1e7));
     // Half the default safety factor: the leapfrog's energy error comes from contacts that open
     // or close inside a step (the force is assumed linear over the whole step); it is a random
     // walk of about (omega dt)^2 per impact and scales as dt^2.5 over a fixed step count. This
@@ -235,16 +236,7 @@ fn sliding_on_walls_obeys_coulomb() {
     for w in &mut walls {
         w.params.friction = mu;
     }
-    let mut s: System<Spheres, NoRolling> = System::new(
-        Spheres,
-        g,
-        walls,
-        params(0.0, 0.5, 1e7),
-        ZONES,
-        0.0,
-        0.4e-3,
-        Chunks::default(),
-    );
+    let mut s = walled(g, walls, params(0.0, 0.5, 1e7));
     s.set_dt(0.2 * s.critical_dt());
     let fnorm = k * delta;
     let x0 = s.grains().x[0].x;
