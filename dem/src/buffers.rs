@@ -23,6 +23,23 @@ pub fn refill<T: Clone>(v: &mut Vec<T>, n: usize, value: T) {
     v.resize(n, value);
 }
 
+/// Hand the heap pages that freed buffers left behind back to the operating system.
+///
+/// glibc's allocator keeps freed memory inside its heap for reuse and returns only what lies
+/// at the heap's top, so the buffers a preparation grows and frees (its grown grains list more
+/// pairs than the loading keeps; a rebuild's old tables are dropped) stay in the resident set
+/// for the rest of a run. `malloc_trim(0)` releases every whole free page wherever it lies.
+/// Nothing a run computes changes: only which pages the process holds. Elsewhere (another
+/// C library or system) it does nothing.
+pub fn give_back_freed_memory() {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    // SAFETY: malloc_trim only walks the allocator's own free lists, under its own lock; it
+    // touches no memory the program holds.
+    unsafe {
+        libc::malloc_trim(0);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

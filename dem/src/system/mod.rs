@@ -612,7 +612,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
 
     /// Give back the spare capacity of every buffer (the preparation's grown grains list more
     /// pairs than the loading keeps; a grain list built by pushes holds up to twice its size).
-    /// Nothing changes but the memory held; a later rebuild grows what it needs again.
+    /// Nothing changes but the memory held; a later rebuild grows what it needs again. The
+    /// freed pages go back to the system ([`crate::buffers::give_back_freed_memory`]).
     pub fn trim(&mut self) {
         self.grains.shrink_to_fit();
         self.scratch = Scratch::default();
@@ -632,6 +633,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.rev_idx.shrink_to_fit();
         self.wall_hist.shrink_to_fit();
         self.sort.shrink_to_fit();
+        crate::buffers::give_back_freed_memory();
     }
 
     /// Heap bytes of the system's buffers ([`HeapUse`]).

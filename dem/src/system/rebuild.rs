@@ -138,6 +138,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.grain_acc
             .resize(n.div_ceil(self.chunks.grains), GrainAcc::default());
         self.built = true;
+        // the tables this rebuild grew left their old buffers freed inside the heap; without
+        // this a growing preparation's resident set keeps every size it passed through
+        crate::buffers::give_back_freed_memory();
     }
 
     /// The walls within reach of each grain (surface gap below the skin), and their histories
