@@ -262,7 +262,7 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
     let _lock = RunLock::acquire(dir)?;
     record_command(dir, true)?;
     let mut bar = observer(a, dir)?;
-    let result = pool.install(|| dem::protocol::resume(&bytes, &mut bar));
+    let result = pool.install(|| dem::protocol::resume(bytes, &mut bar));
     finish(bar, result, dir, threads)
 }
 

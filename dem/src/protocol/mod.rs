@@ -25,6 +25,7 @@ use crate::shape::{Shape, Spheres};
 use crate::system::{Diagnostics, Friction, System, WallId};
 use crate::walls::Wall;
 use serde::{Deserialize, Serialize};
+use std::borrow::Cow;
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -311,7 +312,9 @@ impl Job for NewRun<'_, '_> {
 struct Resume<'a, 'o> {
     scene: &'a Scene,
     state: LoadingState,
-    reader: Reader<'a>,
+    /// The checkpoint; an owned copy is let go once the system is restored from it (a base
+    /// sample's is 50 MB, more than half of what the loading holds).
+    bytes: Cow<'a, [u8]>,
     obs: &'o mut dyn Observer,
     /// Loading step to stop at (None: the scene's end).
     stop: Option<u64>,
@@ -319,15 +322,14 @@ struct Resume<'a, 'o> {
 
 impl Job for Resume<'_, '_> {
     type Out = RunResult;
-    fn go<S: Shape, R: Rolling>(
-        mut self,
-        res: Resolved,
-        shape: S,
-    ) -> Result<RunResult, SceneError> {
+    fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError> {
         let bad = |e: String| SceneError(format!("checkpoint: {e}"));
-        Protocol::<S, R>::restore(self.scene, res, shape, &mut self.reader)
-            .map_err(bad)?
-            .load(self.state, 0.0, self.obs, self.stop)
+        // the scene and state were read from these bytes already (resume_from)
+        let (.., mut reader) = open_checkpoint(&self.bytes)?;
+        let protocol =
+            Protocol::<S, R>::restore(self.scene, res, shape, &mut reader).map_err(bad)?;
+        drop(self.bytes);
+        protocol.load(self.state, 0.0, self.obs, self.stop)
     }
 }
 
@@ -346,18 +348,28 @@ pub fn checkpoint_progress(bytes: &[u8]) -> Result<(u64, f64), SceneError> {
 }
 
 fn read_checkpoint(bytes: &[u8]) -> Result<(Scene, LoadingState, Reader<'_>), SceneError> {
+    let (scene, state, r) = open_checkpoint(bytes)?;
+    let scene = Scene::from_toml(&scene)?;
+    let state: LoadingState = serde_json::from_str(&state)
+        .map_err(|e| SceneError(format!("checkpoint: loading state: {e}")))?;
+    Ok((scene, state, r))
+}
+
+/// A checkpoint's scene (TOML) and loading state (JSON) as text, and the reader at the
+/// system's state that follows them.
+fn open_checkpoint(bytes: &[u8]) -> Result<(String, String, Reader<'_>), SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
     let mut r = Reader::new(bytes).map_err(bad)?;
-    let scene = Scene::from_toml(&r.str().map_err(bad)?)?;
-    let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
-        .map_err(|e| bad(format!("loading state: {e}")))?;
+    let scene = r.str().map_err(bad)?;
+    let state = r.str().map_err(bad)?;
     Ok((scene, state, r))
 }
 
 /// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]) to the
 /// scene's end.
-pub fn resume(bytes: &[u8], obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
-    resume_for(bytes, None, None, obs)
+/// The bytes are dropped once the system is restored from them.
+pub fn resume(bytes: Vec<u8>, obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+    resume_from(Cow::Owned(bytes), None, None, obs)
 }
 
 /// Continue a run from checkpoint bytes for at most `steps` more loading steps (None: to the
@@ -370,7 +382,16 @@ pub fn resume_for(
     sum_chunk: Option<usize>,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
-    let (mut scene, state, reader) = read_checkpoint(bytes)?;
+    resume_from(Cow::Borrowed(bytes), steps, sum_chunk, obs)
+}
+
+fn resume_from(
+    bytes: Cow<[u8]>,
+    steps: Option<u64>,
+    sum_chunk: Option<usize>,
+    obs: &mut dyn Observer,
+) -> Result<RunResult, SceneError> {
+    let (mut scene, state, _) = read_checkpoint(&bytes)?;
     if let Some(grains) = sum_chunk {
         scene.numerics.sum_chunk_grains = grains;
     }
@@ -381,7 +402,7 @@ pub fn resume_for(
         Resume {
             scene: &scene,
             state,
-            reader,
+            bytes,
             obs,
             stop,
         },
