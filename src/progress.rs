@@ -48,9 +48,12 @@ impl Observer for Bar {
         self.checkpoints.is_some() && crate::simulate::stop_requested()
     }
 
-    fn checkpoint(&mut self, bytes: &[u8]) {
+    fn checkpoint(
+        &mut self,
+        write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
+    ) {
         if let Some(c) = self.checkpoints.as_mut() {
-            c.write(bytes);
+            c.write(write);
         }
     }
 

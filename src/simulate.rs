@@ -629,9 +629,10 @@ impl Checkpoints {
         self.last.elapsed().as_secs_f64() >= self.every_s
     }
 
-    pub fn write(&mut self, bytes: &[u8]) {
+    /// Write the checkpoint through `write` to the file (atomically: a reader never sees half).
+    pub fn write(&mut self, write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>) {
         self.last = Instant::now();
-        if let Err(e) = dem::output::write_atomic(&self.path, bytes) {
+        if let Err(e) = dem::output::write_atomic_with(&self.path, write) {
             self.error = Some(e);
         }
     }

@@ -8,30 +8,67 @@
 //! trace. Version 1 files (`PSDCKPT1`, no checksum, written before 2026-12-16) still read.
 
 use crate::math::V3;
+use std::io::{BufWriter, Write};
 
 pub const MAGIC: &[u8; 8] = b"PSDCKPT2";
 /// The version-1 magic (no checksum).
 pub const MAGIC_V1: &[u8; 8] = b"PSDCKPT1";
 
-#[derive(Default)]
-pub struct Writer {
-    pub bytes: Vec<u8>,
+/// Writes a checkpoint through to a sink (the file itself, or a `Vec`), its CRC-32 summed on
+/// the way, so that a run never holds a second copy of its state in memory (base's is 50 MB,
+/// and built in a `Vec` it took the resident set from 72 to 164 MB at each write). The first
+/// write error is kept and returned by [`Writer::finish`]; the writes after it do nothing.
+pub struct Writer<'a> {
+    out: BufWriter<Summed<'a>>,
+    error: Option<std::io::Error>,
 }
 
-impl Writer {
-    pub fn new() -> Writer {
-        let mut w = Writer::default();
-        w.bytes.extend_from_slice(MAGIC);
+/// The sink below the buffer, summing what reaches it (in the buffer's blocks, not 8 bytes at
+/// a time).
+struct Summed<'a> {
+    out: &'a mut dyn Write,
+    crc: crc32fast::Hasher,
+}
+
+impl Write for Summed<'_> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        let n = self.out.write(b)?;
+        self.crc.update(&b[..n]);
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.out.flush()
+    }
+}
+
+impl<'a> Writer<'a> {
+    pub fn new(out: &'a mut dyn Write) -> Writer<'a> {
+        let summed = Summed {
+            out,
+            crc: crc32fast::Hasher::new(),
+        };
+        let mut w = Writer {
+            out: BufWriter::with_capacity(1 << 16, summed),
+            error: None,
+        };
+        w.put(MAGIC);
         w
     }
+    fn put(&mut self, b: &[u8]) {
+        if self.error.is_none() {
+            if let Err(e) = self.out.write_all(b) {
+                self.error = Some(e);
+            }
+        }
+    }
     pub fn u64(&mut self, v: u64) {
-        self.bytes.extend_from_slice(&v.to_le_bytes());
+        self.put(&v.to_le_bytes());
     }
     pub fn f64(&mut self, v: f64) {
-        self.bytes.extend_from_slice(&v.to_le_bytes());
+        self.put(&v.to_le_bytes());
     }
     pub fn u8(&mut self, v: u8) {
-        self.bytes.push(v);
+        self.put(&[v]);
     }
     pub fn v3(&mut self, v: &V3) {
         for k in 0..3 {
@@ -44,8 +81,7 @@ impl Writer {
     }
     pub fn u32s(&mut self, v: &[u32]) {
         self.u64(v.len() as u64);
-        v.iter()
-            .for_each(|x| self.bytes.extend_from_slice(&x.to_le_bytes()));
+        v.iter().for_each(|x| self.put(&x.to_le_bytes()));
     }
     pub fn v3s(&mut self, v: &[V3]) {
         self.u64(v.len() as u64);
@@ -53,13 +89,16 @@ impl Writer {
     }
     pub fn str(&mut self, s: &str) {
         self.u64(s.len() as u64);
-        self.bytes.extend_from_slice(s.as_bytes());
+        self.put(s.as_bytes());
     }
-    /// The finished file: the bytes and their CRC-32.
-    pub fn finish(mut self) -> Vec<u8> {
-        let crc = crc32fast::hash(&self.bytes);
-        self.bytes.extend_from_slice(&crc.to_le_bytes());
-        self.bytes
+    /// The file finished: everything written through, then the CRC-32 of it all.
+    pub fn finish(mut self) -> std::io::Result<()> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let Summed { out, crc } = self.out.into_inner().map_err(|e| e.into_error())?;
+        out.write_all(&crc.finalize().to_le_bytes())?;
+        out.flush()
     }
 }
 
@@ -133,5 +172,61 @@ impl<'a> Reader<'a> {
     }
     pub fn finished(&self) -> bool {
         self.at == self.bytes.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Past the writer's 64 kB buffer (several flushes to the sink): the file ends in the CRC-32
+    /// of everything before it, and reads back value for value.
+    #[test]
+    fn a_written_through_checkpoint_sums_and_reads_back() {
+        let xs: Vec<f64> = (0..20_000).map(|k| k as f64 * 0.37 - 1e3).collect();
+        let ids: Vec<u32> = (0..30_000).map(|k| k * 7).collect();
+        let vs: Vec<V3> = (0..5_000).map(|k| V3::new(k as f64, -1.5, 1e-9)).collect();
+        let mut bytes = Vec::new();
+        let mut w = Writer::new(&mut bytes);
+        w.str("scene");
+        w.f64s(&xs);
+        w.u32s(&ids);
+        w.v3s(&vs);
+        w.u8(7);
+        w.finish().unwrap();
+        assert!(bytes.len() > 3 * (1 << 16));
+        let (body, tail) = bytes.split_at(bytes.len() - 4);
+        assert_eq!(crc32fast::hash(body).to_le_bytes(), tail);
+        let mut r = Reader::new(&bytes).unwrap();
+        assert_eq!(r.str().unwrap(), "scene");
+        assert_eq!(r.f64s().unwrap(), xs);
+        assert_eq!(r.u32s().unwrap(), ids);
+        assert_eq!(r.v3s().unwrap(), vs);
+        assert_eq!(r.u8().unwrap(), 7);
+        assert!(r.finished());
+    }
+
+    /// A sink that fails (a full disk) makes `finish` say so, however many writes came after.
+    #[test]
+    fn a_failing_sink_is_reported_by_finish() {
+        struct Full(usize);
+        impl Write for Full {
+            fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+                if self.0 < b.len() {
+                    return Err(std::io::Error::other("no space left"));
+                }
+                self.0 -= b.len();
+                Ok(b.len())
+            }
+            fn flush(&mut self) -> std::io::Result<()> {
+                Ok(())
+            }
+        }
+        let mut sink = Full(100_000);
+        let mut w = Writer::new(&mut sink);
+        w.f64s(&vec![1.0; 50_000]);
+        w.str("after");
+        let e = w.finish().unwrap_err();
+        assert!(e.to_string().contains("no space left"), "{e}");
     }
 }

@@ -5,7 +5,6 @@ use crate::ledger::N_ZONES;
 use crate::protocol::RunResult;
 use crate::scene::Scene;
 use serde::Serialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 
 pub type IoResult<T> = Result<T, String>;
@@ -16,6 +15,15 @@ pub type IoResult<T> = Result<T, String>;
 /// A `path` that exists and is not a regular file (a symbolic link, a device such as
 /// /dev/null, a directory) is refused: the rename would replace it.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
+    write_atomic_with(path, &mut |out| out.write_all(bytes))
+}
+
+/// [`write_atomic`] of what `write` writes to the file it is given, which it writes through
+/// (nothing of it is held in memory).
+pub fn write_atomic_with(
+    path: &Path,
+    write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
+) -> IoResult<()> {
     let fail = |e: std::io::Error| format!("writing {}: {e}", path.display());
     let name = path
         .file_name()
@@ -48,7 +56,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
             .set_permissions(std::fs::Permissions::from_mode(0o644))
             .map_err(fail)?;
     }
-    tmp.write_all(bytes).map_err(fail)?;
+    write(tmp.as_file_mut()).map_err(fail)?;
     tmp.as_file().sync_all().map_err(fail)?;
     tmp.persist(path).map_err(|e| fail(e.error))?;
     Ok(())

@@ -173,7 +173,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                     let spent = loading_start.elapsed().as_secs_f64();
                     state.elapsed_s = elapsed0 + spent;
                     state.loading_elapsed_s = loading0 + spent;
-                    obs.checkpoint(&self.checkpoint(&state));
+                    obs.checkpoint(&mut |out| self.write_checkpoint(&state, out));
                     if stop_now {
                         return Err(SceneError(format!(
                             "{INTERRUPTED} at loading step {k} of {n_steps}; the checkpoint \
@@ -204,7 +204,7 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
                 if let Err(e) = self.blow_up_check(t) {
                     // keep the state for a look (VTK, the checkpoint's arrays): never garbage
                     // in trace.csv, never silence
-                    obs.checkpoint(&self.checkpoint(&state));
+                    obs.checkpoint(&mut |out| self.write_checkpoint(&state, out));
                     return Err(SceneError(format!(
                         "{e}; the state at that moment is in the checkpoint"
                     )));
@@ -320,13 +320,25 @@ impl<S: Shape, R: Rolling> Protocol<S, R> {
         }
     }
 
-    /// Checkpoint bytes: the scene, the loading state, the system.
-    pub(super) fn checkpoint(&self, state: &LoadingState) -> Vec<u8> {
-        let mut w = Writer::new();
+    /// The checkpoint (the scene, the loading state, the system) written to `out`.
+    pub(super) fn write_checkpoint(
+        &self,
+        state: &LoadingState,
+        out: &mut dyn std::io::Write,
+    ) -> std::io::Result<()> {
+        let mut w = Writer::new(out);
         w.str(&self.scene.to_toml());
         w.str(&serde_json::to_string(state).expect("the loading state serializes"));
         self.sys.save(&mut w);
         w.finish()
+    }
+
+    /// The checkpoint's bytes in memory.
+    pub(super) fn checkpoint(&self, state: &LoadingState) -> Vec<u8> {
+        let mut bytes = Vec::new();
+        self.write_checkpoint(state, &mut bytes)
+            .expect("a Vec takes every write");
+        bytes
     }
 
     fn snapshot(&self, t: f64) -> Snapshot<'_> {

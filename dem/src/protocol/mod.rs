@@ -70,8 +70,13 @@ pub trait Observer {
     fn interrupted(&self) -> bool {
         false
     }
-    /// Receives the checkpoint bytes (store them; [`resume`] continues from them).
-    fn checkpoint(&mut self, _bytes: &[u8]) {}
+    /// Asked to store a checkpoint: `write` writes it to the sink it is given (a file, where
+    /// it is written through without a copy in memory); [`resume`] continues from its bytes.
+    fn checkpoint(
+        &mut self,
+        _write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
+    ) {
+    }
     fn progress(&mut self, _p: &Progress) {}
     /// Steps between snapshots during loading; None: no snapshots.
     fn snapshot_every(&self) -> Option<u64> {

@@ -9,7 +9,7 @@ use crate::checkpoint::{ReadResult, Reader, Writer};
 impl<S: Shape, R: Rolling> System<S, R> {
     /// Write the whole dynamic state (checkpoint). Walls' shapes and contact parameters come
     /// from the scene on restore; their positions and velocities are saved.
-    pub fn save(&self, w: &mut Writer) {
+    pub fn save(&self, w: &mut Writer<'_>) {
         let g = &self.grains;
         for a in [&g.x, &g.v, &g.w] {
             w.v3s(a);
