@@ -251,26 +251,26 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
         ));
     }
     let path = dir.join(CHECKPOINT);
-    let bytes = std::fs::read(&path).map_err(|e| {
-        format!(
+    if let Err(e) = std::fs::metadata(&path) {
+        return Err(format!(
             "{}: {e} (nothing to resume: a run checkpoints only in its loading stage)",
             path.display()
-        )
-    })?;
-    check_same_scene(dir, &bytes)?;
+        ));
+    }
+    check_same_scene(dir, &path)?;
     let (threads, pool) = thread_pool(a.run.threads)?;
     let _lock = RunLock::acquire(dir)?;
     record_command(dir, true)?;
     let mut bar = observer(a, dir)?;
-    let result = pool.install(|| dem::protocol::resume(bytes, &mut bar));
+    let result = pool.install(|| dem::protocol::resume_file(&path, &mut bar));
     finish(bar, result, dir, threads)
 }
 
 /// A checkpoint copied into another run's directory would continue that other run there: where
 /// DIR has a scene.toml, the checkpoint's scene must be the same scene (defaults filled in).
-fn check_same_scene(dir: &Path, checkpoint: &[u8]) -> Result<(), String> {
+fn check_same_scene(dir: &Path, checkpoint: &Path) -> Result<(), String> {
     let ck = dem::protocol::checkpoint_scene(checkpoint)
-        .map_err(|e| format!("{}: {e}", dir.join(CHECKPOINT).display()))?;
+        .map_err(|e| format!("{}: {e}", checkpoint.display()))?;
     let path = dir.join("scene.toml");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(());

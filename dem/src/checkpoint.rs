@@ -8,7 +8,9 @@
 //! trace. Version 1 files (`PSDCKPT1`, no checksum, written before 2026-12-16) still read.
 
 use crate::math::V3;
-use std::io::{BufWriter, Write};
+use std::fs::File;
+use std::io::{BufReader, BufWriter, Read, Seek, SeekFrom, Write};
+use std::path::Path;
 
 pub const MAGIC: &[u8; 8] = b"PSDCKPT2";
 /// The version-1 magic (no checksum).
@@ -76,16 +78,44 @@ impl<'a> Writer<'a> {
         }
     }
     pub fn f64s(&mut self, v: &[f64]) {
-        self.u64(v.len() as u64);
-        v.iter().for_each(|x| self.f64(*x));
+        self.f64s_of(v.len(), v.iter().copied());
     }
     pub fn u32s(&mut self, v: &[u32]) {
-        self.u64(v.len() as u64);
-        v.iter().for_each(|x| self.put(&x.to_le_bytes()));
+        self.u32s_of(v.len(), v.iter().copied());
     }
     pub fn v3s(&mut self, v: &[V3]) {
-        self.u64(v.len() as u64);
-        v.iter().for_each(|x| self.v3(x));
+        self.v3s_of(v.len(), v.iter().copied());
+    }
+    /// The array of the `n` values `values` yields, made as they are written (a state's
+    /// derived arrays, such as each pair's shear spring, are not collected first).
+    pub fn f64s_of(&mut self, n: usize, values: impl IntoIterator<Item = f64>) {
+        self.array(n, values, |w, x| w.f64(x));
+    }
+    pub fn u32s_of(&mut self, n: usize, values: impl IntoIterator<Item = u32>) {
+        self.array(n, values, |w, x| w.put(&x.to_le_bytes()));
+    }
+    pub fn v3s_of(&mut self, n: usize, values: impl IntoIterator<Item = V3>) {
+        self.array(n, values, |w, x| w.v3(&x));
+    }
+    /// A length prefix `n` and the values; a count other than `n` would misread every array
+    /// after it, so it fails the write.
+    fn array<T>(
+        &mut self,
+        n: usize,
+        values: impl IntoIterator<Item = T>,
+        put: impl Fn(&mut Self, T),
+    ) {
+        self.u64(n as u64);
+        let mut count = 0;
+        for x in values {
+            put(self, x);
+            count += 1;
+        }
+        if count != n && self.error.is_none() {
+            self.error = Some(std::io::Error::other(format!(
+                "checkpoint writer: an array of {n} values had {count}"
+            )));
+        }
     }
     pub fn str(&mut self, s: &str) {
         self.u64(s.len() as u64);
@@ -102,53 +132,116 @@ impl<'a> Writer<'a> {
     }
 }
 
+/// Reads a checkpoint back, from bytes in memory or from its file as it restores (a base
+/// sample's is 50 MB: read whole, it sat beside the restored system and took a resumed run's
+/// resident set to 127 MB).
 pub struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+    src: Box<dyn Read + 'a>,
+    /// Bytes of the body not read yet (the CRC-32 after it excluded).
+    left: usize,
 }
 
 pub type ReadResult<T> = Result<T, String>;
 
+const NOT_A_CHECKPOINT: &str = "not a psd checkpoint (bad magic or format version)";
+const DAMAGED: &str = "the checkpoint is damaged (its CRC-32 does not match): run the scene again";
+const TRUNCATED: &str = "checkpoint is truncated";
+
 impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> ReadResult<Reader<'a>> {
         if bytes.len() >= 8 && &bytes[..8] == MAGIC_V1 {
-            return Ok(Reader { bytes, at: 8 });
+            return Ok(Reader::of(&bytes[8..]));
         }
         if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err("not a psd checkpoint (bad magic or format version)".into());
+            return Err(NOT_A_CHECKPOINT.into());
         }
         let (body, tail) = bytes.split_at(bytes.len() - 4);
         if crc32fast::hash(body).to_le_bytes() != tail {
-            return Err(
-                "the checkpoint is damaged (its CRC-32 does not match): run the scene again".into(),
-            );
+            return Err(DAMAGED.into());
         }
-        Ok(Reader { bytes: body, at: 8 })
+        Ok(Reader::of(&body[8..]))
     }
-    fn take(&mut self, n: usize) -> ReadResult<&'a [u8]> {
-        if self.at + n > self.bytes.len() {
-            return Err("checkpoint is truncated".into());
+
+    fn of(body: &'a [u8]) -> Reader<'a> {
+        Reader {
+            src: Box::new(body),
+            left: body.len(),
         }
-        let s = &self.bytes[self.at..self.at + n];
-        self.at += n;
-        Ok(s)
+    }
+
+    /// The checkpoint file at `path`, read as the caller restores from it: its CRC-32 is
+    /// checked first, in a pass of its own, so that nothing is restored from a damaged file.
+    pub fn open(path: &Path) -> ReadResult<Reader<'static>> {
+        let fail = |e: std::io::Error| format!("cannot read {}: {e}", path.display());
+        let mut file = File::open(path).map_err(fail)?;
+        let len = file.metadata().map_err(fail)?.len();
+        let mut magic = [0u8; 8];
+        if len < 8 {
+            return Err(NOT_A_CHECKPOINT.into());
+        }
+        file.read_exact(&mut magic).map_err(fail)?;
+        let body = if &magic == MAGIC_V1 {
+            len - 8
+        } else if len >= 12 && &magic == MAGIC {
+            let mut crc = crc32fast::Hasher::new();
+            crc.update(&magic);
+            let mut summed = Summing {
+                crc: &mut crc,
+                n: 0,
+            };
+            std::io::copy(&mut (&mut file).take(len - 12), &mut summed).map_err(fail)?;
+            if summed.n != len - 12 {
+                return Err(TRUNCATED.into());
+            }
+            let mut tail = [0u8; 4];
+            file.read_exact(&mut tail).map_err(fail)?;
+            if crc.finalize().to_le_bytes() != tail {
+                return Err(DAMAGED.into());
+            }
+            file.seek(SeekFrom::Start(8)).map_err(fail)?;
+            len - 12
+        } else {
+            return Err(NOT_A_CHECKPOINT.into());
+        };
+        let left = usize::try_from(body).map_err(|_| TRUNCATED.to_string())?;
+        Ok(Reader {
+            src: Box::new(BufReader::with_capacity(1 << 16, file).take(body)),
+            left,
+        })
+    }
+
+    fn take<const N: usize>(&mut self) -> ReadResult<[u8; N]> {
+        let mut b = [0u8; N];
+        self.fill(&mut b)?;
+        Ok(b)
+    }
+    fn fill(&mut self, b: &mut [u8]) -> ReadResult<()> {
+        if b.len() > self.left {
+            return Err(TRUNCATED.into());
+        }
+        self.src.read_exact(b).map_err(|e| match e.kind() {
+            std::io::ErrorKind::UnexpectedEof => TRUNCATED.to_string(),
+            _ => format!("cannot read the checkpoint: {e}"),
+        })?;
+        self.left -= b.len();
+        Ok(())
     }
     pub fn u64(&mut self) -> ReadResult<u64> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+        Ok(u64::from_le_bytes(self.take()?))
     }
     pub fn f64(&mut self) -> ReadResult<f64> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
+        Ok(f64::from_le_bytes(self.take()?))
     }
     pub fn u8(&mut self) -> ReadResult<u8> {
-        Ok(self.take(1)?[0])
+        Ok(self.take::<1>()?[0])
     }
     pub fn v3(&mut self) -> ReadResult<V3> {
         Ok(V3::new(self.f64()?, self.f64()?, self.f64()?))
     }
     fn len(&mut self, item: usize) -> ReadResult<usize> {
         let n = self.u64()? as usize;
-        if n.saturating_mul(item) > self.bytes.len() - self.at {
-            return Err("checkpoint is truncated".into());
+        if n.saturating_mul(item) > self.left {
+            return Err(TRUNCATED.into());
         }
         Ok(n)
     }
@@ -159,7 +252,7 @@ impl<'a> Reader<'a> {
     pub fn u32s(&mut self) -> ReadResult<Vec<u32>> {
         let n = self.len(4)?;
         (0..n)
-            .map(|_| Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap())))
+            .map(|_| Ok(u32::from_le_bytes(self.take()?)))
             .collect()
     }
     pub fn v3s(&mut self) -> ReadResult<Vec<V3>> {
@@ -168,10 +261,29 @@ impl<'a> Reader<'a> {
     }
     pub fn str(&mut self) -> ReadResult<String> {
         let n = self.len(1)?;
-        String::from_utf8(self.take(n)?.to_vec()).map_err(|_| "checkpoint: bad text".into())
+        let mut b = vec![0u8; n];
+        self.fill(&mut b)?;
+        String::from_utf8(b).map_err(|_| "checkpoint: bad text".into())
     }
     pub fn finished(&self) -> bool {
-        self.at == self.bytes.len()
+        self.left == 0
+    }
+}
+
+/// The CRC pass's sink: sums what it is given and counts it.
+struct Summing<'c> {
+    crc: &'c mut crc32fast::Hasher,
+    n: u64,
+}
+
+impl Write for Summing<'_> {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.crc.update(b);
+        self.n += b.len() as u64;
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
     }
 }
 
@@ -228,5 +340,76 @@ mod tests {
         w.str("after");
         let e = w.finish().unwrap_err();
         assert!(e.to_string().contains("no space left"), "{e}");
+    }
+
+    /// An array whose values do not match its length prefix fails the write.
+    #[test]
+    fn an_array_of_the_wrong_length_fails_the_write() {
+        let mut bytes = Vec::new();
+        let mut w = Writer::new(&mut bytes);
+        w.f64s_of(3, [1.0, 2.0]);
+        let e = w.finish().unwrap_err();
+        assert!(e.to_string().contains("an array of 3 values had 2"), "{e}");
+    }
+
+    fn written(path: &Path) -> Vec<f64> {
+        let xs: Vec<f64> = (0..40_000).map(|k| (k as f64).sqrt()).collect();
+        let mut bytes = Vec::new();
+        let mut w = Writer::new(&mut bytes);
+        w.str("scene");
+        w.f64s(&xs);
+        w.finish().unwrap();
+        std::fs::write(path, &bytes).unwrap();
+        xs
+    }
+
+    /// A file reads back as its bytes do, the CRC-32 checked before the first value.
+    #[test]
+    fn a_checkpoint_file_reads_back_as_it_is_restored() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("checkpoint.bin");
+        let xs = written(&path);
+        let mut r = Reader::open(&path).unwrap();
+        assert_eq!(r.str().unwrap(), "scene");
+        assert_eq!(r.f64s().unwrap(), xs);
+        assert!(r.finished());
+        assert_eq!(r.u8().unwrap_err(), TRUNCATED);
+    }
+
+    /// One flipped bit, a cut-off tail, another file: each refused before anything is read.
+    #[test]
+    fn a_damaged_checkpoint_file_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("checkpoint.bin");
+        written(&path);
+        let good = std::fs::read(&path).unwrap();
+        let mut flipped = good.clone();
+        flipped[good.len() / 2] ^= 4;
+        std::fs::write(&path, &flipped).unwrap();
+        assert_eq!(Reader::open(&path).err().unwrap(), DAMAGED);
+        std::fs::write(&path, &good[..good.len() - 100]).unwrap();
+        assert_eq!(Reader::open(&path).err().unwrap(), DAMAGED);
+        std::fs::write(&path, b"PSDCK").unwrap();
+        assert_eq!(Reader::open(&path).err().unwrap(), NOT_A_CHECKPOINT);
+        std::fs::write(&path, b"not a checkpoint at all").unwrap();
+        assert_eq!(Reader::open(&path).err().unwrap(), NOT_A_CHECKPOINT);
+        let missing = Reader::open(&dir.path().join("none.bin")).err().unwrap();
+        assert!(
+            missing.contains("cannot read") && missing.contains("none.bin"),
+            "{missing}"
+        );
+    }
+
+    /// A version-1 file (no checksum) still reads, from its file as from its bytes.
+    #[test]
+    fn a_version_1_checkpoint_file_still_reads() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("checkpoint.bin");
+        let mut bytes = MAGIC_V1.to_vec();
+        bytes.extend_from_slice(&3u64.to_le_bytes());
+        bytes.extend_from_slice(b"old");
+        std::fs::write(&path, &bytes).unwrap();
+        assert_eq!(Reader::open(&path).unwrap().str().unwrap(), "old");
+        assert_eq!(Reader::new(&bytes).unwrap().str().unwrap(), "old");
     }
 }

@@ -25,7 +25,6 @@ use crate::shape::{Shape, Spheres};
 use crate::system::{Diagnostics, Friction, System, WallId};
 use crate::walls::Wall;
 use serde::{Deserialize, Serialize};
-use std::borrow::Cow;
 use std::f64::consts::PI;
 use std::time::Instant;
 
@@ -317,9 +316,8 @@ impl Job for NewRun<'_, '_> {
 struct Resume<'a, 'o> {
     scene: &'a Scene,
     state: LoadingState,
-    /// The checkpoint; an owned copy is let go once the system is restored from it (a base
-    /// sample's is 50 MB, more than half of what the loading holds).
-    bytes: Cow<'a, [u8]>,
+    /// The checkpoint, at the system's state (after the scene and the loading state).
+    reader: Reader<'a>,
     obs: &'o mut dyn Observer,
     /// Loading step to stop at (None: the scene's end).
     stop: Option<u64>,
@@ -329,19 +327,20 @@ impl Job for Resume<'_, '_> {
     type Out = RunResult;
     fn go<S: Shape, R: Rolling>(self, res: Resolved, shape: S) -> Result<RunResult, SceneError> {
         let bad = |e: String| SceneError(format!("checkpoint: {e}"));
-        // the scene and state were read from these bytes already (resume_from)
-        let (.., mut reader) = open_checkpoint(&self.bytes)?;
+        let mut reader = self.reader;
         let protocol =
             Protocol::<S, R>::restore(self.scene, res, shape, &mut reader).map_err(bad)?;
-        drop(self.bytes);
+        // a file's reader holds only its buffer; let it go before the loading goes on
+        drop(reader);
         protocol.load(self.state, 0.0, self.obs, self.stop)
     }
 }
 
-/// The scene a checkpoint holds (its format version and checksum checked), without resuming.
-pub fn checkpoint_scene(bytes: &[u8]) -> Result<Scene, SceneError> {
+/// The scene the checkpoint file at `path` holds (its format version and checksum checked),
+/// without resuming.
+pub fn checkpoint_scene(path: &std::path::Path) -> Result<Scene, SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
-    let mut r = Reader::new(bytes).map_err(bad)?;
+    let mut r = Reader::open(path).map_err(bad)?;
     Scene::from_toml(&r.str().map_err(bad)?)
 }
 
@@ -353,28 +352,29 @@ pub fn checkpoint_progress(bytes: &[u8]) -> Result<(u64, f64), SceneError> {
 }
 
 fn read_checkpoint(bytes: &[u8]) -> Result<(Scene, LoadingState, Reader<'_>), SceneError> {
-    let (scene, state, r) = open_checkpoint(bytes)?;
-    let scene = Scene::from_toml(&scene)?;
-    let state: LoadingState = serde_json::from_str(&state)
-        .map_err(|e| SceneError(format!("checkpoint: loading state: {e}")))?;
+    let mut r = Reader::new(bytes).map_err(|e| SceneError(format!("checkpoint: {e}")))?;
+    let (scene, state) = read_header(&mut r)?;
     Ok((scene, state, r))
 }
 
-/// A checkpoint's scene (TOML) and loading state (JSON) as text, and the reader at the
-/// system's state that follows them.
-fn open_checkpoint(bytes: &[u8]) -> Result<(String, String, Reader<'_>), SceneError> {
+/// The scene and the loading state at a checkpoint's head.
+fn read_header(r: &mut Reader) -> Result<(Scene, LoadingState), SceneError> {
     let bad = |e: String| SceneError(format!("checkpoint: {e}"));
-    let mut r = Reader::new(bytes).map_err(bad)?;
-    let scene = r.str().map_err(bad)?;
-    let state = r.str().map_err(bad)?;
-    Ok((scene, state, r))
+    let scene = Scene::from_toml(&r.str().map_err(bad)?)?;
+    let state: LoadingState = serde_json::from_str(&r.str().map_err(bad)?)
+        .map_err(|e| bad(format!("loading state: {e}")))?;
+    Ok((scene, state))
 }
 
-/// Continue a run from checkpoint bytes (written through [`Observer::checkpoint`]) to the
-/// scene's end.
-/// The bytes are dropped once the system is restored from them.
-pub fn resume(bytes: Vec<u8>, obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
-    resume_from(Cow::Owned(bytes), None, None, obs)
+/// Continue a run from its checkpoint file (written through [`Observer::checkpoint`]) to the
+/// scene's end. The file is read as the system is restored from it, never held whole.
+pub fn resume_file(
+    path: &std::path::Path,
+    obs: &mut dyn Observer,
+) -> Result<RunResult, SceneError> {
+    let mut reader = Reader::open(path).map_err(|e| SceneError(format!("checkpoint: {e}")))?;
+    let (scene, state) = read_header(&mut reader)?;
+    resume_from(scene, state, reader, None, None, obs)
 }
 
 /// Continue a run from checkpoint bytes for at most `steps` more loading steps (None: to the
@@ -387,16 +387,18 @@ pub fn resume_for(
     sum_chunk: Option<usize>,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
-    resume_from(Cow::Borrowed(bytes), steps, sum_chunk, obs)
+    let (scene, state, reader) = read_checkpoint(bytes)?;
+    resume_from(scene, state, reader, steps, sum_chunk, obs)
 }
 
 fn resume_from(
-    bytes: Cow<[u8]>,
+    mut scene: Scene,
+    state: LoadingState,
+    reader: Reader,
     steps: Option<u64>,
     sum_chunk: Option<usize>,
     obs: &mut dyn Observer,
 ) -> Result<RunResult, SceneError> {
-    let (mut scene, state, _) = read_checkpoint(&bytes)?;
     if let Some(grains) = sum_chunk {
         scene.numerics.sum_chunk_grains = grains;
     }
@@ -407,7 +409,7 @@ fn resume_from(
         Resume {
             scene: &scene,
             state,
-            bytes,
+            reader,
             obs,
             stop,
         },

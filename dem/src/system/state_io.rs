@@ -19,19 +19,15 @@ impl<S: Shape, R: Rolling> System<S, R> {
         }
         w.u32s(&g.id);
         if S::ORIENTED {
-            let q: Vec<V3> = g.q.iter().map(|q| q.imag()).collect();
-            w.f64s(&g.q.iter().map(|q| q.w).collect::<Vec<_>>());
-            w.v3s(&q);
-            w.u32s(&g.tmpl.iter().map(|&t| t as u32).collect::<Vec<_>>());
+            w.f64s_of(g.q.len(), g.q.iter().map(|q| q.w));
+            w.v3s_of(g.q.len(), g.q.iter().map(|q| q.imag()));
+            w.u32s_of(g.tmpl.len(), g.tmpl.iter().map(|&t| t as u32));
             w.v3s(&g.ib);
             w.v3s(&g.l);
         }
-        w.f64s(
-            &self
-                .walls
-                .iter()
-                .flat_map(|x| [x.z, x.vz])
-                .collect::<Vec<_>>(),
+        w.f64s_of(
+            2 * self.walls.len(),
+            self.walls.iter().flat_map(|x| [x.z, x.vz]),
         );
         for v in [
             self.dt,
@@ -59,7 +55,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         w.f64s(&l.wall_work);
         let z = &l.zones;
         for t in [&z.slip, &z.dashpot, &z.strain] {
-            w.f64s(&t.iter().flatten().cloned().collect::<Vec<_>>());
+            w.f64s(t.as_flattened());
         }
         w.f64s(&[l.kinetic, l.kinetic0, l.strain0]);
         w.v3s(&l.prev_wall_force);
@@ -67,33 +63,30 @@ impl<S: Shape, R: Rolling> System<S, R> {
         w.v3s(&self.wall_force);
         w.f64s(&self.wall_normal);
         w.u32s(&self.wall_contacts);
-        w.u32s(&self.pairs.iter().flatten().cloned().collect::<Vec<_>>());
+        w.u32s(self.pairs.as_flattened());
         w.u32s(&self.row_start);
         w.u32s(&self.rev_start);
         w.u32s(&self.rev_idx);
         w.f64s(&self.cn);
-        w.v3s(&self.hist.iter().map(|h| h.shear).collect::<Vec<_>>());
-        w.v3s(&self.hist.iter().map(|h| h.roll.to_v3()).collect::<Vec<_>>());
-        w.u32s(
-            &self
-                .hist
-                .iter()
-                .map(|h| h.touching as u32)
-                .collect::<Vec<_>>(),
-        );
+        let np = self.hist.len();
+        w.v3s_of(np, self.hist.iter().map(|h| h.shear));
+        w.v3s_of(np, self.hist.iter().map(|h| h.roll.to_v3()));
+        w.u32s_of(np, self.hist.iter().map(|h| h.touching as u32));
         let n = g.len();
         // the format's WALL_SLOTS slots a grain: its touching wall contacts, then empty ones
-        let mut slots = vec![(FREE, V3::zeros(), V3::zeros()); n * WALL_SLOTS];
-        for i in 0..n {
+        let slots = |i: usize| {
+            let mut s = [(FREE, V3::zeros(), V3::zeros()); WALL_SLOTS];
             let touching = self.wall_histories(i).filter(|(_, h)| h.touching);
-            for (s, (wi, h)) in touching.take(WALL_SLOTS).enumerate() {
-                slots[i * WALL_SLOTS + s] = (wi as u8, h.shear, h.roll.to_v3());
+            for (k, (wi, h)) in touching.take(WALL_SLOTS).enumerate() {
+                s[k] = (wi as u8, h.shear, h.roll.to_v3());
             }
-        }
-        w.u32s(&slots.iter().map(|s| s.0 as u32).collect::<Vec<_>>());
-        w.v3s(&slots.iter().map(|s| s.1).collect::<Vec<_>>());
-        w.v3s(&slots.iter().map(|s| s.2).collect::<Vec<_>>());
-        w.u32s(&self.wall_mask.iter().map(|&m| m as u32).collect::<Vec<_>>());
+            s
+        };
+        let all = n * WALL_SLOTS;
+        w.u32s_of(all, (0..n).flat_map(|i| slots(i).map(|s| s.0 as u32)));
+        w.v3s_of(all, (0..n).flat_map(|i| slots(i).map(|s| s.1)));
+        w.v3s_of(all, (0..n).flat_map(|i| slots(i).map(|s| s.2)));
+        w.u32s_of(n, self.wall_mask.iter().map(|&m| m as u32));
         w.v3s(&self.x_ref);
         w.f64s(&self.wall_z_ref);
     }
