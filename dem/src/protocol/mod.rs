@@ -70,7 +70,7 @@ pub trait Observer {
         false
     }
     /// Asked to store a checkpoint: `write` writes it to the sink it is given (a file, where
-    /// it is written through without a copy in memory); [`resume`] continues from its bytes.
+    /// it is written through without a copy in memory); [`resume_file`] continues from them.
     fn checkpoint(
         &mut self,
         _write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
@@ -225,7 +225,7 @@ pub fn run(
 }
 
 /// A sample prepared for loading, at loading step 0: the grains and plates as the loading
-/// stage finds them, and the checkpoint from which [`resume`] loads exactly this sample. An
+/// stage finds them, and the checkpoint from which [`resume_for`] loads exactly this sample. An
 /// export to another engine (LIGGGHTS) starts from it, and psd's own run of the same sample
 /// resumes it, so that the two engines load one sample.
 pub struct PreparedSample {
