@@ -70,7 +70,7 @@ pub trait Observer {
         false
     }
     /// Asked to store a checkpoint: `write` writes it to the sink it is given (a file, where
-    /// it is written through without a copy in memory); [`resume_file`] continues from them.
+    /// it is written through without a copy in memory); [`resume_file`] continues from that file.
     fn checkpoint(
         &mut self,
         _write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
