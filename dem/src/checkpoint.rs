@@ -25,8 +25,8 @@ pub struct Writer<'a> {
     error: Option<std::io::Error>,
 }
 
-/// The sink below the buffer, summing what reaches it (in the buffer's blocks, not 8 bytes at
-/// a time).
+/// A sink that sums what reaches it: below the writer's buffer (in the buffer's blocks, not 8
+/// bytes at a time), and the reader's checksum pass (into `io::sink`).
 struct Summed<'a> {
     out: &'a mut dyn Write,
     crc: crc32fast::Hasher,
@@ -149,63 +149,58 @@ const TRUNCATED: &str = "checkpoint is truncated";
 
 impl<'a> Reader<'a> {
     pub fn new(bytes: &'a [u8]) -> ReadResult<Reader<'a>> {
-        if bytes.len() >= 8 && &bytes[..8] == MAGIC_V1 {
-            return Ok(Reader::of(&bytes[8..]));
-        }
-        if bytes.len() < 12 || &bytes[..8] != MAGIC {
-            return Err(NOT_A_CHECKPOINT.into());
-        }
-        let (body, tail) = bytes.split_at(bytes.len() - 4);
-        if crc32fast::hash(body).to_le_bytes() != tail {
-            return Err(DAMAGED.into());
-        }
-        Ok(Reader::of(&body[8..]))
+        Reader::from_source(std::io::Cursor::new(bytes), bytes.len() as u64, &|e| {
+            format!("cannot read the checkpoint: {e}")
+        })
     }
 
-    fn of(body: &'a [u8]) -> Reader<'a> {
-        Reader {
-            src: Box::new(body),
-            left: body.len(),
-        }
-    }
-
-    /// The checkpoint file at `path`, read as the caller restores from it: its CRC-32 is
-    /// checked first, in a pass of its own, so that nothing is restored from a damaged file.
+    /// The checkpoint file at `path`, read as the caller restores from it (nothing of it held
+    /// whole in memory).
     pub fn open(path: &Path) -> ReadResult<Reader<'static>> {
         let fail = |e: std::io::Error| format!("cannot read {}: {e}", path.display());
-        let mut file = File::open(path).map_err(fail)?;
+        let file = File::open(path).map_err(fail)?;
         let len = file.metadata().map_err(fail)?.len();
+        Reader::from_source(file, len, &fail)
+    }
+
+    /// A checkpoint of `len` bytes from `src`: the magic, and for version 2 the CRC-32 checked
+    /// in a pass of its own before the reader is handed out, so that nothing is restored from
+    /// a damaged file; then read through a 64 kB buffer.
+    fn from_source<R: Read + Seek + 'a>(
+        mut src: R,
+        len: u64,
+        fail: &dyn Fn(std::io::Error) -> String,
+    ) -> ReadResult<Reader<'a>> {
         let mut magic = [0u8; 8];
         if len < 8 {
             return Err(NOT_A_CHECKPOINT.into());
         }
-        file.read_exact(&mut magic).map_err(fail)?;
+        src.read_exact(&mut magic).map_err(fail)?;
         let body = if &magic == MAGIC_V1 {
             len - 8
         } else if len >= 12 && &magic == MAGIC {
-            let mut crc = crc32fast::Hasher::new();
-            crc.update(&magic);
-            let mut summed = Summing {
-                crc: &mut crc,
-                n: 0,
+            let mut summed = Summed {
+                out: &mut std::io::sink(),
+                crc: crc32fast::Hasher::new(),
             };
-            std::io::copy(&mut (&mut file).take(len - 12), &mut summed).map_err(fail)?;
-            if summed.n != len - 12 {
+            summed.crc.update(&magic);
+            let n = std::io::copy(&mut (&mut src).take(len - 12), &mut summed).map_err(fail)?;
+            if n != len - 12 {
                 return Err(TRUNCATED.into());
             }
             let mut tail = [0u8; 4];
-            file.read_exact(&mut tail).map_err(fail)?;
-            if crc.finalize().to_le_bytes() != tail {
+            src.read_exact(&mut tail).map_err(fail)?;
+            if summed.crc.finalize().to_le_bytes() != tail {
                 return Err(DAMAGED.into());
             }
-            file.seek(SeekFrom::Start(8)).map_err(fail)?;
+            src.seek(SeekFrom::Start(8)).map_err(fail)?;
             len - 12
         } else {
             return Err(NOT_A_CHECKPOINT.into());
         };
         let left = usize::try_from(body).map_err(|_| TRUNCATED.to_string())?;
         Ok(Reader {
-            src: Box::new(BufReader::with_capacity(1 << 16, file).take(body)),
+            src: Box::new(BufReader::with_capacity(1 << 16, src).take(body)),
             left,
         })
     }
@@ -267,23 +262,6 @@ impl<'a> Reader<'a> {
     }
     pub fn finished(&self) -> bool {
         self.left == 0
-    }
-}
-
-/// The CRC pass's sink: sums what it is given and counts it.
-struct Summing<'c> {
-    crc: &'c mut crc32fast::Hasher,
-    n: u64,
-}
-
-impl Write for Summing<'_> {
-    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
-        self.crc.update(b);
-        self.n += b.len() as u64;
-        Ok(b.len())
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        Ok(())
     }
 }
 
