@@ -48,10 +48,7 @@ impl Observer for Bar {
         self.checkpoints.is_some() && crate::simulate::stop_requested()
     }
 
-    fn checkpoint(
-        &mut self,
-        write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
-    ) {
+    fn checkpoint(&mut self, write: &mut dem::output::WriteFn<'_>) {
         if let Some(c) = self.checkpoints.as_mut() {
             c.write(write);
         }

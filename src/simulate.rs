@@ -630,7 +630,7 @@ impl Checkpoints {
     }
 
     /// Write the checkpoint through `write` to the file (atomically: a reader never sees half).
-    pub fn write(&mut self, write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>) {
+    pub fn write(&mut self, write: &mut dem::output::WriteFn<'_>) {
         self.last = Instant::now();
         if let Err(e) = dem::output::write_atomic_with(&self.path, write) {
             self.error = Some(e);

@@ -18,12 +18,13 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> IoResult<()> {
     write_atomic_with(path, &mut |out| out.write_all(bytes))
 }
 
+/// What writes a file's content to the sink it is given (a checkpoint written through to its
+/// file, [`write_atomic_with`]).
+pub type WriteFn<'a> = dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()> + 'a;
+
 /// [`write_atomic`] of what `write` writes to the file it is given, which it writes through
 /// (nothing of it is held in memory).
-pub fn write_atomic_with(
-    path: &Path,
-    write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
-) -> IoResult<()> {
+pub fn write_atomic_with(path: &Path, write: &mut WriteFn<'_>) -> IoResult<()> {
     let fail = |e: std::io::Error| format!("writing {}: {e}", path.display());
     let name = path
         .file_name()

@@ -71,11 +71,7 @@ pub trait Observer {
     }
     /// Asked to store a checkpoint: `write` writes it to the sink it is given (a file, where
     /// it is written through without a copy in memory); [`resume_file`] continues from that file.
-    fn checkpoint(
-        &mut self,
-        _write: &mut dyn FnMut(&mut dyn std::io::Write) -> std::io::Result<()>,
-    ) {
-    }
+    fn checkpoint(&mut self, _write: &mut crate::output::WriteFn<'_>) {}
     fn progress(&mut self, _p: &Progress) {}
     /// Steps between snapshots during loading; None: no snapshots.
     fn snapshot_every(&self) -> Option<u64> {
