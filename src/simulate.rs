@@ -257,26 +257,26 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
             path.display()
         ));
     }
-    check_same_scene(dir, &path)?;
+    let checkpoint =
+        dem::protocol::open_checkpoint(&path).map_err(|e| format!("{}: {e}", path.display()))?;
+    check_same_scene(dir, &checkpoint.scene)?;
     let (threads, pool) = thread_pool(a.run.threads)?;
     let _lock = RunLock::acquire(dir)?;
     record_command(dir, true)?;
     let mut bar = observer(a, dir)?;
-    let result = pool.install(|| dem::protocol::resume_file(&path, &mut bar));
+    let result = pool.install(|| checkpoint.resume(&mut bar));
     finish(bar, result, dir, threads)
 }
 
 /// A checkpoint copied into another run's directory would continue that other run there: where
 /// DIR has a scene.toml, the checkpoint's scene must be the same scene (defaults filled in).
-fn check_same_scene(dir: &Path, checkpoint: &Path) -> Result<(), String> {
-    let ck = dem::protocol::checkpoint_scene(checkpoint)
-        .map_err(|e| format!("{}: {e}", checkpoint.display()))?;
+fn check_same_scene(dir: &Path, ck: &Scene) -> Result<(), String> {
     let path = dir.join("scene.toml");
     let Ok(text) = std::fs::read_to_string(&path) else {
         return Ok(());
     };
     let here = Scene::from_toml(&text).map_err(|e| format!("{}: {e}", path.display()))?;
-    if here != ck {
+    if here != *ck {
         let (a, b) = (here.to_toml(), ck.to_toml());
         let first = a
             .lines()

@@ -134,9 +134,9 @@ impl<'a> Writer<'a> {
 
 /// Reads a checkpoint back, from bytes in memory or from its file as it restores (a base
 /// sample's is 50 MB: read whole, it sat beside the restored system and took a resumed run's
-/// resident set to 127 MB).
+/// resident set to 127 MB). `Send`, so that a run opened on one thread resumes in a pool.
 pub struct Reader<'a> {
-    src: Box<dyn Read + 'a>,
+    src: Box<dyn Read + Send + 'a>,
     /// Bytes of the body not read yet (the CRC-32 after it excluded).
     left: usize,
 }
@@ -166,7 +166,7 @@ impl<'a> Reader<'a> {
     /// A checkpoint of `len` bytes from `src`: the magic, and for version 2 the CRC-32 checked
     /// in a pass of its own before the reader is handed out, so that nothing is restored from
     /// a damaged file; then read through a 64 kB buffer.
-    fn from_source<R: Read + Seek + 'a>(
+    fn from_source<R: Read + Seek + Send + 'a>(
         mut src: R,
         len: u64,
         fail: &dyn Fn(std::io::Error) -> String,

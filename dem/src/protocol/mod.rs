@@ -70,7 +70,7 @@ pub trait Observer {
         false
     }
     /// Asked to store a checkpoint: `write` writes it to the sink it is given (a file, where
-    /// it is written through without a copy in memory); [`resume_file`] continues from that file.
+    /// it is written through without a copy in memory); [`open_checkpoint`] continues from that file.
     fn checkpoint(&mut self, _write: &mut crate::output::WriteFn<'_>) {}
     fn progress(&mut self, _p: &Progress) {}
     /// Steps between snapshots during loading; None: no snapshots.
@@ -332,14 +332,6 @@ impl Job for Resume<'_, '_> {
     }
 }
 
-/// The scene the checkpoint file at `path` holds (its format version and checksum checked),
-/// without resuming.
-pub fn checkpoint_scene(path: &std::path::Path) -> Result<Scene, SceneError> {
-    let bad = |e: String| SceneError(format!("checkpoint: {e}"));
-    let mut r = Reader::open(path).map_err(bad)?;
-    Scene::from_toml(&r.str().map_err(bad)?)
-}
-
 /// Where a checkpoint stands: the loading steps done and the loading wall time spent (s), so
 /// that a benchmark resumed from it can time only the steps it runs.
 pub fn checkpoint_progress(bytes: &[u8]) -> Result<(u64, f64), SceneError> {
@@ -362,15 +354,34 @@ fn read_header(r: &mut Reader) -> Result<(Scene, LoadingState), SceneError> {
     Ok((scene, state))
 }
 
-/// Continue a run from its checkpoint file (written through [`Observer::checkpoint`]) to the
-/// scene's end. The file is read as the system is restored from it, never held whole.
-pub fn resume_file(
-    path: &std::path::Path,
-    obs: &mut dyn Observer,
-) -> Result<RunResult, SceneError> {
+/// A checkpoint file opened to resume its run: its format version and checksum checked (one
+/// pass over the file), its scene and loading state read; the rest is read as
+/// [`OpenCheckpoint::resume`] restores the system, never held whole. A caller that checks the
+/// scene first (that the file belongs to the run directory it sits in) reads the file once
+/// more, not twice: 50 MB for the 79,460 grains of `base`.
+pub struct OpenCheckpoint {
+    /// The scene of the checkpointed run.
+    pub scene: Scene,
+    state: LoadingState,
+    reader: Reader<'static>,
+}
+
+/// Open the checkpoint file at `path` (written through [`Observer::checkpoint`]).
+pub fn open_checkpoint(path: &std::path::Path) -> Result<OpenCheckpoint, SceneError> {
     let mut reader = Reader::open(path).map_err(|e| SceneError(format!("checkpoint: {e}")))?;
     let (scene, state) = read_header(&mut reader)?;
-    resume_from(scene, state, reader, None, None, obs)
+    Ok(OpenCheckpoint {
+        scene,
+        state,
+        reader,
+    })
+}
+
+impl OpenCheckpoint {
+    /// Continue the run to its scene's end.
+    pub fn resume(self, obs: &mut dyn Observer) -> Result<RunResult, SceneError> {
+        resume_from(self.scene, self.state, self.reader, None, None, obs)
+    }
 }
 
 /// Continue a run from checkpoint bytes for at most `steps` more loading steps (None: to the
