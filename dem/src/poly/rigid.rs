@@ -15,7 +15,6 @@
 
 pub use crate::math::Quat;
 use crate::math::V3;
-use nalgebra::{Unit, UnitQuaternion};
 
 /// Angular velocity in the world frame for orientation q, world momentum l, principal moments i.
 #[inline]
@@ -41,14 +40,32 @@ fn sub_rotation(q: &mut Quat, b: &mut V3, i: &V3, k: usize, tau: f64) {
     let (bu, bv) = (b[u], b[v]);
     b[u] = c * bu + s * bv;
     b[v] = -s * bu + c * bv;
-    let axis = Unit::new_unchecked(V3::ith(k, 1.0));
-    *q *= UnitQuaternion::from_axis_angle(&axis, theta);
+    turn_about_axis(q, k, theta);
 }
 
-/// Torque-free motion of (q, l) over `dt`; the world momentum `l` is unchanged.
+/// q <- q (cos(theta/2), sin(theta/2) e_k): the product with a turn about body axis k,
+/// with the terms of the general product (16 products) that multiply the turn's two zero
+/// components left out. Each left-out term is a signed zero added to a sum, which changes no
+/// bit of a non-zero sum, so this is the product of
+/// `q * UnitQuaternion::from_axis_angle(e_k, theta)` bit for bit (nalgebra's order of the
+/// remaining terms kept; the committed polyhedron runs reproduce, tests/resume.rs).
 #[inline]
-pub fn drift(q: &mut Quat, l: &V3, i: &V3, dt: f64) {
-    let mut b = q.inverse_transform_vector(l);
+fn turn_about_axis(q: &mut Quat, k: usize, theta: f64) {
+    let (s, c) = (theta / 2.0).sin_cos();
+    let (u, v) = ((k + 1) % 3, (k + 2) % 3);
+    let p = q.quaternion().coords;
+    let mut r = p;
+    r[3] = p[3] * c - p[k] * s;
+    r[k] = p[3] * s + p[k] * c;
+    r[u] = p[u] * c + p[v] * s;
+    r[v] = p[v] * c - p[u] * s;
+    *q = Quat::new_unchecked(nalgebra::Quaternion::from(r));
+}
+
+/// Torque-free motion of (q, l) over `dt` from the body-frame momentum `b` = q^-1 l; the
+/// world momentum l is unchanged.
+#[inline]
+fn drift(q: &mut Quat, mut b: V3, i: &V3, dt: f64) {
     let h = 0.5 * dt;
     sub_rotation(q, &mut b, i, 2, h);
     sub_rotation(q, &mut b, i, 1, h);
@@ -61,12 +78,14 @@ pub fn drift(q: &mut Quat, l: &V3, i: &V3, dt: f64) {
 /// One leapfrog step of an oriented grain under torque `t` (world): the kick of the momentum
 /// at q(t), then the torque-free motion over dt. Updates q and l, returns the new world angular
 /// velocity and the rotational kinetic energy in the leapfrog product form
-/// 1/2 L(t - dt/2) . omega(q(t), L(t + dt/2)), the rotational twin of 1/2 m v- . v+.
+/// 1/2 L(t - dt/2) . omega(q(t), L(t + dt/2)), the rotational twin of 1/2 m v- . v+. The
+/// body-frame momentum q(t)^-1 L(t + dt/2) serves both the energy and the drift.
 #[inline]
 pub fn leapfrog(q: &mut Quat, l: &mut V3, i: &V3, t: &V3, dt: f64) -> (V3, f64) {
     let l_new = *l + t * dt;
-    let energy = 0.5 * l.dot(&omega(q, &l_new, i));
-    drift(q, &l_new, i, dt);
+    let b = q.inverse_transform_vector(&l_new);
+    let energy = 0.5 * l.dot(&q.transform_vector(&b.component_div(i)));
+    drift(q, b, i, dt);
     *l = l_new;
     (omega(q, &l_new, i), energy)
 }
@@ -74,6 +93,34 @@ pub fn leapfrog(q: &mut Quat, l: &mut V3, i: &V3, t: &V3, dt: f64) -> (V3, f64) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The turn about a body axis with the zero terms left out is nalgebra's general product
+    /// bit for bit, for turns of either sign from tiny (a step's) to large.
+    #[test]
+    fn turn_about_an_axis_is_the_general_product_bit_for_bit() {
+        let mut rng = crate::math::Rng::new(11);
+        for n in 0..3000 {
+            let axis = V3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            );
+            let q0 = Quat::from_scaled_axis(axis * 3.0);
+            let k = n % 3;
+            let theta = rng.range(-1.0, 1.0) * 10f64.powi(-(n as i32 % 12));
+            let mut q = q0;
+            turn_about_axis(&mut q, k, theta);
+            let e = nalgebra::Unit::new_unchecked(V3::ith(k, 1.0));
+            let general = q0 * nalgebra::UnitQuaternion::from_axis_angle(&e, theta);
+            for c in 0..4 {
+                assert_eq!(
+                    q.coords[c].to_bits(),
+                    general.coords[c].to_bits(),
+                    "axis {k}, theta {theta:e}, component {c}"
+                );
+            }
+        }
+    }
 
     /// Principal moments of a 1 : 0.8 : 0.6 box-like body (distinct, I1 < I2 < I3).
     const I: [f64; 3] = [1.0, 2.0, 3.0];
@@ -89,7 +136,8 @@ mod tests {
         let mut body = Vec::with_capacity(steps / 100);
         let mut worst = 0.0f64;
         for s in 0..steps {
-            drift(&mut q, &l, &i, dt);
+            let b = q.inverse_transform_vector(&l);
+            drift(&mut q, b, &i, dt);
             worst = worst.max((energy(&q, &l, &i) - e0).abs() / e0);
             if s % 100 == 0 {
                 body.push(q.inverse_transform_vector(&l) / l.norm());
@@ -136,7 +184,8 @@ mod tests {
         let mut q = Quat::identity();
         let l = w0.component_mul(&i);
         for _ in 0..steps {
-            drift(&mut q, &l, &i, dt);
+            let b = q.inverse_transform_vector(&l);
+            drift(&mut q, b, &i, dt);
         }
         let w_split = q.inverse_transform_vector(&l).component_div(&i);
         // Euler: I1 w1' = (I2 - I3) w2 w3, cyclic
@@ -172,7 +221,8 @@ mod tests {
         let dt = 1e-3;
         for _ in 0..1000 {
             l += t * dt;
-            drift(&mut q, &l, &i, dt);
+            let b = q.inverse_transform_vector(&l);
+            drift(&mut q, b, &i, dt);
         }
         let w = omega(&q, &l, &i);
         assert!((w.z - 0.5 / I[2]).abs() < 1e-12, "w {w:?}");
