@@ -257,6 +257,14 @@ fn chunk_bounds(start: &[u32], grains: usize, bounds: &mut Vec<u32>) {
     bounds.extend((0..=n.div_ceil(grains)).map(|c| start[(c * grains).min(n)]));
 }
 
+/// The grain and the wall of each slot of the wall-history table, in the table's order (grain
+/// by grain, each grain's walls in wall order, `mask`: each grain's walls within reach).
+fn wall_slots(mask: &[u16]) -> impl Iterator<Item = (usize, usize)> + '_ {
+    mask.iter()
+        .enumerate()
+        .flat_map(|(i, &m)| bits(m as u64).map(move |w| (i, w)))
+}
+
 /// Critical time step sqrt(m_min / k_max): the stability limit of the stiffest single contact
 /// with the grain's rotation coupled in (2 / sqrt(3.5) sqrt(m/k) for a solid sphere), rounded
 /// down; several simultaneous contacts are covered by the safety factor.
@@ -541,17 +549,13 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 h.shear = V3::zeros();
             }
         }
-        for i in 0..g.len() {
-            let hist =
-                &mut self.wall_hist[self.wall_start[i] as usize..self.wall_start[i + 1] as usize];
-            for (wi, h) in bits(self.wall_mask[i] as u64).zip(hist) {
-                if h.touching {
-                    let w = &self.walls[wi];
-                    let e = crate::contact::linear::release_on_separation(&w.params, &h.shear);
-                    self.ledger.zones.slip[w.class as usize][zones.index(&g.x[i])] += e;
-                    released += e;
-                    h.shear = V3::zeros();
-                }
+        for ((i, wi), h) in wall_slots(&self.wall_mask).zip(&mut self.wall_hist) {
+            if h.touching {
+                let w = &self.walls[wi];
+                let e = crate::contact::linear::release_on_separation(&w.params, &h.shear);
+                self.ledger.zones.slip[w.class as usize][zones.index(&g.x[i])] += e;
+                released += e;
+                h.shear = V3::zeros();
             }
         }
         released
