@@ -257,11 +257,13 @@ fn resume(dir: &Path, a: &Args) -> Result<(), String> {
             path.display()
         ));
     }
+    let (threads, pool) = thread_pool(a.run.threads)?;
+    // opened under the lock: a run still going in DIR may finish and drop its checkpoint
+    // until then, and a checkpoint opened before would continue that finished run
+    let _lock = RunLock::acquire(dir)?;
     let checkpoint =
         dem::protocol::open_checkpoint(&path).map_err(|e| format!("{}: {e}", path.display()))?;
     check_same_scene(dir, &checkpoint.scene)?;
-    let (threads, pool) = thread_pool(a.run.threads)?;
-    let _lock = RunLock::acquire(dir)?;
     record_command(dir, true)?;
     let mut bar = observer(a, dir)?;
     let result = pool.install(|| checkpoint.resume(&mut bar));
