@@ -200,7 +200,8 @@ impl<'a> Reader<'a> {
         };
         let left = usize::try_from(body).map_err(|_| TRUNCATED.to_string())?;
         Ok(Reader {
-            src: Box::new(BufReader::with_capacity(1 << 16, src).take(body)),
+            // `left` keeps every read inside the body, so the CRC after it is never returned
+            src: Box::new(BufReader::with_capacity(1 << 16, src)),
             left,
         })
     }
