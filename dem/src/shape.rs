@@ -59,6 +59,13 @@ pub trait Shape: Send + Sync + 'static {
     type PairCache: Copy + Default + Send + Sync;
     /// Contacts carry a couple ([`Geom::couple`]).
     const COUPLED: bool;
+    /// The pair pass finds the geometry of a run of pairs before it evaluates their laws
+    /// (`system::passes`). A sphere pair's geometry is short (a square root and a division)
+    /// and the law waits on it: apart, the geometries of consecutive pairs overlap (coarse-2
+    /// 1.10x on one thread, reports/performance.md, ninth sitting). A polyhedron pair's
+    /// search or kept-pair sum is long and overlaps within itself, and handing its geometry
+    /// through a table cost coarse-4-poly 1-2 %.
+    const GEOMETRY_FIRST: bool = false;
     /// What the shape derives from the grains' poses once a step for the step's contacts, so
     /// that a grain in several contacts does not derive it again in each (polyhedra: every
     /// grain's world vertices; spheres: nothing, `()`).
@@ -144,6 +151,7 @@ impl Shape for Spheres {
     const ORIENTED: bool = false;
     type PairCache = ();
     const COUPLED: bool = false;
+    const GEOMETRY_FIRST: bool = true;
     type Frame = ();
     type Carried = ();
 

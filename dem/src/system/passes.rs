@@ -381,6 +381,9 @@ impl<S: Shape> PairCtx<'_, S> {
         assert!(g.r.len() == n && g.v.len() == n && g.w.len() == n);
         let m = out.len();
         assert!(hist.len() == m && cache.len() == m && pairs.len() == m && cn.len() == m);
+        // the geometries of one piece of 64 pairs, each live one written before it is read
+        // (filled only where the shape finds its geometries first)
+        let mut geoms: [Option<Geom>; 64] = [None; 64];
         for base in (0..m).step_by(64) {
             let end = (base + 64).min(m);
             // the pairs that touch or touched, as bits first: a pair whose bounding spheres
@@ -401,31 +404,47 @@ impl<S: Shape> PairCtx<'_, S> {
                 let near = (g.x[j] - g.x[i]).norm_squared() < reach * reach;
                 live |= ((near | hist[k].touching) as u64) << (k - base);
             }
+            // where the shape asks for it, the geometry of every live pair first and then the
+            // law of each ([`Shape::GEOMETRY_FIRST`]): one pair's geometry does not wait on
+            // another's, so the square roots and divisions of consecutive pairs overlap, where
+            // a pair's geometry and its law in a row make one chain the next pair waits behind
+            if S::GEOMETRY_FIRST {
+                for k in bits(live).map(|b| base + b) {
+                    let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                    geoms[k - base] = self.shape.pair_cached(g, self.frame, i, j, &mut cache[k]);
+                }
+            }
             for k in bits(live).map(|b| base + b) {
                 let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                let geom = if S::GEOMETRY_FIRST {
+                    geoms[k - base]
+                } else {
+                    self.shape.pair_cached(g, self.frame, i, j, &mut cache[k])
+                };
                 let c = contact.as_deref_mut().map(|c| &mut c[k]);
-                let (f, ti, tj) = self.pair(i, j, &mut hist[k], &mut cache[k], cn[k], acc, c);
+                let (f, ti, tj) = self.pair(i, j, geom, &mut hist[k], cn[k], acc, c);
                 out[k] = PairOut { f, ti, tj };
             }
         }
     }
 
-    /// One pair of the neighbour list: the contact law with the pair's history, its energy
-    /// booked; returns the force on j and the torques on i and j (all zero apart).
+    /// One pair of the neighbour list with its contact geometry (None apart): the contact
+    /// law with the pair's history, its energy booked; returns the force on j and the torques
+    /// on i and j (all zero apart).
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn pair<R: Rolling>(
         &self,
         i: usize,
         j: usize,
+        geom: Option<Geom>,
         h: &mut PairHist<R>,
-        cache: &mut S::PairCache,
         cn: f64,
         acc: &mut PairAcc,
         contact: Option<&mut PairContact>,
     ) -> (V3, V3, V3) {
         let (p, zones, g, dt) = (&self.p, &self.zones, self.g, self.dt);
-        let Some(geom) = self.shape.pair_cached(g, self.frame, i, j, cache) else {
+        let Some(geom) = geom else {
             if h.touching {
                 let reff = g.r[i] * g.r[j] / (g.r[i] + g.r[j]);
                 let e = ContactEnergy {
