@@ -80,6 +80,22 @@ pub trait Shape: Send + Sync + 'static {
     }
     /// Contact of grains i (A) and j (B), or None when they do not touch.
     fn pair(&self, g: &Grains, i: usize, j: usize) -> Option<Geom>;
+    /// The pair's cache proves grains i and j apart without a look at their shapes (the
+    /// polyhedra's pairs kept apart since their last search, most listed pairs): then
+    /// [`Shape::pair_cached`] returns None and leaves the cache as it is, and the pair pass
+    /// takes such a pair out of its run before any other pair's contact (a short test a pair,
+    /// whose square roots then overlap). False for spheres, whose pass tests the distance.
+    #[inline(always)]
+    fn kept_apart(
+        &self,
+        _g: &Grains,
+        _frame: &Self::Frame,
+        _i: usize,
+        _j: usize,
+        _cache: &Self::PairCache,
+    ) -> bool {
+        false
+    }
     /// [`Shape::pair`] for a pair of the neighbour list within a step, with its cache and the
     /// step's frame (filled from `g`). It returns exactly what `pair` returns, and None, its
     /// cache untouched, where the spheres of radii `g.r` round the two grains are apart: the

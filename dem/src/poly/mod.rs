@@ -134,9 +134,7 @@ impl Polyhedra {
             return None;
         }
         let radii = [g.r[i], g.r[j]];
-        let kept = motion
-            .filter(|_| cache.radii == radii)
-            .and_then(|m| cache.kept.holds(m, i, j, &d, reach));
+        let kept = motion.and_then(|m| cache.holds(g, m, i, j, &d, reach));
         if kept.is_some() && cache.kept.features.is_empty() {
             // most listed pairs: kept apart, and no template read for them
             return None;
@@ -330,6 +328,27 @@ impl Default for PairCache {
             kept: Kept::NONE,
             axis: V3::zeros(),
         }
+    }
+}
+
+impl PairCache {
+    /// The motion since the last search where what it kept still holds for grains i and j
+    /// (centres `d` = x_j - x_i apart, bounding spheres `reach`): the same radii and
+    /// [`Kept::holds`].
+    #[inline(always)]
+    fn holds(
+        &self,
+        g: &Grains,
+        m: &WorldTable,
+        i: usize,
+        j: usize,
+        d: &V3,
+        reach: f64,
+    ) -> Option<f64> {
+        if self.radii != [g.r[i], g.r[j]] {
+            return None;
+        }
+        self.kept.holds(m, i, j, d, reach)
     }
 }
 
@@ -651,6 +670,22 @@ impl Shape for Polyhedra {
             axis: c.axis,
             ..PairCache::default()
         }
+    }
+
+    #[inline(always)]
+    fn kept_apart(
+        &self,
+        g: &Grains,
+        frame: &WorldTable,
+        i: usize,
+        j: usize,
+        c: &PairCache,
+    ) -> bool {
+        let d = g.x[j] - g.x[i];
+        let reach = g.r[i] + g.r[j];
+        c.kept.features.is_empty()
+            && d.norm_squared() < reach * reach
+            && c.holds(g, frame, i, j, &d, reach).is_some()
     }
 
     #[inline]

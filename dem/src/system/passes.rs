@@ -404,6 +404,17 @@ impl<S: Shape> PairCtx<'_, S> {
                 let near = (g.x[j] - g.x[i]).norm_squared() < reach * reach;
                 live |= ((near | hist[k].touching) as u64) << (k - base);
             }
+            // the pairs the shape's caches prove apart, which did not touch, leave the run:
+            // their pass would book nothing and leave their zero slots as they are (only an
+            // oriented shape's caches prove anything: a sphere's are empty)
+            if S::ORIENTED {
+                for k in bits(live).map(|b| base + b) {
+                    let (i, j) = (pairs[k][0] as usize, pairs[k][1] as usize);
+                    if !hist[k].touching && self.shape.kept_apart(g, self.frame, i, j, &cache[k]) {
+                        live &= !(1 << (k - base));
+                    }
+                }
+            }
             // where the shape asks for it, the geometry of every live pair first and then the
             // law of each ([`Shape::GEOMETRY_FIRST`]): one pair's geometry does not wait on
             // another's, so the square roots and divisions of consecutive pairs overlap, where
