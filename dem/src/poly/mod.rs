@@ -266,12 +266,23 @@ impl Polyhedra {
             sphero::contact(&a, &grain, &hint, &centre, x)
         };
         match &wall.shape {
-            WallShape::Housing(_) | WallShape::Plate(_) => {
+            WallShape::Housing(h) => {
+                // a vertex within (R - rounding)(1 - 1e-9) of the axis is clear of the
+                // housing: its distance R - rho less the rounding is then at least 1e-9 of
+                // R - rounding (a rounding or two of 1e-16 from exact), so its square root
+                // and normal are not needed
+                let clear = ((h.radius - round) * (1.0 - 1e-9)).max(0.0);
                 vertex_contact(world.as_slice(), x, |p| {
-                    let (d, n) = wall.surface(p);
-                    (d - round, n)
+                    (p.x * p.x + p.y * p.y >= clear * clear).then(|| {
+                        let (d, n) = wall.surface(p);
+                        (d - round, n)
+                    })
                 })
             }
+            WallShape::Plate(_) => vertex_contact(world.as_slice(), x, |p| {
+                let (d, n) = wall.surface(p);
+                Some((d - round, n))
+            }),
             WallShape::Rod(r) => {
                 // the axis over the grain's reach
                 let h = 2.0 * g.r[i];
@@ -782,7 +793,8 @@ pub const VERTEX_NORM: i32 = 8;
 
 /// Contact of a core (world vertices, centre `x`) with a smooth surface given by its signed
 /// distance less the rounding and its inward normal at each point (`surface`, as
-/// [`Wall::surface`]).
+/// [`Wall::surface`]; None for a vertex the surface's caller has already found clear of
+/// it, whose distance less the rounding would be positive).
 ///
 /// Every vertex below the surface acts, through one effective overlap, the vertex norm
 /// delta_e = (sum delta_v^8)^(1/8): the contact energy 1/2 k delta_e^2 is then a smooth
@@ -796,29 +808,40 @@ pub const VERTEX_NORM: i32 = 8;
 /// (measured: a cube squeezed between two plates gained 1e6 times its energy in 10 ms at
 /// dt = 0.2 sqrt(m/k); dem/tests/polyhedra.rs).
 ///
+/// Only the vertices below the surface are kept for the sums (in vertex order, as the sums
+/// take them): a vertex at or above it adds nothing to them and cannot be the deepest of a
+/// contact, so leaving it out, or not measuring it at all, changes no bit.
+///
 /// The housing's normals differ from vertex to vertex (they are radial): one force through
 /// one point then carries the torque to O(grain size / housing radius).
-fn vertex_contact(world: &[V3], x: &V3, surface: impl Fn(&V3) -> (f64, V3)) -> Option<Geom> {
-    let mut at = [(0.0, V3::zeros()); MAX_VERTICES];
+#[inline]
+fn vertex_contact(
+    world: &[V3],
+    x: &V3,
+    surface: impl Fn(&V3) -> Option<(f64, V3)>,
+) -> Option<Geom> {
+    let mut below = ArrayVec::<(f64, V3, V3), MAX_VERTICES>::new();
     let mut deepest = f64::NEG_INFINITY;
-    for (a, p) in at.iter_mut().zip(world) {
-        *a = surface(p);
-        deepest = deepest.max(-a.0);
+    for p in world {
+        if let Some((d, n)) = surface(p) {
+            if d < 0.0 {
+                below.push((d, n, *p));
+                deepest = deepest.max(-d);
+            }
+        }
     }
     if deepest <= 0.0 {
         return None;
     }
     // powers of depth / deepest, so nothing under- or overflows
     let (mut s8, mut wn, mut wp, mut w) = (0.0, V3::zeros(), V3::zeros(), 0.0);
-    for (&(d, n), p) in at.iter().zip(world) {
-        if d < 0.0 {
-            let r = -d / deepest;
-            let r7 = r.powi(VERTEX_NORM - 1);
-            s8 += r7 * r;
-            wn += n * r7;
-            wp += p * r7;
-            w += r7;
-        }
+    for (d, n, p) in &below {
+        let r = -d / deepest;
+        let r7 = r.powi(VERTEX_NORM - 1);
+        s8 += r7 * r;
+        wn += n * r7;
+        wp += p * r7;
+        w += r7;
     }
     let norm = s8.powf(1.0 / VERTEX_NORM as f64);
     // force k delta_e sum w_v n_v with w_v = r_v^7 / norm^7 and delta_e = deepest * norm
@@ -878,6 +901,80 @@ mod tests {
         assert!(cached.is_some());
         // a search keeps the pair's centres and turns of now
         (c.kept.centres, c.kept.turn) == before && c.kept.epoch == t.epoch
+    }
+
+    /// The housing's contact, which measures only the vertices beyond (R - rounding)(1 -
+    /// 1e-9) of the axis, is the contact of every vertex measured, bit for bit: sand grains
+    /// at random turns, from clear of the housing to deep in it, and grains as wide as the
+    /// housing, whose vertices reach across it.
+    #[test]
+    fn the_housing_measures_only_the_vertices_that_can_touch_it() {
+        use crate::walls::cylinder::Housing;
+        let shape = Polyhedra::new(library(&TemplateSpec::sand(6, 7)).unwrap(), 5);
+        let radius = 0.05;
+        let housing = Wall {
+            name: "housing".into(),
+            shape: WallShape::Housing(Housing { radius }),
+            group: crate::walls::Group::Fixed,
+            class: crate::walls::ContactClass::GrainHousing,
+            params: crate::contact::ContactParams {
+                kn: 1e8,
+                ks: 1e8,
+                friction: 0.3,
+                damping_ratio: 0.1,
+                rolling_friction: 0.0,
+            },
+            z: 0.0,
+            vz: 0.0,
+        };
+        // ten sand grains (templates picked by index) and two as wide as the housing
+        let mut g = Grains::default();
+        for k in 0..12 {
+            let rb = if k < 10 {
+                4e-3 * shape.bound_ratio(k)
+            } else {
+                radius
+            };
+            g.push(V3::zeros(), V3::zeros(), rb, rb, 2660.0);
+            shape.dress(&mut g, k, 2660.0);
+        }
+        let mut rng = crate::math::Rng::new(17);
+        let (mut touching, mut culled) = (0, 0);
+        for n in 0..3000 {
+            let i = n % 12;
+            g.q[i] = Quat::from_euler_angles(
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+            );
+            // the centre from a bounding radius inside the housing to half of one beyond it
+            let rho = radius - g.r[i] * rng.range(-0.5, 1.0);
+            let phi = rng.range(0.0, 6.3);
+            g.x[i] = V3::new(rho * phi.cos(), rho * phi.sin(), rng.range(-0.1, 0.1));
+            let (core, round) = shape.core(&g, i);
+            let world = WorldVertices::of(&core, &g.x[i], &g.q[i]);
+            let every = vertex_contact(world.as_slice(), &g.x[i], |p| {
+                let (d, n) = housing.surface(p);
+                Some((d - round, n))
+            });
+            let clear = (radius - round) * (1.0 - 1e-9);
+            culled += world
+                .as_slice()
+                .iter()
+                .filter(|p| p.x * p.x + p.y * p.y < clear * clear)
+                .count();
+            touching += every.is_some() as usize;
+            let culled_contact = shape.wall(&g, i, &housing);
+            assert_eq!(
+                format!("{culled_contact:?}"),
+                format!("{every:?}"),
+                "grain {n}"
+            );
+        }
+        assert!(
+            touching > 1000 && culled > 10_000,
+            "{touching} touching, {culled} culled"
+        );
     }
 
     /// Kept feature pairs follow the grains' relative motion: a shift both grains share keeps
