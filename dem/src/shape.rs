@@ -120,12 +120,25 @@ pub trait Shape: Send + Sync + 'static {
     fn carry(c: &Self::PairCache, flip: bool) -> Self::Carried;
     /// The cache a rebuild starts the renumbered pair with from what it carried.
     fn restore(c: Self::Carried) -> Self::PairCache;
+    /// What a grain keeps from one step to the next of its contact with one wall within its
+    /// reach, to find that contact faster (spheres: nothing, `()`). Like
+    /// [`Shape::PairCache`] it must change no contact, only how fast one is found (the
+    /// polyhedra keep the feature pairs of their contacts with the rod and the piston
+    /// bodies). A neighbour-list rebuild starts every wall cache afresh.
+    type WallCache: Copy + Default + Send + Sync;
     /// Contact of wall (A) and grain i (B), or None.
     fn wall(&self, g: &Grains, i: usize, wall: &Wall) -> Option<Geom>;
-    /// [`Shape::wall`] within a step, with the step's frame (filled from `g`). It returns
-    /// exactly what `wall` returns.
+    /// [`Shape::wall`] within a step, with the step's frame (filled from `g`) and the
+    /// grain's cache for this wall. It returns exactly what `wall` returns.
     #[inline(always)]
-    fn wall_framed(&self, g: &Grains, _frame: &Self::Frame, i: usize, wall: &Wall) -> Option<Geom> {
+    fn wall_framed(
+        &self,
+        g: &Grains,
+        _frame: &Self::Frame,
+        i: usize,
+        wall: &Wall,
+        _cache: &mut Self::WallCache,
+    ) -> Option<Geom> {
         self.wall(g, i, wall)
     }
     /// Radius of the sphere with grain i's current volume.
@@ -170,6 +183,7 @@ impl Shape for Spheres {
     const GEOMETRY_FIRST: bool = true;
     type Frame = ();
     type Carried = ();
+    type WallCache = ();
 
     fn carry(_: &(), _: bool) {}
 

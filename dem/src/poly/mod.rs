@@ -173,7 +173,7 @@ impl Polyhedra {
             }
             cache.axis = n;
             if let Some(m) = motion {
-                cache.kept.keep(m, i, j, &d, gap - round);
+                cache.kept.keep(m, m.turns(i, j), &d, gap - round);
             }
             true
         };
@@ -209,7 +209,7 @@ impl Polyhedra {
                 Some(&mut cache.kept.features),
             );
             if cache.kept.features.complete() {
-                cache.kept.keep(m, i, j, &d, FEATURE_SKIN * round);
+                cache.kept.keep(m, m.turns(i, j), &d, FEATURE_SKIN * round);
             } else {
                 cache.kept.forget();
             }
@@ -231,7 +231,9 @@ impl Polyhedra {
         }
     }
 
-    /// Contact of wall and grain i, the grain's world vertices from `world`.
+    /// Contact of wall and grain i, the grain's world vertices from `world`; within a step
+    /// with the grain's cache for the wall and the step's table (`kept`), which the rod and
+    /// the piston bodies use ([`WallCache`]).
     #[inline(always)]
     fn wall_with<'w>(
         &self,
@@ -239,6 +241,7 @@ impl Polyhedra {
         i: usize,
         wall: &Wall,
         world: impl FnOnce() -> Vertices<'w>,
+        kept: Option<(&mut WallCache, &WorldTable)>,
     ) -> Option<Geom> {
         let x = &g.x[i];
         let (d, hint) = wall.surface(x);
@@ -255,15 +258,19 @@ impl Polyhedra {
         };
         let at = V3::new(0.0, 0.0, wall.z);
         let one = Quat::identity();
-        // the wall is body A, posed by its world vertices
-        let obstacle = |topo: &Topology, v: &[V3], r: f64, centre: V3| {
+        // the wall is body A, posed by its world vertices; `rel` is the grain's centre
+        // relative to it, as far as the contact depends on it
+        let obstacle = |topo: &Topology, v: &[V3], r: f64, centre: V3, rel: V3| {
             let a = Posed {
                 topo,
                 v,
                 q: &one,
                 round: r,
             };
-            sphero::contact(&a, &grain, &hint, &centre, x)
+            match kept {
+                Some((cache, m)) => cache.contact(m, g, i, &rel, &a, &grain, &hint, &centre),
+                None => sphero::contact(&a, &grain, &hint, &centre, x),
+            }
         };
         match &wall.shape {
             WallShape::Housing(h) => {
@@ -287,11 +294,19 @@ impl Polyhedra {
                 // the axis over the grain's reach
                 let h = 2.0 * g.r[i];
                 let axis = [V3::new(0.0, 0.0, x.z - h), V3::new(0.0, 0.0, x.z + h)];
-                obstacle(&self.segment, &axis, r.radius, V3::new(0.0, 0.0, x.z))
+                // a line for the grain: only its centre's place across the axis counts
+                let across = V3::new(x.x, x.y, 0.0);
+                obstacle(
+                    &self.segment,
+                    &axis,
+                    r.radius,
+                    V3::new(0.0, 0.0, x.z),
+                    across,
+                )
             }
             WallShape::Sphere(s) => {
                 let centre = at + V3::new(0.0, 0.0, s.offset);
-                obstacle(&self.point, &[centre], s.radius, centre)
+                obstacle(&self.point, &[centre], s.radius, centre, x - centre)
             }
             WallShape::Cube(b) => {
                 let centre = at + V3::new(0.0, 0.0, b.offset);
@@ -299,7 +314,7 @@ impl Polyhedra {
                 for (c, v) in corners.iter_mut().zip(&self.cube.vertices) {
                     *c = centre + v * b.half;
                 }
-                obstacle(&self.cube.topo, &corners, 0.0, centre)
+                obstacle(&self.cube.topo, &corners, 0.0, centre, x - centre)
             }
         }
     }
@@ -359,7 +374,7 @@ impl PairCache {
         if self.radii != [g.r[i], g.r[j]] {
             return None;
         }
-        self.kept.holds(m, i, j, d, reach)
+        self.kept.holds(m, m.turns(i, j), d, reach)
     }
 }
 
@@ -399,11 +414,12 @@ impl Kept {
     };
 
     /// Keep what is in `features` (none: the pair is apart by more than `skin`) while the
-    /// grains' points move by less than `skin` (m) relative to each other from here. In place:
-    /// a copy of the features would move their 148 B a search.
-    fn keep(&mut self, m: &WorldTable, i: usize, j: usize, centres: &V3, skin: f64) {
+    /// bodies' points move by less than `skin` (m) relative to each other from here, the
+    /// bodies' turn travels `turn` now ([`WorldTable::turns`]; a wall does not turn). In
+    /// place: a copy of the features would move their 148 B a search.
+    fn keep(&mut self, m: &WorldTable, turn: [f64; 2], centres: &V3, skin: f64) {
         self.centres = *centres;
-        self.turn = [m.turn[i], m.turn[j]];
+        self.turn = turn;
         self.epoch = m.epoch;
         self.skin = skin;
     }
@@ -415,8 +431,9 @@ impl Kept {
     }
 
     /// How far (m) the points of grain j may have moved relative to grain i since, if less
-    /// than the skin (None if not), `centres` being x_j - x_i now and `reach` the sum of
-    /// their bounding radii. A point of
+    /// than the skin (None if not), `centres` being x_j - x_i now, `reach` at least its
+    /// length then and now (the sum of the bounding radii) and `turn` the grains' turn
+    /// travels now ([`WorldTable::turns`]). A point of
     /// B at arm b (|b| <= r_j) moves relative to one of A at arm a by
     /// (dx_j - dx_i) + (R_j' - R_j) b - (R_i' - R_i) a, so by at most
     /// |(x_j - x_i)' - (x_j - x_i)| + turn_i + turn_j, the turns being the grains' turn travels
@@ -425,13 +442,92 @@ impl Kept {
     /// pairs of coarse-4-poly were searched 70 times a step, where they were 80
     /// (reports/performance.md).
     #[inline(always)]
-    fn holds(&self, m: &WorldTable, i: usize, j: usize, centres: &V3, reach: f64) -> Option<f64> {
+    fn holds(&self, m: &WorldTable, turn: [f64; 2], centres: &V3, reach: f64) -> Option<f64> {
         // x_j - x_i is one rounding from exact (|x_j - x_i| < reach), both times
         let shift = (centres - self.centres).norm() + 4.0 * f64::EPSILON * reach;
-        let moved = shift + (m.turn[i] - self.turn[0]) + (m.turn[j] - self.turn[1]);
+        let moved = shift + (turn[0] - self.turn[0]) + (turn[1] - self.turn[1]);
         // less a relative 1e-12 for the round-off of the turns, the distances and the gaps
         // the pair was kept by (1e-16 relative)
         (self.epoch == m.epoch && moved < self.skin * (1.0 - 1e-12)).then_some(moved)
+    }
+}
+
+/// What a grain keeps of its contact with the rod or a piston body from one step to the next
+/// ([`Shape::WallCache`]): the feature pairs of the last search within the two roundings
+/// plus a skin, kept as a grain pair keeps them ([`Kept`]; none: apart by more than the
+/// skin), and the grain's radius at that search. The contact is summed from them alone, bit
+/// for bit the search's, while the grain's points have moved by less than the skin relative
+/// to the obstacle's: the obstacles do not turn, and the rod is a line for the grain (its
+/// segment follows the grain's height, two bounding radii each way), so they have moved by at
+/// most the shift of the grain's centre relative to the obstacle (across the axis, for the
+/// rod) plus the grain's turn travel ([`WorldTable`]). On coarse-4-poly 195 grains a step are
+/// within reach of the rod or the sphere, 72 of them touching, and each was searched at
+/// every step (reports/performance.md, tenth sitting).
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub struct WallCache {
+    /// The grain's bounding radius at the last search.
+    radius: f64,
+    kept: Kept,
+}
+
+impl Default for WallCache {
+    fn default() -> Self {
+        WallCache {
+            radius: 0.0,
+            kept: Kept::NONE,
+        }
+    }
+}
+
+impl WallCache {
+    /// The contact of obstacle `a` (centre `xa`) and grain i (`b`), with `rel` the grain's
+    /// centre relative to the obstacle as far as the contact depends on it and `n` a trial
+    /// normal for a search. The feature pairs are recorded only where the radius did not
+    /// change since the last search (a growing sample would search again at every step).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn contact(
+        &mut self,
+        m: &WorldTable,
+        g: &Grains,
+        i: usize,
+        rel: &V3,
+        a: &Posed,
+        b: &Posed,
+        n: &V3,
+        xa: &V3,
+    ) -> Option<Geom> {
+        let xb = &g.x[i];
+        // the obstacle does not turn
+        let turn = [m.turn[i], 0.0];
+        let settled = self.radius == g.r[i];
+        if settled {
+            // |rel| now and then bound the round-off of rel, both times
+            let reach = rel.norm() + self.kept.centres.norm();
+            if let Some(moved) = self.kept.holds(m, turn, rel, reach) {
+                let kept = &self.kept;
+                if kept.features.is_empty() {
+                    return None;
+                }
+                return sphero::contact_of(a, b, xa, xb, &kept.features, moved, kept.skin);
+            }
+        }
+        self.kept.forget();
+        self.radius = g.r[i];
+        if !settled {
+            return sphero::contact(a, b, n, xa, xb);
+        }
+        let round = a.round + b.round;
+        let skin = FEATURE_SKIN * round;
+        let features = Some(&mut self.kept.features);
+        let c = sphero::contact_recorded(a, b, n, xa, xb, round + skin, features);
+        if self.kept.features.complete() {
+            self.kept.keep(m, turn, rel, skin);
+        } else {
+            self.kept.forget();
+        }
+        c
     }
 }
 
@@ -567,6 +663,12 @@ impl WorldTable {
         self.v.resize(total as usize, V3::zeros());
     }
 
+    /// The turn travels of grains i and j (m).
+    #[inline(always)]
+    fn turns(&self, i: usize, j: usize) -> [f64; 2] {
+        [self.turn[i], self.turn[j]]
+    }
+
     #[inline(always)]
     fn of(&self, i: usize) -> &[V3] {
         &self.v[self.start[i] as usize..self.start[i + 1] as usize]
@@ -618,6 +720,7 @@ impl Shape for Polyhedra {
     type PairCache = PairCache;
     const COUPLED: bool = true;
     type Frame = WorldTable;
+    type WallCache = WallCache;
 
     /// The world vertices of every grain, in parallel over fixed pieces of grains (the same
     /// bits whatever the thread count: each vertex is one formula of its own grain's pose).
@@ -723,12 +826,20 @@ impl Shape for Polyhedra {
             let core = self.core(g, i).0;
             Vertices::Own(WorldVertices::of(&core, &g.x[i], &g.q[i]))
         };
-        self.wall_with(g, i, wall, fresh)
+        self.wall_with(g, i, wall, fresh, None)
     }
 
     #[inline]
-    fn wall_framed(&self, g: &Grains, frame: &WorldTable, i: usize, wall: &Wall) -> Option<Geom> {
-        self.wall_with(g, i, wall, || Vertices::Table(frame.of(i)))
+    fn wall_framed(
+        &self,
+        g: &Grains,
+        frame: &WorldTable,
+        i: usize,
+        wall: &Wall,
+        cache: &mut WallCache,
+    ) -> Option<Geom> {
+        let world = || Vertices::Table(frame.of(i));
+        self.wall_with(g, i, wall, world, Some((cache, frame)))
     }
 
     fn volume_radius(&self, g: &Grains, i: usize) -> f64 {
@@ -903,18 +1014,11 @@ mod tests {
         (c.kept.centres, c.kept.turn) == before && c.kept.epoch == t.epoch
     }
 
-    /// The housing's contact, which measures only the vertices beyond (R - rounding)(1 -
-    /// 1e-9) of the axis, is the contact of every vertex measured, bit for bit: sand grains
-    /// at random turns, from clear of the housing to deep in it, and grains as wide as the
-    /// housing, whose vertices reach across it.
-    #[test]
-    fn the_housing_measures_only_the_vertices_that_can_touch_it() {
-        use crate::walls::cylinder::Housing;
-        let shape = Polyhedra::new(library(&TemplateSpec::sand(6, 7)).unwrap(), 5);
-        let radius = 0.05;
-        let housing = Wall {
-            name: "housing".into(),
-            shape: WallShape::Housing(Housing { radius }),
+    /// A fixed wall of `shape` at height 0.
+    fn wall(shape: WallShape) -> Wall {
+        Wall {
+            name: "wall".into(),
+            shape,
             group: crate::walls::Group::Fixed,
             class: crate::walls::ContactClass::GrainHousing,
             params: crate::contact::ContactParams {
@@ -926,7 +1030,98 @@ mod tests {
             },
             z: 0.0,
             vz: 0.0,
-        };
+        }
+    }
+
+    /// A grain that rocks against the rod, a piston sphere and a piston cube while the piston
+    /// moves: the contact from its wall cache is the uncached contact bit for bit at every
+    /// step, most steps sum the kept feature pairs (or keep the grain apart), and a motion
+    /// past the skin searches again.
+    #[test]
+    fn the_rod_and_the_piston_bodies_keep_their_feature_pairs() {
+        use crate::walls::{cylinder::Rod, piston::CubeBody, piston::SphereBody};
+        let shape = Polyhedra::new(library(&TemplateSpec::sand(2, 5)).unwrap(), 3);
+        // each with its rounding
+        let obstacles = [
+            (WallShape::Rod(Rod { radius: 0.01 }), 0.01),
+            (
+                WallShape::Sphere(SphereBody {
+                    radius: 0.02,
+                    offset: 0.003,
+                }),
+                0.02,
+            ),
+            (
+                WallShape::Cube(CubeBody {
+                    half: 0.015,
+                    offset: -0.002,
+                }),
+                0.0,
+            ),
+        ];
+        for (obstacle, rounding) in obstacles {
+            let mut w = wall(obstacle);
+            let mut g = Grains::default();
+            let rb = 2e-3 * shape.bound_ratio(0);
+            g.push(V3::zeros(), V3::zeros(), rb, rb, 2660.0);
+            shape.dress(&mut g, 0, 2660.0);
+            // from the bounding sphere touching, inwards along x to an overlap
+            let out = V3::new(1.0, 0.3, 0.2).normalize();
+            let mut at = 0.03;
+            while {
+                g.x[0] = out * at;
+                shape.wall(&g, 0, &w).is_none_or(|c| c.delta < 2e-5)
+            } {
+                at *= 0.995;
+            }
+            let x0 = g.x[0];
+            let skin = FEATURE_SKIN * (rounding + shape.core(&g, 0).1);
+            let (mut t, mut cache) = (WorldTable::default(), WallCache::default());
+            let (mut kept, mut searched, mut touching) = (0, 0, 0);
+            for step in 0..600 {
+                // a rocking across the contact and along the axis of 0.6 skins each way, a
+                // slide along the surface of 4 skins, a turn whose travel is a skin in about
+                // 300 steps, the piston 0.3 skins
+                let s = step as f64 * 0.02;
+                let rock = out * s.sin() + V3::new(0.0, 0.0, 0.5 * s.cos());
+                let slide = out.cross(&V3::z()).normalize() * (4.0 * (s / 12.0).sin());
+                g.x[0] = x0 + (rock * 0.6 + slide) * skin;
+                let turn = skin / (200.0 * g.r[0]) * (0.7 * s).sin();
+                g.q[0] = Quat::from_axis_angle(&V3::y_axis(), turn) * g.q[0];
+                w.z = 0.3 * skin * (0.3 * s).sin();
+                shape.frame(&g, &mut t);
+                let before = (cache.kept.centres, cache.kept.epoch);
+                let cached = shape.wall_framed(&g, &t, 0, &w, &mut cache);
+                let fresh = shape.wall(&g, 0, &w);
+                assert_eq!(
+                    format!("{cached:?}"),
+                    format!("{fresh:?}"),
+                    "{obstacle:?} {step}"
+                );
+                touching += cached.is_some() as usize;
+                if (cache.kept.centres, cache.kept.epoch) == before && before.1 == t.epoch {
+                    kept += 1;
+                } else {
+                    searched += 1;
+                }
+            }
+            assert!(
+                touching > 300 && kept > 400 && searched > 3,
+                "{obstacle:?}: {touching} touching, {kept} kept, {searched} searched"
+            );
+        }
+    }
+
+    /// The housing's contact, which measures only the vertices beyond (R - rounding)(1 -
+    /// 1e-9) of the axis, is the contact of every vertex measured, bit for bit: sand grains
+    /// at random turns, from clear of the housing to deep in it, and grains as wide as the
+    /// housing, whose vertices reach across it.
+    #[test]
+    fn the_housing_measures_only_the_vertices_that_can_touch_it() {
+        use crate::walls::cylinder::Housing;
+        let shape = Polyhedra::new(library(&TemplateSpec::sand(6, 7)).unwrap(), 5);
+        let radius = 0.05;
+        let housing = wall(WallShape::Housing(Housing { radius }));
         // ten sand grains (templates picked by index) and two as wide as the housing
         let mut g = Grains::default();
         for k in 0..12 {

@@ -231,6 +231,10 @@ pub struct System<S: Shape, R: Rolling> {
     /// where four fixed slots a grain and their permutation scratch cost 256 bytes each).
     wall_start: Vec<u32>,
     wall_hist: Vec<WallHist<R>>,
+    /// Each wall history's cache ([`Shape::WallCache`]), slot for slot: what finds the
+    /// contact faster and changes none, so it is neither carried across a rebuild nor
+    /// written to a checkpoint.
+    wall_cache: Vec<S::WallCache>,
     /// `wall_start` at each grain chunk's first grain (the gather's pieces).
     chunk_walls: Vec<u32>,
     chunks: Chunks,
@@ -296,6 +300,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
             wall_mask: vec![0; n],
             wall_start: vec![0; n + 1],
             wall_hist: Vec::new(),
+            wall_cache: Vec::new(),
             chunk_walls: vec![0; n.div_ceil(chunks.grains) + 1],
             chunks,
             grains,
@@ -636,6 +641,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         self.cn.shrink_to_fit();
         self.rev_idx.shrink_to_fit();
         self.wall_hist.shrink_to_fit();
+        self.wall_cache.shrink_to_fit();
         self.sort.shrink_to_fit();
         crate::buffers::give_back_freed_memory();
     }
@@ -652,6 +658,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 + b(&self.wall_mask)
                 + b(&self.wall_start)
                 + b(&self.wall_hist)
+                + b(&self.wall_cache)
                 + b(&self.chunk_walls)
                 + b(&self.old_mask)
                 + b(&self.old_start)

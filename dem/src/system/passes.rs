@@ -102,9 +102,10 @@ impl<S: Shape, R: Rolling> System<S, R> {
             .par_chunks_mut(size)
             .zip(self.torque.par_chunks_mut(size))
             .zip(pieces_mut(&mut self.wall_hist, chunk_walls))
+            .zip(pieces_mut(&mut self.wall_cache, chunk_walls))
             .zip(self.grain_acc.par_iter_mut())
             .enumerate()
-            .for_each(|(ci, (((fs, ts), hist), acc))| {
+            .for_each(|(ci, ((((fs, ts), hist), caches), acc))| {
                 *acc = GrainAcc::default();
                 // this chunk's slices of the per-grain tables, of one length with the forces
                 // (the row starts one more): a bound check of l then covers them all
@@ -125,8 +126,9 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         t += out[k as usize].tj;
                     }
                     let first = (wall_start[l] - chunk_walls[ci]) as usize;
-                    for (h, wi) in hist[first..].iter_mut().zip(bits(mask[l] as u64)) {
-                        let geom = shape.wall_framed(g, frame, gi, &walls[wi]);
+                    let slots = hist[first..].iter_mut().zip(&mut caches[first..]);
+                    for ((h, cache), wi) in slots.zip(bits(mask[l] as u64)) {
+                        let geom = shape.wall_framed(g, frame, gi, &walls[wi], cache);
                         if S::COUPLED {
                             if let Some(c) = &geom {
                                 t += c.couple * walls[wi].params.kn;

@@ -235,6 +235,11 @@ impl<S: Shape, R: Rolling> System<S, R> {
             }
         }
         self.wall_start.push(self.wall_hist.len() as u32);
+        crate::buffers::refill(
+            &mut self.wall_cache,
+            self.wall_hist.len(),
+            S::WallCache::default(),
+        );
         chunk_bounds(&self.wall_start, self.chunks.grains, &mut self.chunk_walls);
         self.x_ref = r.v3s()?;
         self.wall_z_ref = r.f64s()?;
