@@ -242,7 +242,7 @@ impl<'c> Sums<'c> {
         if plane >= self.reach {
             return;
         }
-        let c = on_polygon(p, face, v, n);
+        let c = on_polygon(p, face, v, n, plane);
         let d2 = (p - c).norm_squared();
         self.record(id, d2);
         if plane < self.r && d2 < self.r * self.r && d2 > 0.0 {
@@ -356,18 +356,20 @@ fn on_segment(p: &V3, a: &V3, b: &V3) -> V3 {
 }
 
 /// Nearest point to p of the convex polygon `face` (indices into the world vertices `v`,
-/// counter-clockwise about the outward normal `n`; one vertex: a point, two: a segment).
+/// counter-clockwise about the outward normal `n`; one vertex: a point, two: a segment),
+/// `plane` being p's height above the polygon's plane, n . (p - v[face[0]]) (read only for a
+/// polygon: its caller has it already, and the same product gives the same bits).
 /// Read in place, where each vertex-face pair used to copy its face's vertices out first (a
 /// step of reports/performance.md's third sitting, measured with the pair cache's layout).
 #[inline]
-fn on_polygon(p: &V3, face: &[u16], v: &[V3], n: &V3) -> V3 {
+fn on_polygon(p: &V3, face: &[u16], v: &[V3], n: &V3, plane: f64) -> V3 {
     let at = |k: usize| &v[face[k] as usize];
     match face.len() {
         1 => return *at(0),
         2 => return on_segment(p, at(0), at(1)),
         _ => {}
     }
-    let q = p - n * n.dot(&(p - at(0)));
+    let q = p - n * plane;
     let mut best: Option<(f64, V3)> = None;
     for k in 0..face.len() {
         let (a, b) = (at(k), at((k + 1) % face.len()));
@@ -976,11 +978,12 @@ mod tests {
             V3::new(0.0, 1.0, 0.0),
         ];
         let (z, face) = (V3::z(), [0, 1, 2, 3]);
-        let inside = on_polygon(&V3::new(0.3, 0.6, 2.0), &face, &square, &z);
+        let near = |p: V3| on_polygon(&p, &face, &square, &z, z.dot(&(p - square[0])));
+        let inside = near(V3::new(0.3, 0.6, 2.0));
         assert!((inside - V3::new(0.3, 0.6, 0.0)).norm() < 1e-15);
-        let edge = on_polygon(&V3::new(1.5, 0.5, 1.0), &face, &square, &z);
+        let edge = near(V3::new(1.5, 0.5, 1.0));
         assert!((edge - V3::new(1.0, 0.5, 0.0)).norm() < 1e-15);
-        let corner = on_polygon(&V3::new(-1.0, -2.0, -1.0), &face, &square, &z);
+        let corner = near(V3::new(-1.0, -2.0, -1.0));
         assert!(corner.norm() < 1e-15);
     }
 }
