@@ -95,8 +95,7 @@ impl<S: Shape, R: Rolling> System<S, R> {
         let g = &self.grains;
         let (out, row_start, rev_start, rev_idx) =
             (&self.out, &self.row_start, &self.rev_start, &self.rev_idx);
-        let (mask, wall_start, chunk_walls) =
-            (&self.wall_mask, &self.wall_start, &self.chunk_walls);
+        let (mask, chunk_walls) = (&self.wall_mask, &self.chunk_walls);
         let size = self.chunks.grains;
         self.force
             .par_chunks_mut(size)
@@ -111,8 +110,10 @@ impl<S: Shape, R: Rolling> System<S, R> {
                 // (the row starts one more): a bound check of l then covers them all
                 let (n, c0) = (fs.len(), ci * size);
                 let (rows, revs) = (&row_start[c0..=c0 + n], &rev_start[c0..=c0 + n]);
-                let (wall_start, mask) = (&wall_start[c0..c0 + n], &mask[c0..c0 + n]);
+                let mask = &mask[c0..c0 + n];
                 assert!(ts.len() == n);
+                // the chunk's wall slots, grain by grain, each grain's in its walls' order
+                let mut slots = hist.iter_mut().zip(caches.iter_mut());
                 for l in 0..n {
                     let gi = c0 + l;
                     let mut f = V3::zeros();
@@ -125,9 +126,8 @@ impl<S: Shape, R: Rolling> System<S, R> {
                         f += out[k as usize].f;
                         t += out[k as usize].tj;
                     }
-                    let first = (wall_start[l] - chunk_walls[ci]) as usize;
-                    let slots = hist[first..].iter_mut().zip(&mut caches[first..]);
-                    for ((h, cache), wi) in slots.zip(bits(mask[l] as u64)) {
+                    // (the mask's bits first: the slot after a grain's last stays for the next)
+                    for (wi, (h, cache)) in bits(mask[l] as u64).zip(slots.by_ref()) {
                         let geom = shape.wall_framed(g, frame, gi, &walls[wi], cache);
                         if S::COUPLED {
                             if let Some(c) = &geom {
