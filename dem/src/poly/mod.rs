@@ -198,22 +198,8 @@ impl Polyhedra {
             posed(j, &cj.t.topo, wj.as_slice(), rj),
         );
         let found = if let (true, Some(m)) = (settled, motion) {
-            let reach = (1.0 + FEATURE_SKIN) * round;
-            let c = sphero::contact_recorded(
-                &a,
-                &b,
-                axis,
-                &g.x[i],
-                &g.x[j],
-                reach,
-                Some(&mut cache.kept.features),
-            );
-            if cache.kept.features.complete() {
-                cache.kept.keep(m, m.turns(i, j), &d, FEATURE_SKIN * round);
-            } else {
-                cache.kept.forget();
-            }
-            c
+            let (turn, xi, xj) = (m.turns(i, j), &g.x[i], &g.x[j]);
+            cache.kept.search(m, turn, &d, &a, &b, axis, xi, xj)
         } else {
             sphero::contact(&a, &b, axis, &g.x[i], &g.x[j])
         };
@@ -424,6 +410,35 @@ impl Kept {
         self.skin = skin;
     }
 
+    /// The contact of `a` and `b` by a search along `n` (their centres `xa` and `xb`), which
+    /// records the feature pairs within the two roundings plus [`FEATURE_SKIN`] of them and
+    /// keeps them ([`Kept::keep`], with the relative position `centres` and the turn travels
+    /// `turn` now) if they all fitted, or keeps nothing. One search for the grain pairs and
+    /// for the rod and the piston bodies ([`WallCache`]).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn search(
+        &mut self,
+        m: &WorldTable,
+        turn: [f64; 2],
+        centres: &V3,
+        a: &Posed,
+        b: &Posed,
+        n: &V3,
+        xa: &V3,
+        xb: &V3,
+    ) -> Option<Geom> {
+        let round = a.round + b.round;
+        let reach = (1.0 + FEATURE_SKIN) * round;
+        let c = sphero::contact_recorded(a, b, n, xa, xb, reach, Some(&mut self.features));
+        if self.features.complete() {
+            self.keep(m, turn, centres, FEATURE_SKIN * round);
+        } else {
+            self.forget();
+        }
+        c
+    }
+
     /// Keep nothing (what [`Kept::NONE`] holds, without writing its empty feature slots).
     fn forget(&mut self) {
         self.epoch = u64::MAX;
@@ -518,16 +533,7 @@ impl WallCache {
         if !settled {
             return sphero::contact(a, b, n, xa, xb);
         }
-        let round = a.round + b.round;
-        let skin = FEATURE_SKIN * round;
-        let features = Some(&mut self.kept.features);
-        let c = sphero::contact_recorded(a, b, n, xa, xb, round + skin, features);
-        if self.kept.features.complete() {
-            self.kept.keep(m, turn, rel, skin);
-        } else {
-            self.kept.forget();
-        }
-        c
+        self.kept.search(m, turn, rel, a, b, n, xa, xb)
     }
 }
 
