@@ -22,6 +22,7 @@
 //! a plane, and beyond a cylinder from inside, are convex functions of position and so are
 //! extreme at a vertex.
 
+mod lanes;
 pub mod rigid;
 pub mod sphero;
 pub mod template;

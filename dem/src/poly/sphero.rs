@@ -31,6 +31,9 @@
 //! (tested against the sum over every feature pair); a good n (the last contact normal, or
 //! GJK's axis) keeps it to the few features at the contact.
 
+use super::lanes::{Real, P3};
+#[cfg(target_arch = "x86_64")]
+use super::lanes::{F4, LANES};
 use super::template::Topology;
 use super::{MAX_VERTICES, VERTEX_NORM};
 use crate::math::{bits, V3};
@@ -275,18 +278,64 @@ impl<'c> Sums<'c> {
             self.record(id, 0.0);
             return;
         }
-        let (pa, pb) = segments(p0, p1, q0, q1);
+        let (pa, pb) = segments(&p0.into(), &p1.into(), &q0.into(), &q1.into());
         let d2 = (pb - pa).norm_squared();
         self.record(id, d2);
         let r2 = self.r * self.r;
         if w2 >= r2 * c2 || d2 >= r2 || d2 == 0.0 {
             return;
         }
-        // sigma = s2 / (s2 + S0^2); d(s2)/d(theta_B) = 2 (da.db) (da x db)
-        let k = S0 * S0;
-        let sigma = s2 / (s2 + k);
-        let dsigma = cross * (2.0 * da.dot(&db) * k / ((s2 + k) * (s2 + k)));
-        self.add(&pa, &pb, d2.sqrt(), sigma, dsigma);
+        let (sigma, dsigma) = angle_weight(&da.into(), &P3::from(&db), &P3::from(&cross), s2);
+        self.add(&pa.into(), &pb.into(), d2.sqrt(), sigma, dsigma.into());
+    }
+
+    /// The edge-edge sub-contacts of the first `n` pairs of `batch`, evaluated together, as
+    /// [`Sums::edge_on_edge`] finds each (with the reach r, recording nothing: the kept sums'
+    /// case), added in lane order: each lane runs edge_on_edge's formulas through every step
+    /// and the tests that would have returned early keep it out of the sums, so the sums get
+    /// the bits the pairs one at a time give ([`super::lanes`]). Only in code built for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn edge_lanes(&mut self, batch: &EdgeBatch) {
+        let n = batch.ends.len();
+        let first = batch.ends[0];
+        let end = |k: usize| {
+            let at = |i: usize| batch.ends.get(i).unwrap_or(&first)[k];
+            P3::gather([at(0), at(1), at(2), at(3)])
+        };
+        let (p0, p1, q0, q1) = (end(0), end(1), end(2), end(3));
+        let r = F4::splat(self.r);
+        let (la, lb) = (p1 - p0, q1 - q0);
+        let c = la.cross(&lb);
+        let w = (p0 - q0).dot(&c);
+        let (w2, c2) = (w * w, c.norm_squared());
+        let (da, db) = (la.normalize(), lb.normalize());
+        let cross = da.cross(&db);
+        let s2 = cross.norm_squared();
+        let (pa, pb) = segments(&p0, &p1, &q0, &q1);
+        let d2 = (pb - pa).norm_squared();
+        let (sigma, dsigma) = angle_weight(&da, &db, &cross, s2);
+        let t = terms(
+            &pa,
+            &pb,
+            d2.sqrt(),
+            sigma,
+            &dsigma,
+            r,
+            &P3::splat(&self.origin),
+        );
+        let r2 = r * r;
+        let skip = w2.ge(r2 * c2)
+            | s2.lt(F4::splat(1e-24))
+            | d2.ge(r2)
+            | d2.eq(F4::splat(0.0))
+            | t.e.lt(F4::splat(1e-30));
+        let t = t.store();
+        for i in 0..n {
+            if skip & (1 << i) == 0 {
+                self.take(&t.lane(i));
+            }
+        }
     }
 
     /// The contact of the sums: None when no sub-contact overlaps. The returned arms are
@@ -324,22 +373,134 @@ impl<'c> Sums<'c> {
     /// weighted by sigma, whose derivative with respect to B's rotation is `dsigma`.
     #[inline]
     fn add(&mut self, pa: &V3, pb: &V3, d: f64, sigma: f64, dsigma: V3) {
-        let gap = 1.0 - d / self.r;
-        let e = sigma * gap;
-        if e < 1e-30 {
+        let (pa, pb, origin) = (pa.into(), pb.into(), (&self.origin).into());
+        let t = terms(&pa, &pb, d, sigma, &(&dsigma).into(), self.r, &origin);
+        if t.e < 1e-30 {
             return;
         }
-        let n = (pb - pa) / d;
-        let e7 = e.powi(VERTEX_NORM - 1);
-        let w = e7 * sigma;
-        let p = (pa + pb) * 0.5 - self.origin;
-        self.s8 += e7 * e;
-        self.wn += n * w;
-        self.moment += p.cross(&n) * w;
-        self.wp += p * w;
-        self.w += w;
-        self.twist += dsigma * (e7 * gap * self.r);
+        self.take(&t);
     }
+
+    /// Add one sub-contact's terms.
+    #[inline(always)]
+    fn take(&mut self, t: &Terms<f64>) {
+        self.s8 += t.s8;
+        self.wn += V3::from(t.wn);
+        self.moment += V3::from(t.moment);
+        self.wp += V3::from(t.wp);
+        self.w += t.w;
+        self.twist += V3::from(t.twist);
+    }
+}
+
+/// What one sub-contact adds to the sums ([`Sums`]), for a number or for lanes.
+struct Terms<T> {
+    /// e = sigma (1 - d / r)
+    e: T,
+    s8: T,
+    wn: P3<T>,
+    moment: P3<T>,
+    wp: P3<T>,
+    w: T,
+    twist: P3<T>,
+}
+
+/// [`Terms`] of four lanes, stored: each term's lanes in a row.
+#[cfg(target_arch = "x86_64")]
+struct StoredTerms {
+    e: [f64; LANES],
+    s8: [f64; LANES],
+    w: [f64; LANES],
+    wn: [V3; LANES],
+    moment: [V3; LANES],
+    wp: [V3; LANES],
+    twist: [V3; LANES],
+}
+
+#[cfg(target_arch = "x86_64")]
+impl Terms<F4> {
+    #[inline(always)]
+    fn store(&self) -> StoredTerms {
+        StoredTerms {
+            e: self.e.store(),
+            s8: self.s8.store(),
+            w: self.w.store(),
+            wn: self.wn.store(),
+            moment: self.moment.store(),
+            wp: self.wp.store(),
+            twist: self.twist.store(),
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl StoredTerms {
+    /// Lane `i`'s terms.
+    #[inline(always)]
+    fn lane(&self, i: usize) -> Terms<f64> {
+        Terms {
+            e: self.e[i],
+            s8: self.s8[i],
+            wn: (&self.wn[i]).into(),
+            moment: (&self.moment[i]).into(),
+            wp: (&self.wp[i]).into(),
+            w: self.w[i],
+            twist: (&self.twist[i]).into(),
+        }
+    }
+}
+
+/// The terms of a sub-contact at distance d between A's point `pa` and B's point `pb` (n from
+/// A to B, the moments about `origin`), weighted by sigma, whose derivative with respect to
+/// B's rotation is `dsigma`: with e = sigma (1 - d / r) and w = e^7 sigma, e^8, w n,
+/// w (p - origin) x n, w (p - origin), w and e^7 (1 - d / r) r dsigma, p the midpoint.
+#[inline(always)]
+fn terms<T: Real>(
+    pa: &P3<T>,
+    pb: &P3<T>,
+    d: T,
+    sigma: T,
+    dsigma: &P3<T>,
+    r: T,
+    origin: &P3<T>,
+) -> Terms<T> {
+    let gap = T::splat(1.0) - d / r;
+    let e = sigma * gap;
+    let n = (*pb - *pa) / d;
+    // e^(VERTEX_NORM - 1) = e^7 as the compiler expands `powi(e, 7)`: (e e^2) (e^2 e^2)
+    const _: () = assert!(VERTEX_NORM == 8);
+    let e2 = e * e;
+    let e7 = e * e2 * (e2 * e2);
+    let w = e7 * sigma;
+    let p = (*pa + *pb) * T::splat(0.5) - *origin;
+    Terms {
+        e,
+        s8: e7 * e,
+        wn: n * w,
+        moment: p.cross(&n) * w,
+        wp: p * w,
+        w,
+        twist: *dsigma * (e7 * gap * r),
+    }
+}
+
+/// The angle weight of an edge-edge sub-contact, sigma = s2 / (s2 + S0^2), and its derivative
+/// with respect to B's rotation, from the edges' unit directions, their cross product and its
+/// squared length s2: d(s2)/d(theta_B) = 2 (da.db) (da x db).
+#[inline(always)]
+fn angle_weight<T: Real>(da: &P3<T>, db: &P3<T>, cross: &P3<T>, s2: T) -> (T, P3<T>) {
+    let k = T::splat(S0 * S0);
+    let sigma = s2 / (s2 + k);
+    let dsigma = *cross * (T::splat(2.0) * da.dot(db) * k / ((s2 + k) * (s2 + k)));
+    (sigma, dsigma)
+}
+
+/// Kept edge-edge pairs gathered to be evaluated together ([`Sums::edge_lanes`]): A's edge
+/// p0-p1 and B's edge q0-q1 of each pair, as `[p0, p1, q0, q1]`; the lanes past the last
+/// pair evaluate the first again (their results are not taken).
+#[cfg(target_arch = "x86_64")]
+struct EdgeBatch<'v> {
+    ends: ArrayVec<[&'v V3; 4], LANES>,
 }
 
 /// Nearest point of the segment a-b to p.
@@ -385,28 +546,26 @@ fn on_polygon(p: &V3, face: &[u16], v: &[V3], n: &V3, plane: f64) -> V3 {
     best.map_or(q, |(_, c)| c)
 }
 
-/// Nearest points of segments p0-p1 and q0-q1 (Ericson 2005, 5.1.9).
-#[inline]
-fn segments(p0: &V3, p1: &V3, q0: &V3, q1: &V3) -> (V3, V3) {
-    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+/// Nearest points of segments p0-p1 and q0-q1 (Ericson 2005, 5.1.9), with selects for its
+/// branches so that lanes take them too: s on A's segment from the lines' nearest points
+/// (0 for parallel lines), t on B's from s; where t falls outside [0, 1] it is clamped and s
+/// found again from that end.
+#[inline(always)]
+fn segments<T: Real>(p0: &P3<T>, p1: &P3<T>, q0: &P3<T>, q1: &P3<T>) -> (P3<T>, P3<T>) {
+    let (d1, d2, r) = (*p1 - *p0, *q1 - *q0, *p0 - *q0);
     let (a, e, f) = (d1.norm_squared(), d2.norm_squared(), d2.dot(&r));
     let c = d1.dot(&r);
     let b = d1.dot(&d2);
     let denom = a * e - b * b;
-    let mut s = if denom > 0.0 {
-        ((b * f - c * e) / denom).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let mut t = (b * s + f) / e;
-    if t < 0.0 {
-        t = 0.0;
-        s = (-c / a).clamp(0.0, 1.0);
-    } else if t > 1.0 {
-        t = 1.0;
-        s = ((b - c) / a).clamp(0.0, 1.0);
-    }
-    (p0 + d1 * s, q0 + d2 * t)
+    let (zero, one) = (T::splat(0.0), T::splat(1.0));
+    let s = denom.if_gt(zero, ((b * f - c * e) / denom).clamp_unit(), zero);
+    let t = (b * s + f) / e;
+    let s = t.if_lt(
+        zero,
+        (-c / a).clamp_unit(),
+        t.if_gt(one, ((b - c) / a).clamp_unit(), s),
+    );
+    (*p0 + d1 * s, *q0 + d2 * t.clamp_unit())
 }
 
 /// A ball holding a feature's part within the band.
@@ -691,19 +850,70 @@ pub fn contact_of(
     moved: f64,
     skin: f64,
 ) -> Option<Geom> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, the one feature the function is built for.
+        return unsafe { kept_sum_avx(a, b, xa, xb, cands, moved, skin) };
+    }
+    kept_sum::<false>(a, b, xa, xb, cands, moved, skin)
+}
+
+/// [`kept_sum`] built for AVX, whose registers hold the four lanes of an edge batch (the same
+/// IEEE operations as SSE2's two-lane ones; no FMA).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn kept_sum_avx(
+    a: &Posed,
+    b: &Posed,
+    xa: &V3,
+    xb: &V3,
+    cands: &Candidates,
+    moved: f64,
+    skin: f64,
+) -> Option<Geom> {
+    kept_sum::<true>(a, b, xa, xb, cands, moved, skin)
+}
+
+/// [`contact_of`]'s sum: the vertex-face pairs one at a time, then the edge-edge pairs (the
+/// last run of the candidates, so the sums' order is kept), in batches of four lanes where
+/// `IN_LANES` (code built for AVX), one at a time where not.
+#[inline(always)]
+fn kept_sum<const IN_LANES: bool>(
+    a: &Posed,
+    b: &Posed,
+    xa: &V3,
+    xb: &V3,
+    cands: &Candidates,
+    moved: f64,
+    skin: f64,
+) -> Option<Geom> {
     let r = a.round + b.round;
     let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
+    #[cfg(target_arch = "x86_64")]
+    let mut batch = EdgeBatch {
+        ends: ArrayVec::new(),
+    };
     for (kind, first, second) in cands.pairs(margin_level(moved, skin)) {
-        let id = candidate(kind, first, second);
         match kind {
             EDGE_ON_EDGE => {
                 let (ea, eb) = (a.topo.edges[first], b.topo.edges[second]);
                 let (p0, p1) = (&a.v[ea[0] as usize], &a.v[ea[1] as usize]);
                 let (q0, q1) = (&b.v[eb[0] as usize], &b.v[eb[1] as usize]);
+                #[cfg(target_arch = "x86_64")]
+                if IN_LANES {
+                    batch.ends.push([p0, p1, q0, q1]);
+                    if batch.ends.is_full() {
+                        s.edge_lanes(&batch);
+                        batch.ends.clear();
+                    }
+                    continue;
+                }
                 let (la, da) = (p1 - p0, (p1 - p0).normalize());
+                let id = candidate(kind, first, second);
                 s.edge_on_edge(p0, p1, &la, &da, q0, q1, id);
             }
             kind => {
+                let id = candidate(kind, first, second);
                 let pts_is_b = kind == VERTEX_B_ON_FACE_A;
                 let (pts, faces) = if pts_is_b { (b, a) } else { (a, b) };
                 let n = faces.q.transform_vector(&faces.topo.normals[first]);
@@ -711,6 +921,10 @@ pub fn contact_of(
                 s.vertex_on_face(&pts.v[second], face, faces.v, &n, pts_is_b, id);
             }
         }
+    }
+    #[cfg(target_arch = "x86_64")]
+    if IN_LANES && !batch.ends.is_empty() {
+        s.edge_lanes(&batch);
     }
     s.finish(xa, xb)
 }
@@ -868,7 +1082,8 @@ mod tests {
     /// for random pairs of sand grains at overlaps from 0 to 150 % of r, and at separations
     /// just beyond r (where the contact appears), summing only the pairs whose margin the
     /// motion's bound can cross; most of them do change the contact, and the margins do skip
-    /// pairs.
+    /// pairs. The kept sum takes its edge-edge pairs four at a time in AVX lanes where the CPU
+    /// has AVX, one at a time where not: both are compared.
     #[test]
     fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
         let lib = sand();
@@ -929,6 +1144,10 @@ mod tests {
             let travel = shift.norm() + phi * bound;
             let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept, travel, skin * r);
             assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
+            // the sum one pair at a time (a CPU without AVX) is the same too
+            let one_at_a_time =
+                kept_sum::<false>(&a, &b2, &V3::zeros(), &xb2, &kept, travel, skin * r);
+            assert_eq!(format!("{search:?}"), format!("{one_at_a_time:?}"));
             compared += 1;
             kept_pairs += kept.n as usize;
             summed_pairs += kept.pairs(margin_level(travel, skin * r)).count();
@@ -955,6 +1174,10 @@ mod tests {
 
     #[test]
     fn nearest_points_of_segments_and_polygons() {
+        let segments = |p0: &V3, p1: &V3, q0: &V3, q1: &V3| {
+            let (a, b) = segments(&p0.into(), &p1.into(), &q0.into(), &q1.into());
+            (V3::from(a), V3::from(b))
+        };
         let (a, b) = segments(
             &V3::new(0.0, 0.0, 0.0),
             &V3::new(2.0, 0.0, 0.0),
