@@ -4,9 +4,10 @@
 //!
 //! Why: a kept edge-edge pair is a chain of about sixteen divisions and three square roots
 //! that depend on one another (the edges' directions, the nearest points, the normal), so one
-//! pair at a time waits on their latency; the divider takes a four-lane division in the time
-//! of one (4.2 time-stamp ticks an instruction for `divsd`, `divpd` and the AVX `vdivpd` alike
-//! on this project's machine). Four independent pairs fill the lanes.
+//! pair at a time waits on their latency, and an AVX division or square root takes four lanes
+//! through the divider about as fast as a scalar one takes one. Four independent pairs fill
+//! the lanes (reports/performance.md, "eleventh sitting", for what it bought and what did
+//! not pay: the vertex-face pairs, the search, the spheres).
 //!
 //! Bits: every operation of [`F4`] is the IEEE operation of each lane (add, subtract, multiply,
 //! divide, square root, compare-and-select), so a lane gives bit for bit what the same formula
