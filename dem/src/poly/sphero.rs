@@ -850,43 +850,56 @@ pub fn contact_of(
     moved: f64,
     skin: f64,
 ) -> Option<Geom> {
+    let q = KeptQuery {
+        a,
+        b,
+        xa,
+        xb,
+        cands,
+        moved,
+        skin,
+    };
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx") {
         // SAFETY: the CPU has AVX, the one feature the function is built for.
-        return unsafe { kept_sum_avx(a, b, xa, xb, cands, moved, skin) };
+        return unsafe { kept_sum_avx(&q) };
     }
-    kept_sum::<false>(a, b, xa, xb, cands, moved, skin)
+    kept_sum::<false>(&q)
+}
+
+/// [`contact_of`]'s arguments.
+struct KeptQuery<'q, 'p> {
+    a: &'q Posed<'p>,
+    b: &'q Posed<'p>,
+    xa: &'q V3,
+    xb: &'q V3,
+    cands: &'q Candidates,
+    moved: f64,
+    skin: f64,
 }
 
 /// [`kept_sum`] built for AVX, whose registers hold the four lanes of an edge batch (the same
 /// IEEE operations as SSE2's two-lane ones; no FMA).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-unsafe fn kept_sum_avx(
-    a: &Posed,
-    b: &Posed,
-    xa: &V3,
-    xb: &V3,
-    cands: &Candidates,
-    moved: f64,
-    skin: f64,
-) -> Option<Geom> {
-    kept_sum::<true>(a, b, xa, xb, cands, moved, skin)
+unsafe fn kept_sum_avx(q: &KeptQuery) -> Option<Geom> {
+    kept_sum::<true>(q)
 }
 
 /// [`contact_of`]'s sum: the vertex-face pairs one at a time, then the edge-edge pairs (the
 /// last run of the candidates, so the sums' order is kept), in batches of four lanes where
 /// `IN_LANES` (code built for AVX), one at a time where not.
 #[inline(always)]
-fn kept_sum<const IN_LANES: bool>(
-    a: &Posed,
-    b: &Posed,
-    xa: &V3,
-    xb: &V3,
-    cands: &Candidates,
-    moved: f64,
-    skin: f64,
-) -> Option<Geom> {
+fn kept_sum<const IN_LANES: bool>(q: &KeptQuery) -> Option<Geom> {
+    let KeptQuery {
+        a,
+        b,
+        xa,
+        xb,
+        cands,
+        moved,
+        skin,
+    } = *q;
     let r = a.round + b.round;
     let mut s = Sums::new(r, r, None, (xa + xb) * 0.5);
     #[cfg(target_arch = "x86_64")]
@@ -1145,8 +1158,15 @@ mod tests {
             let from_kept = contact_of(&a, &b2, &V3::zeros(), &xb2, &kept, travel, skin * r);
             assert_eq!(format!("{search:?}"), format!("{from_kept:?}"));
             // the sum one pair at a time (a CPU without AVX) is the same too
-            let one_at_a_time =
-                kept_sum::<false>(&a, &b2, &V3::zeros(), &xb2, &kept, travel, skin * r);
+            let one_at_a_time = kept_sum::<false>(&KeptQuery {
+                a: &a,
+                b: &b2,
+                xa: &V3::zeros(),
+                xb: &xb2,
+                cands: &kept,
+                moved: travel,
+                skin: skin * r,
+            });
             assert_eq!(format!("{search:?}"), format!("{one_at_a_time:?}"));
             compared += 1;
             kept_pairs += kept.n as usize;

@@ -36,22 +36,26 @@ impl F4 {
     /// Per lane (bit i), whether `self < bound` (false for a NaN, as `<`).
     #[inline(always)]
     pub fn lt(self, bound: F4) -> u32 {
-        // SAFETY: AVX is there (the type's rule).
-        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, bound.0)) as u32 }
+        self.compare::<_CMP_LT_OQ>(bound)
     }
 
     /// Per lane (bit i), whether `self >= bound` (false for a NaN, as `>=`).
     #[inline(always)]
     pub fn ge(self, bound: F4) -> u32 {
-        // SAFETY: AVX is there (the type's rule).
-        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_GE_OQ>(self.0, bound.0)) as u32 }
+        self.compare::<_CMP_GE_OQ>(bound)
     }
 
     /// Per lane (bit i), whether `self == bound`.
     #[inline(always)]
     pub fn eq(self, bound: F4) -> u32 {
+        self.compare::<_CMP_EQ_OQ>(bound)
+    }
+
+    /// Per lane (bit i), the AVX comparison `OP` of `self` with `bound`.
+    #[inline(always)]
+    fn compare<const OP: i32>(self, bound: F4) -> u32 {
         // SAFETY: AVX is there (the type's rule).
-        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, bound.0)) as u32 }
+        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<OP>(self.0, bound.0)) as u32 }
     }
 }
 
@@ -63,37 +67,23 @@ macro_rules! avx {
     };
 }
 
-impl Add for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn add(self, o: F4) -> F4 {
-        avx!(_mm256_add_pd, self, o)
-    }
+/// `impl $trait for F4` by the AVX instruction `$op`.
+macro_rules! binary {
+    ($trait:ident, $method:ident, $op:ident) => {
+        impl $trait for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $method(self, o: F4) -> F4 {
+                avx!($op, self, o)
+            }
+        }
+    };
 }
 
-impl Sub for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn sub(self, o: F4) -> F4 {
-        avx!(_mm256_sub_pd, self, o)
-    }
-}
-
-impl Mul for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn mul(self, o: F4) -> F4 {
-        avx!(_mm256_mul_pd, self, o)
-    }
-}
-
-impl Div for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn div(self, o: F4) -> F4 {
-        avx!(_mm256_div_pd, self, o)
-    }
-}
+binary!(Add, add, _mm256_add_pd);
+binary!(Sub, sub, _mm256_sub_pd);
+binary!(Mul, mul, _mm256_mul_pd);
+binary!(Div, div, _mm256_div_pd);
 
 impl Neg for F4 {
     type Output = F4;
