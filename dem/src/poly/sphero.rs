@@ -289,7 +289,7 @@ impl<'c> Sums<'c> {
         self.add(&pa.into(), &pb.into(), d2.sqrt(), sigma, dsigma.into());
     }
 
-    /// The edge-edge sub-contacts of the first `n` pairs of `batch`, evaluated together, as
+    /// The edge-edge sub-contacts of the pairs of `batch`, evaluated together, as
     /// [`Sums::edge_on_edge`] finds each (with the reach r, recording nothing: the kept sums'
     /// case), added in lane order: each lane runs edge_on_edge's formulas through every step
     /// and the tests that would have returned early keep it out of the sums, so the sums get
