@@ -415,7 +415,8 @@ impl Kept {
     /// records the feature pairs within the two roundings plus [`FEATURE_SKIN`] of them and
     /// keeps them ([`Kept::keep`], with the relative position `centres` and the turn travels
     /// `turn` now) if they all fitted, or keeps nothing. One search for the grain pairs and
-    /// for the rod and the piston bodies ([`WallCache`]).
+    /// for the rod and the piston bodies ([`WallCache`]). The search appends to the features,
+    /// so its callers [`Kept::forget`] them first.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn search(
