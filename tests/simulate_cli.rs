@@ -255,3 +255,36 @@ fn an_unconverged_servo_fails_the_run() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// scripts/build-long-run-pgo (the long-run build with profile-guided optimization) is valid
+/// bash, and where this toolchain's llvm-profdata is missing it stops before it builds
+/// anything, saying how to get it. Its build and its replay of the committed references are
+/// too long for the tests (two full builds: 8 min 34 s on two cores); reports/performance.md,
+/// "twelfth sitting", has a run of it.
+#[test]
+fn the_pgo_build_says_how_to_get_llvm_profdata() {
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("scripts/build-long-run-pgo");
+    let syntax = std::process::Command::new("bash")
+        .arg("-n")
+        .arg(&script)
+        .output()
+        .unwrap();
+    assert!(
+        syntax.status.success(),
+        "{}",
+        String::from_utf8_lossy(&syntax.stderr)
+    );
+    let o = std::process::Command::new("bash")
+        .arg(&script)
+        .env("LLVM_PROFDATA", "/nonexistent/llvm-profdata")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("/nonexistent/llvm-profdata")
+            && err.contains("rustup component add llvm-tools")
+            && !err.contains("building"),
+        "{err}"
+    );
+}
