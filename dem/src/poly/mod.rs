@@ -174,7 +174,9 @@ impl Polyhedra {
             }
             cache.axis = n;
             if let Some(m) = motion {
-                cache.kept.keep(m, m.turns(i, j), &d, gap - round);
+                cache
+                    .kept
+                    .keep(m, m.turns(i, j), &d, gap - round, gap - round);
             }
             true
         };
@@ -318,8 +320,8 @@ const FEATURE_SKIN: f64 = 0.01;
 /// no contact, only how fast one is found.
 ///
 /// Laid out in this order (`repr(C)`) so that what every listed pair reads at every step
-/// (the radii, the kept centres, turns, skin and epoch, and the count of kept feature pairs:
-/// 76 B) comes first, and the feature pairs and the axis, which only a touching pair or a
+/// (the radii, the kept centres, turns, skin, hold and epoch, and the count of kept feature
+/// pairs: 84 B) comes first, and the feature pairs and the axis, which only a touching pair or a
 /// search reads, after it: the compiler's own order put the `Option` tag 265 B from the
 /// radii, a third cache line per pair and a third of the pair entry's time in its load (perf
 /// annotate, reports/performance.md).
@@ -366,7 +368,7 @@ impl PairCache {
 }
 
 /// What a neighbour-list rebuild carries of a [`PairCache`] ([`Shape::carry`]): 40 B, where
-/// the whole cache is 248 B.
+/// the whole cache is 256 B.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Carried {
     radii: [f64; 2],
@@ -383,8 +385,12 @@ struct Kept {
     centres: V3,
     /// The two grains' turn travels when they were found (m).
     turn: [f64; 2],
-    /// m: the features hold while the grains' points have moved by less than this.
+    /// m: the skin the features were found with (their margins are 255ths of it).
     skin: f64,
+    /// m: the features hold while the grains' points have moved by less than this: the skin,
+    /// or the part of it below the margins of the pairs that did not fit
+    /// ([`sphero::Candidates::hold`]).
+    hold: f64,
     /// The table's epoch they were found in; `u64::MAX`, which no table reaches: nothing kept.
     epoch: u64,
     features: sphero::Candidates,
@@ -396,25 +402,30 @@ impl Kept {
         centres: V3::new(0.0, 0.0, 0.0),
         turn: [0.0; 2],
         skin: 0.0,
+        hold: 0.0,
         epoch: u64::MAX,
         features: sphero::Candidates::NONE,
     };
 
-    /// Keep what is in `features` (none: the pair is apart by more than `skin`) while the
-    /// bodies' points move by less than `skin` (m) relative to each other from here, the
-    /// bodies' turn travels `turn` now ([`WorldTable::turns`]; a wall does not turn). In
-    /// place: a copy of the features would move their 148 B a search.
-    fn keep(&mut self, m: &WorldTable, turn: [f64; 2], centres: &V3, skin: f64) {
+    /// Keep what is in `features`, found with the skin `skin` (m; none: the pair is apart by
+    /// more than it), while the bodies' points move by less than `hold` (m, at most the skin)
+    /// relative to each other from here, the bodies' turn travels `turn` now
+    /// ([`WorldTable::turns`]; a wall does not turn). In place: a copy of the features would
+    /// move their 148 B a search.
+    fn keep(&mut self, m: &WorldTable, turn: [f64; 2], centres: &V3, skin: f64, hold: f64) {
         self.centres = *centres;
         self.turn = turn;
         self.epoch = m.epoch;
         self.skin = skin;
+        self.hold = hold;
     }
 
     /// The contact of `a` and `b` by a search along `n` (their centres `xa` and `xb`), which
     /// records the feature pairs within the two roundings plus [`FEATURE_SKIN`] of them and
     /// keeps them ([`Kept::keep`], with the relative position `centres` and the turn travels
-    /// `turn` now) if they all fitted, or keeps nothing. One search for the grain pairs and
+    /// `turn` now) for as long as they hold every pair within the roundings: the skin if they
+    /// all fitted, less if some did not ([`sphero::Candidates::hold`]); or keeps nothing,
+    /// where pairs within the roundings did not fit. One search for the grain pairs and
     /// for the rod and the piston bodies ([`WallCache`]). The search appends to the features,
     /// so its callers [`Kept::forget`] them first.
     #[allow(clippy::too_many_arguments)]
@@ -433,8 +444,10 @@ impl Kept {
         let round = a.round + b.round;
         let reach = (1.0 + FEATURE_SKIN) * round;
         let c = sphero::contact_recorded(a, b, n, xa, xb, reach, Some(&mut self.features));
-        if self.features.complete() {
-            self.keep(m, turn, centres, FEATURE_SKIN * round);
+        let skin = FEATURE_SKIN * round;
+        let hold = self.features.hold(skin);
+        if hold > 0.0 {
+            self.keep(m, turn, centres, skin, hold);
         } else {
             self.forget();
         }
@@ -448,7 +461,7 @@ impl Kept {
     }
 
     /// How far (m) the points of grain j may have moved relative to grain i since, if less
-    /// than the skin (None if not), `centres` being x_j - x_i now, `reach` at least its
+    /// than what is kept holds for (`hold`; None if not), `centres` being x_j - x_i now, `reach` at least its
     /// length then and now (the sum of the bounding radii) and `turn` the grains' turn
     /// travels now ([`WorldTable::turns`]). A point of
     /// B at arm b (|b| <= r_j) moves relative to one of A at arm a by
@@ -465,7 +478,7 @@ impl Kept {
         let moved = shift + (turn[0] - self.turn[0]) + (turn[1] - self.turn[1]);
         // less a relative 1e-12 for the round-off of the turns, the distances and the gaps
         // the pair was kept by (1e-16 relative)
-        (self.epoch == m.epoch && moved < self.skin * (1.0 - 1e-12)).then_some(moved)
+        (self.epoch == m.epoch && moved < self.hold * (1.0 - 1e-12)).then_some(moved)
     }
 }
 

@@ -77,11 +77,19 @@ pub const CANDIDATES: usize = 48;
 /// touch, however wide the skin. With them a contact keeps 148 B; on coarse-4-poly they skip
 /// 14 % of the kept pairs summed (9.5 of 11.0 million over 1,000 steps) and a fifth of the
 /// branch mispredictions (reports/performance.md).
+///
+/// A contact with more pairs within the reach than there is room for keeps the first
+/// `CANDIDATES` in the search's order and the least margin of the others (`cut`): those are
+/// skipped by their margins for as long as the motion stays below it, so the kept pairs hold
+/// for that part of the skin ([`Candidates::hold`]). On coarse-4-poly 20 deep contacts a step
+/// overflowed and were searched at every step (reports/performance.md, twelfth sitting).
 #[derive(Clone, Copy, Debug)]
 pub struct Candidates {
     n: u8,
     ends: [u8; 2],
-    overflow: bool,
+    /// The least margin of the pairs that did not fit; `u8::MAX` if all fitted (a kept
+    /// margin is at most 254: the pairs lie within the reach).
+    cut: u8,
     ids: [u16; CANDIDATES],
     margins: [u8; CANDIDATES],
 }
@@ -97,19 +105,27 @@ impl Candidates {
     pub const NONE: Candidates = Candidates {
         n: 0,
         ends: [0; 2],
-        overflow: false,
+        cut: u8::MAX,
         ids: [0; CANDIDATES],
         margins: [0; CANDIDATES],
     };
 
     /// No feature pair, the slots left as they are (they are read only below `n`).
     pub fn clear(&mut self) {
-        (self.n, self.ends, self.overflow) = (0, [0; 2], false);
+        (self.n, self.ends, self.cut) = (0, [0; 2], u8::MAX);
     }
 
-    /// Whether every feature pair within the reach fitted.
-    pub fn complete(&self) -> bool {
-        !self.overflow
+    /// How far (m) the bodies' points may move relative to each other from where the pairs
+    /// were found with reach r + `skin`, while the kept pairs hold every pair within r: the
+    /// skin if every pair fitted; if some did not, the part of the skin below their least
+    /// margin, cut / 255 of it less a relative 1e-6, so that [`margin_level`] of any motion
+    /// below it stays below `cut` (the level adds 1e-9 of the skin); zero where a pair within r
+    /// itself did not fit (`cut` 0).
+    pub fn hold(&self, skin: f64) -> f64 {
+        match self.cut {
+            u8::MAX => skin,
+            cut => skin * (f64::from(cut) / MARGIN_STEPS) * (1.0 - 1e-6),
+        }
     }
 
     /// Keep a feature pair of `kind` that lies `margin` 255ths of the skin beyond r; kinds
@@ -125,7 +141,7 @@ impl Candidates {
                 *end = self.n;
             }
         } else {
-            self.overflow = true;
+            self.cut = self.cut.min(margin);
         }
     }
 
@@ -1090,20 +1106,29 @@ mod tests {
         );
     }
 
-    /// The feature pairs a contact records within r (1 + skin) give the search's contact bit
-    /// for bit after B has moved every point by less than skin r (a random turn and shift),
-    /// for random pairs of sand grains at overlaps from 0 to 150 % of r, and at separations
-    /// just beyond r (where the contact appears), summing only the pairs whose margin the
-    /// motion's bound can cross; most of them do change the contact, and the margins do skip
-    /// pairs. The kept sum takes its edge-edge pairs four at a time in AVX lanes where the CPU
-    /// has AVX, one at a time where not: both are compared.
-    #[test]
-    fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
+    /// What [`compare_kept_with_search`] counted.
+    #[derive(Debug, Default)]
+    struct KeptCounts {
+        compared: usize,
+        /// of them kept for less than the skin: more pairs within the reach than room
+        partly: usize,
+        touching: usize,
+        /// touching contacts the motion changed
+        moved: usize,
+        kept_pairs: usize,
+        summed_pairs: usize,
+    }
+
+    /// For 300 random pairs of sand grains at overlaps from 0 to 150 % of r and at separations
+    /// just beyond r (where the contact appears): the feature pairs a contact records within
+    /// r (1 + skin) give the search's contact bit for bit after B has moved every point by
+    /// less than what they hold for ([`Candidates::hold`]: skin r, or less where pairs did not
+    /// fit) by a random turn and shift, summing only the pairs whose margin the motion's bound
+    /// can cross; both the lanes' sum (where the CPU has AVX) and the one-at-a-time sum.
+    fn compare_kept_with_search(skin: f64, seed: u64) -> KeptCounts {
         let lib = sand();
-        let mut rng = Rng::new(9);
-        let skin = 0.02;
-        let (mut compared, mut moved, mut touching) = (0, 0, 0);
-        let (mut kept_pairs, mut summed_pairs) = (0, 0);
+        let mut rng = Rng::new(seed);
+        let mut n = KeptCounts::default();
         for _ in 0..300 {
             let (ta, tb, qa, qb, dir) = random_pair(&mut rng, &lib);
             let r = ta.rounding + tb.rounding;
@@ -1138,18 +1163,20 @@ mod tests {
                 format!("{plain:?}"),
                 "the reach changes no contact"
             );
-            if !kept.complete() {
+            let hold = kept.hold(skin * r);
+            if hold == 0.0 {
+                // pairs within r did not fit
                 continue;
             }
             // B turned by phi about a random axis and shifted: each point moves by at most
-            // |shift| + 2 sin(phi / 2) |arm| < skin r
+            // |shift| + 2 sin(phi / 2) |arm| < hold
             let bound = tb.bound;
-            let phi = rng.range(0.0, 0.45 * skin * r / bound);
+            let phi = rng.range(0.0, 0.45 * hold / bound);
             let turn = UnitQuaternion::from_axis_angle(
                 &nalgebra::Unit::new_normalize(unit(&mut rng)),
                 phi,
             );
-            let shift = unit(&mut rng) * rng.range(0.0, 0.45 * skin * r);
+            let shift = unit(&mut rng) * rng.range(0.0, 0.45 * hold);
             let (qb2, xb2) = (turn * qb, xb + shift);
             let vb2 = world(tb, &qb2, xb2);
             let b2 = posed(tb, &vb2, &qb2);
@@ -1168,28 +1195,42 @@ mod tests {
                 skin: skin * r,
             });
             assert_eq!(format!("{search:?}"), format!("{one_at_a_time:?}"));
-            compared += 1;
-            kept_pairs += kept.n as usize;
-            summed_pairs += kept.pairs(margin_level(travel, skin * r)).count();
+            n.compared += 1;
+            n.partly += (hold < skin * r) as usize;
+            n.kept_pairs += kept.n as usize;
+            n.summed_pairs += kept.pairs(margin_level(travel, skin * r)).count();
             if search.is_some() {
-                touching += 1;
+                n.touching += 1;
                 if format!("{search:?}") != format!("{plain:?}") {
-                    moved += 1;
+                    n.moved += 1;
                 }
             }
         }
+        n
+    }
+
+    /// [`compare_kept_with_search`] at a skin of 0.02: most contacts fit, most of them touch,
+    /// the motion changes them, and the margins do skip pairs.
+    #[test]
+    fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
+        let n = compare_kept_with_search(0.02, 9);
         // measured (2026-12-17): 236 of 300 fit (the deepest overlaps hold more than
-        // CANDIDATES pairs), 136 of them touch, and the motion changes all 136 contacts; 3,183
-        // of the 3,242 kept pairs are summed (the motion is up to 0.9 skins)
-        assert!(compared >= 200, "{compared} compared");
-        assert!(
-            summed_pairs < kept_pairs,
-            "{summed_pairs} of {kept_pairs} kept pairs summed"
-        );
-        assert!(
-            touching >= 100 && moved * 10 >= touching * 9,
-            "{touching} touching, {moved} moved"
-        );
+        // CANDIDATES pairs within r itself), 136 of them touch, and the motion changes all 136
+        // contacts; 3,183 of the 3,242 kept pairs are summed (the motion is up to 0.9 skins)
+        assert!(n.compared >= 200, "{n:?}");
+        assert!(n.summed_pairs < n.kept_pairs, "{n:?}");
+        assert!(n.touching >= 100 && n.moved * 10 >= n.touching * 9, "{n:?}");
+    }
+
+    /// [`compare_kept_with_search`] at a skin of 0.6, where many shallow contacts have more
+    /// pairs within the reach than room and are kept for part of the skin.
+    #[test]
+    fn a_contact_that_overflows_is_kept_for_part_of_the_skin() {
+        let n = compare_kept_with_search(0.6, 10);
+        // measured (2026-12-18): 131 compared, 27 of them kept for part of the skin, 48
+        // touching, all changed by the motion; 1,365 of the 3,771 kept pairs summed
+        assert!(n.partly >= 20, "{n:?}");
+        assert!(n.touching >= 40 && n.moved * 10 >= n.touching * 9, "{n:?}");
     }
 
     #[test]
