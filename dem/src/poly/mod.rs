@@ -321,8 +321,8 @@ const FEATURE_SKIN: f64 = 0.01;
 ///
 /// Laid out in this order (`repr(C)`) so that what every listed pair reads at every step
 /// (the radii, the kept centres, turns, skin, hold and epoch, and the count of kept feature
-/// pairs: 84 B) comes first, and the feature pairs and the axis, which only a touching pair or a
-/// search reads, after it: the compiler's own order put the `Option` tag 265 B from the
+/// pairs: 84 B) comes first, and the feature pairs and the axis, which only a touching pair or
+/// a search reads, after it: the compiler's own order put the `Option` tag 265 B from the
 /// radii, a third cache line per pair and a third of the pair entry's time in its load (perf
 /// annotate, reports/performance.md).
 #[derive(Clone, Copy, Debug)]
@@ -461,10 +461,10 @@ impl Kept {
     }
 
     /// How far (m) the points of grain j may have moved relative to grain i since, if less
-    /// than what is kept holds for (`hold`; None if not), `centres` being x_j - x_i now, `reach` at least its
-    /// length then and now (the sum of the bounding radii) and `turn` the grains' turn
-    /// travels now ([`WorldTable::turns`]). A point of
-    /// B at arm b (|b| <= r_j) moves relative to one of A at arm a by
+    /// than what is kept holds for (`hold`; None if not), `centres` being x_j - x_i now,
+    /// `reach` at least its length then and now (the sum of the bounding radii) and `turn` the
+    /// grains' turn travels now ([`WorldTable::turns`]). A point of B at arm b (|b| <= r_j)
+    /// moves relative to one of A at arm a by
     /// (dx_j - dx_i) + (R_j' - R_j) b - (R_i' - R_i) a, so by at most
     /// |(x_j - x_i)' - (x_j - x_i)| + turn_i + turn_j, the turns being the grains' turn travels
     /// since ([`WorldTable`]); feature distances changed by less. The grains' own paths,
