@@ -389,7 +389,9 @@ struct Kept {
     skin: f64,
     /// m: the features hold while the grains' points have moved by less than this: the skin,
     /// or the part of it below the margins of the pairs that did not fit
-    /// ([`sphero::Candidates::hold`]).
+    /// ([`sphero::Candidates::hold`]). Stored, where it could be derived from the skin and
+    /// the features, because every listed pair tests it at every step: derived there, it cost
+    /// coarse-4-poly 0.5 % more instructions and 2.7 % more mispredictions a step (counted).
     hold: f64,
     /// The table's epoch they were found in; `u64::MAX`, which no table reaches: nothing kept.
     epoch: u64,
@@ -425,7 +427,7 @@ impl Kept {
     /// keeps them ([`Kept::keep`], with the relative position `centres` and the turn travels
     /// `turn` now) for as long as they hold every pair within the roundings: the skin if they
     /// all fitted, less if some did not ([`sphero::Candidates::hold`]); or keeps nothing,
-    /// where pairs within the roundings did not fit. One search for the grain pairs and
+    /// where pairs within the roundings (or 1/255 of the skin beyond) did not fit. One search for the grain pairs and
     /// for the rod and the piston bodies ([`WallCache`]). The search appends to the features,
     /// so its callers [`Kept::forget`] them first.
     #[allow(clippy::too_many_arguments)]

@@ -119,8 +119,8 @@ impl Candidates {
     /// were found with reach r + `skin`, while the kept pairs hold every pair within r: the
     /// skin if every pair fitted; if some did not, the part of the skin below their least
     /// margin, cut / 255 of it less a relative 1e-6, so that [`margin_level`] of any motion
-    /// below it stays below `cut` (the level adds 1e-9 of the skin); zero where a pair within r
-    /// itself did not fit (`cut` 0).
+    /// below it stays below `cut` (the level adds 1e-9 of the skin); zero where a pair within r,
+    /// or less than 1/255 of the skin beyond it, did not fit (`cut` 0).
     pub fn hold(&self, skin: f64) -> f64 {
         match self.cut {
             u8::MAX => skin,
@@ -1165,7 +1165,7 @@ mod tests {
             );
             let hold = kept.hold(skin * r);
             if hold == 0.0 {
-                // pairs within r did not fit
+                // pairs within r (or 1/255 of the skin beyond it) did not fit
                 continue;
             }
             // B turned by phi about a random axis and shifted: each point moves by at most
@@ -1215,7 +1215,7 @@ mod tests {
     fn kept_feature_pairs_give_the_search_contact_within_the_skin() {
         let n = compare_kept_with_search(0.02, 9);
         // measured (2026-12-17): 236 of 300 fit (the deepest overlaps hold more than
-        // CANDIDATES pairs within r itself), 136 of them touch, and the motion changes all 136
+        // CANDIDATES pairs within r and 1/255 of the skin), 136 of them touch, and the motion changes all 136
         // contacts; 3,183 of the 3,242 kept pairs are summed (the motion is up to 0.9 skins)
         assert!(n.compared >= 200, "{n:?}");
         assert!(n.summed_pairs < n.kept_pairs, "{n:?}");
