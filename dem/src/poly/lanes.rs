@@ -1,6 +1,7 @@
 //! Arithmetic written once for one number and for four lanes of numbers, so that the kept
 //! edge-edge pairs of a polyhedron contact are evaluated four at a time ([`super::sphero`])
-//! by the very formulas the search evaluates one at a time.
+//! by the very formulas the search evaluates one at a time, and the step's world vertices
+//! four at a time by the formula a query outside a step uses ([`super`]'s `world_point`).
 //!
 //! Why: a kept edge-edge pair is a chain of about sixteen divisions and three square roots
 //! that depend on one another (the edges' directions, the nearest points, the normal), so one
@@ -105,6 +106,15 @@ impl<T: Real> P3<T> {
             y: self.z * o.x - self.x * o.z,
             z: self.x * o.y - self.y * o.x,
         }
+    }
+
+    /// This vector turned by the unit quaternion (w, u) (`u` its vector part): q v q^-1 =
+    /// v + w t + u x t with t = 2 u x v, in nalgebra's order for `UnitQuaternion * Vector3`,
+    /// (t w + u x t) + v with t = (u x v) 2.
+    #[inline(always)]
+    pub fn turned(&self, u: &P3<T>, w: T) -> P3<T> {
+        let t = u.cross(self) * T::splat(2.0);
+        (t * w + u.cross(&t)) + *self
     }
 
     /// This vector over its length (nalgebra's `normalize`: each component divided).

@@ -33,6 +33,9 @@ use crate::math::V3;
 use crate::shape::{Geom, RotationPass, Shape};
 use crate::walls::{Wall, WallShape};
 use arrayvec::ArrayVec;
+use lanes::{Real, P3};
+#[cfg(target_arch = "x86_64")]
+use lanes::{F4, LANES};
 use nalgebra::Unit;
 use parry3d_f64::math::Isometry;
 use parry3d_f64::query::gjk::{self, CSOPoint, GJKResult, VoronoiSimplex};
@@ -582,11 +585,72 @@ fn iso(x: &V3, q: &Quat) -> Isometry<f64> {
 pub const MAX_VERTICES: usize = 64;
 
 /// World position of core vertex `v` (body frame, unit template) of a core scaled by `s`
-/// at centre `x` and orientation `q`: x + q (s v). The one formula for the step's table and
-/// for a query outside a step, so both give the same bits.
+/// at centre `x` and orientation `q`: x + q (s v), nalgebra's
+/// `x + q.transform_vector(&(v * s))` bit for bit (`world_point`).
 #[inline(always)]
 fn world_vertex(v: &V3, s: f64, x: &V3, q: &Quat) -> V3 {
-    x + q.transform_vector(&(v * s))
+    let (u, w) = quaternion_parts(q);
+    world_point(&v.into(), s, &x.into(), &u, w).into()
+}
+
+/// x + q (s v) for a vertex or four lanes of vertices, `u` and `w` the vector and scalar
+/// parts of q: the one formula for the step's table (four at a time where the CPU has AVX)
+/// and for a query outside a step, so both give the same bits.
+#[inline(always)]
+fn world_point<T: Real>(v: &P3<T>, s: T, x: &P3<T>, u: &P3<T>, w: T) -> P3<T> {
+    *x + (*v * s).turned(u, w)
+}
+
+/// The vector and the scalar part of a unit quaternion.
+#[inline(always)]
+fn quaternion_parts(q: &Quat) -> (P3<f64>, f64) {
+    let c = &q.quaternion().coords;
+    (P3::from(&V3::new(c[0], c[1], c[2])), c[3])
+}
+
+/// Grain vertices `out` in the world frame from the template's `body` ([`world_vertex`]
+/// each), four at a time in AVX lanes where the CPU has them.
+#[inline]
+fn fill_world(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx") {
+        // SAFETY: the CPU has AVX, the one feature the function is built for.
+        return unsafe { fill_world_avx(out, body, s, x, q) };
+    }
+    for (o, v) in out.iter_mut().zip(body) {
+        *o = world_vertex(v, s, x, q);
+    }
+}
+
+/// [`fill_world`] built for AVX: fours of vertices in the lanes, the last four ending at the
+/// last vertex (overlapping the four before where the count is not a multiple of four: the
+/// same formula writes the same bits again), so each grain runs one loop; a body of fewer
+/// than four vertices one at a time.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn fill_world_avx(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
+    let n = body.len().min(out.len());
+    if n < LANES {
+        for (o, v) in out.iter_mut().zip(body) {
+            *o = world_vertex(v, s, x, q);
+        }
+        return;
+    }
+    let (u, w) = quaternion_parts(q);
+    let (u4, w4, s4, x4) = (
+        P3::splat(&V3::from(u)),
+        F4::splat(w),
+        F4::splat(s),
+        P3::splat(x),
+    );
+    let mut k = 0;
+    while k < n {
+        let at = k.min(n - LANES);
+        let v = &body[at..at + LANES];
+        let p = P3::gather([&v[0], &v[1], &v[2], &v[3]]);
+        out[at..at + LANES].copy_from_slice(&world_point(&p, s4, &x4, &u4, w4).store());
+        k += LANES;
+    }
 }
 
 /// World positions of a hull's vertices, on the stack (a query outside a step).
@@ -759,9 +823,7 @@ impl Shape for Polyhedra {
                     let core = self.core(g, i).0;
                     let at = (start[i] - start[first]) as usize;
                     let out = &mut piece[at..at + core.t.vertices.len()];
-                    for (w, v) in out.iter_mut().zip(&core.t.vertices) {
-                        *w = world_vertex(v, core.s, &g.x[i], &g.q[i]);
-                    }
+                    fill_world(out, &core.t.vertices, core.s, &g.x[i], &g.q[i]);
                 }
             });
     }
@@ -1231,5 +1293,53 @@ mod tests {
             !step(&shape, &g, &mut t, &mut c),
             "a turn of 1.1 skins kept"
         );
+    }
+
+    /// The step's world vertices, four at a time in AVX lanes, and a query's one at a time
+    /// are nalgebra's x + q (s v) bit for bit, for bodies of 4 to 20 vertices (whole fours
+    /// and the overlapping last four) and of fewer than four.
+    #[test]
+    fn world_vertices_are_nalgebras_transform_bit_for_bit() {
+        let mut rng = crate::math::Rng::new(23);
+        let mut checked = 0;
+        for n in 0..2000 {
+            let count = 1 + n % 20;
+            let body: Vec<V3> = (0..count)
+                .map(|_| {
+                    V3::new(
+                        rng.range(-1.5, 1.5),
+                        rng.range(-1.5, 1.5),
+                        rng.range(-1.5, 1.5),
+                    )
+                })
+                .collect();
+            let q = Quat::from_euler_angles(
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+                rng.range(0.0, 6.3),
+            );
+            let x = V3::new(
+                rng.range(-0.1, 0.1),
+                rng.range(-0.1, 0.1),
+                rng.range(0.0, 0.5),
+            );
+            let s = rng.range(1e-3, 5e-3);
+            let mut out = vec![V3::repeat(f64::NAN); count];
+            fill_world(&mut out, &body, s, &x, &q);
+            for (k, v) in body.iter().enumerate() {
+                let want = x + q.transform_vector(&(v * s));
+                let one = world_vertex(v, s, &x, &q);
+                for c in 0..3 {
+                    assert_eq!(
+                        out[k][c].to_bits(),
+                        want[c].to_bits(),
+                        "{count} vertices, vertex {k}"
+                    );
+                    assert_eq!(one[c].to_bits(), want[c].to_bits(), "one vertex {k}");
+                }
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 100 * (1..=20).sum::<usize>());
     }
 }

@@ -10,9 +10,9 @@ pub const LANES: usize = 4;
 
 /// Four f64 lanes in one AVX register.
 ///
-/// Only functions built for AVX ([`super::sphero`]'s `kept_sum_avx`, entered after the CPU
-/// was seen to have it) make and use these: each operation is one AVX instruction, written as
-/// `unsafe` because the compiler cannot see that check.
+/// Only functions built for AVX (`sphero::kept_sum_avx` and `poly::fill_world_avx`, entered
+/// after the CPU was seen to have it) make and use these: each operation is one AVX
+/// instruction, written as `unsafe` because the compiler cannot see that check.
 #[derive(Clone, Copy, Debug)]
 pub struct F4(__m256d);
 
