@@ -646,9 +646,12 @@ unsafe fn fill_world_avx(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) 
     let mut k = 0;
     while k < n {
         let at = k.min(n - LANES);
-        let v = &body[at..at + LANES];
-        let p = P3::gather([&v[0], &v[1], &v[2], &v[3]]);
-        out[at..at + LANES].copy_from_slice(&world_point(&p, s4, &x4, &u4, w4).store());
+        if let (Some(v), Some(o)) = (
+            body[at..].first_chunk::<LANES>(),
+            out[at..].first_chunk_mut::<LANES>(),
+        ) {
+            world_point(&P3::load(v), s4, &x4, &u4, w4).store_to(o);
+        }
         k += LANES;
     }
 }

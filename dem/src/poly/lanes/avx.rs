@@ -8,6 +8,9 @@ use std::ops::{Add, Div, Mul, Neg, Sub};
 /// Lanes a batch evaluates together.
 pub const LANES: usize = 4;
 
+// `P3::load` and `P3::store_to` read and write four V3 as twelve f64 in a row.
+const _: () = assert!(std::mem::size_of::<[V3; LANES]>() == 12 * std::mem::size_of::<f64>());
+
 /// Four f64 lanes in one AVX register.
 ///
 /// Only functions built for AVX (`sphero::kept_sum_avx` and `poly::fill_world_avx`, entered
@@ -138,6 +141,54 @@ impl P3<F4> {
         [at(0), at(1), at(2), at(3)]
     }
 
+    /// Four consecutive vectors as lanes: three loads and nine shuffles, where [`gather`]
+    /// moves the twelve numbers one at a time.
+    ///
+    /// [`gather`]: P3::gather
+    #[inline(always)]
+    pub fn load(v: &[V3; LANES]) -> P3<F4> {
+        let p = v.as_ptr().cast::<f64>();
+        // SAFETY: AVX is there (the type's rule); a V3 is three f64 in a row (nalgebra's
+        // array storage), so four are twelve, read unaligned.
+        unsafe {
+            // [x0 y0 z0 x1], [y1 z1 x2 y2], [z2 x3 y3 z3]
+            let (a, b, c) = (
+                _mm256_loadu_pd(p),
+                _mm256_loadu_pd(p.add(4)),
+                _mm256_loadu_pd(p.add(8)),
+            );
+            let ac = _mm256_permute2f128_pd::<0x30>(a, c); // x0 y0 y3 z3
+            let ab = _mm256_permute2f128_pd::<0x21>(a, b); // z0 x1 y1 z1
+            let bc = _mm256_permute2f128_pd::<0x21>(b, c); // x2 y2 z2 x3
+            let lo = _mm256_permute2f128_pd::<0x20>(ac, bc); // x0 y0 x2 y2
+            let hi = _mm256_permute2f128_pd::<0x31>(ab, ac); // y1 z1 y3 z3
+            let mid = _mm256_permute2f128_pd::<0x30>(ab, bc); // z0 x1 z2 x3
+            P3 {
+                x: F4(_mm256_shuffle_pd::<0b1010>(lo, mid)), // x0 x1 x2 x3
+                y: F4(_mm256_shuffle_pd::<0b0101>(lo, hi)),  // y0 y1 y2 y3
+                z: F4(_mm256_shuffle_pd::<0b1010>(mid, hi)), // z0 z1 z2 z3
+            }
+        }
+    }
+
+    /// The four vectors written to four consecutive ones: seven shuffles and three stores.
+    #[inline(always)]
+    pub fn store_to(&self, out: &mut [V3; LANES]) {
+        let p = out.as_mut_ptr().cast::<f64>();
+        // SAFETY: AVX is there (the type's rule); four V3 are twelve f64 in a row, written
+        // unaligned.
+        unsafe {
+            let (x, y, z) = (self.x.0, self.y.0, self.z.0);
+            let xy_lo = _mm256_unpacklo_pd(x, y); // x0 y0 x2 y2
+            let xy_hi = _mm256_unpackhi_pd(x, y); // x1 y1 x3 y3
+            let zx = _mm256_unpacklo_pd(z, xy_hi); // z0 x1 z2 x3
+            let yz = _mm256_unpackhi_pd(y, z); // y1 z1 y3 z3
+            _mm256_storeu_pd(p, _mm256_permute2f128_pd::<0x20>(xy_lo, zx));
+            _mm256_storeu_pd(p.add(4), _mm256_permute2f128_pd::<0x30>(yz, xy_lo));
+            _mm256_storeu_pd(p.add(8), _mm256_permute2f128_pd::<0x31>(zx, yz));
+        }
+    }
+
     #[inline(always)]
     pub fn splat(v: &V3) -> P3<F4> {
         P3 {
@@ -199,6 +250,16 @@ mod tests {
                     }
                 }
             }
+        }
+        // four consecutive vectors in and out by the shuffles, as gathered and stored one
+        // number at a time
+        for _ in 0..100 {
+            let four = [v(&mut rng), v(&mut rng), v(&mut rng), v(&mut rng)];
+            let (loaded, gathered) = (P3::load(&four), lanes(&four));
+            let mut out = [V3::zeros(); LANES];
+            loaded.store_to(&mut out);
+            assert_eq!(out, four);
+            assert_eq!(loaded.store(), gathered.store());
         }
         let odd = [-0.0, f64::NAN, -0.5, 1.5];
         let clamped = F4::new(odd).clamp_unit().store();
