@@ -617,6 +617,12 @@ fn fill_world(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
         // SAFETY: the CPU has AVX, the one feature the function is built for.
         return unsafe { fill_world_avx(out, body, s, x, q) };
     }
+    fill_world_one_by_one(out, body, s, x, q);
+}
+
+/// [`fill_world`] one vertex at a time: a CPU without AVX, or a body of fewer than four.
+#[inline]
+fn fill_world_one_by_one(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
     for (o, v) in out.iter_mut().zip(body) {
         *o = world_vertex(v, s, x, q);
     }
@@ -631,10 +637,7 @@ fn fill_world(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
 unsafe fn fill_world_avx(out: &mut [V3], body: &[V3], s: f64, x: &V3, q: &Quat) {
     let n = body.len().min(out.len());
     if n < LANES {
-        for (o, v) in out.iter_mut().zip(body) {
-            *o = world_vertex(v, s, x, q);
-        }
-        return;
+        return fill_world_one_by_one(out, body, s, x, q);
     }
     let (u, w) = quaternion_parts(q);
     let (u4, w4, s4, x4) = (
